@@ -1,0 +1,29 @@
+"""ament_python package definition for hev_ems_agent (colcon build and pip install -e both use it)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "hev_ems_agent"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    package_data={PACKAGE: []},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.py")),
+    ],
+    install_requires=["numpy", "torch", "hev_sim"],
+    zip_safe=False,
+    maintainer="hev-ems maintainers",
+    maintainer_email="maintainers@hev-ems.invalid",
+    description=open("package.xml").read().split("<description>")[1].split("</description>")[0],
+    license="Apache-2.0",
+    entry_points={"console_scripts": [
+        "ems_agent = hev_ems_agent.nodes.ems_agent:main",
+        "hev-ems = hev_ems_agent.cli:main",
+    ]},
+)
