@@ -1,0 +1,48 @@
+"""ActorPolicy: a trained DDPG actor behind the ``hev_sim.policy.Policy`` interface.
+
+``act`` normalises (soc, speed_mps, accel_mps2) with the checkpoint's ObsNorm (it ignores
+``PolicyInput.obs``, which may come from another normalisation), runs the greedy actor and returns
+``fraction × power_eng_max_w`` in W. Works for any number of vehicles at once.
+"""
+from __future__ import annotations
+
+import os
+from typing import Callable
+
+import numpy as np
+
+from hev_ems_agent.checkpoint import load_actor
+
+
+class ActorPolicy:
+    """Greedy DDPG actor as a :class:`hev_sim.policy.Policy`."""
+
+    def __init__(self, actor_fn: Callable[[np.ndarray], np.ndarray], obs_norm: dict,
+                 power_eng_max_w: float) -> None:
+        """Args: actor_fn: normalised obs (N, 3) → fraction (N,); obs_norm: {"mean", "scale"};
+        power_eng_max_w: action scale, W."""
+        self.actor_fn = actor_fn
+        self.mean = np.asarray(obs_norm["mean"], dtype=np.float64)
+        self.scale = np.asarray(obs_norm["scale"], dtype=np.float64)
+        self.power_eng_max_w = float(power_eng_max_w)
+
+    @classmethod
+    def from_checkpoint(cls, path: str | os.PathLike) -> "ActorPolicy":
+        """Build from a checkpoint written by the trainer or OnlineDDPG."""
+        fn, meta = load_actor(path)
+        return cls(fn, meta["obs_norm"], meta["power_eng_max_w"])
+
+    def reset(self) -> None:
+        """A feed-forward actor has no per-episode state."""
+
+    def normalise(self, soc, speed_mps, accel_mps2) -> np.ndarray:
+        """(N, 3) normalised observation, as ``hev_sim.env.ObsNorm.normalise`` computes it."""
+        x = np.stack(np.broadcast_arrays(np.asarray(soc, np.float64), np.asarray(speed_mps, np.float64),
+                                         np.asarray(accel_mps2, np.float64)), axis=-1)
+        return ((x - self.mean) * (1.0 / self.scale)).astype(np.float32).reshape(-1, 3)
+
+    def act(self, inp) -> np.ndarray:
+        """Engine power command, W, shape ``inp.soc.shape``."""
+        obs = self.normalise(inp.soc, inp.speed_mps, inp.accel_mps2)
+        frac = self.actor_fn(obs)
+        return (frac * self.power_eng_max_w).reshape(np.shape(inp.soc))

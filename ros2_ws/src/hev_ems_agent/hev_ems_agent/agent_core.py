@@ -1,0 +1,238 @@
+"""Pure (rclpy-free) logic of the ``ems_agent`` node: policy, reward, transitions, policy swap.
+
+Per step k the node hands :meth:`AgentCore.act` the state at the start of k (SoC, v, a) and
+publishes the returned engine power; later it hands :meth:`AgentCore.on_energy` the step's
+outcome (``vehicle/energy``). In train mode the core computes the reward agent-side,
+
+    r_k = −{α[fuel_k + elec_k] + β|SoC_ref − SoC_{k+1}|^n}     (hev_sim.reward.paper_reward)
+
+and, once the next state (or the episode end) is known, stores the transition
+``(obs_k, a_applied_k, r_k, obs_{k+1}, done)`` in :class:`hev_ems_agent.online.OnlineDDPG`, whose
+update schedule runs the gradient steps. Messages may arrive in either order (energy k before
+or after state k+1); transitions are keyed by step.
+
+Transfer = :meth:`AgentCore.load_policy`: the new weights are loaded fully before they replace
+the old ones, so a bad path or an incompatible checkpoint raises (with the reason) and the old
+policy keeps running; the node calls it between two steps.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from hev_ems_agent.config import DDPGConfig, NoiseConfig
+from hev_sim.reward import RewardConfig, paper_reward
+
+
+@dataclass(frozen=True)
+class EmsAgentConfig:
+    """Parameters of the ems_agent node (also its CLI flags and YAML)."""
+
+    mode: Literal["infer", "train"] = "infer"
+    """infer: act with the checkpoint's actor; train: online DDPG from the transitions seen."""
+    policy_path: str = ""
+    """Checkpoint (.pt) to act with / start from; set it on the running node to transfer."""
+    transfer_mode: Literal["full", "all-but-output"] = "full"
+    """How policy_path is loaded in train mode: every layer, or all but the output layers."""
+    save_path: str = "ems_agent_checkpoint.pt"
+    """Where the save_checkpoint service writes (a .json metadata file goes next to it)."""
+    seed: int = field(default=0, metadata={"range": (0, 2**31 - 1)})
+    """Seed of the online learner (network init, noise, replay sampling)."""
+    explore: bool = True
+    """Train mode: add the exploration noise to the actions (off = act greedily, still learn)."""
+    torch_threads: int = field(default=1, metadata={"range": (1, 256)})
+    """torch intra-op threads; 1 avoids thread thrashing on small nets (2 threads measured 12×
+    slower per update on a loaded 2-core machine)."""
+    dt_s: float = field(default=1.0, metadata={"range": (1e-3, 60.0)})
+    """Step length used in the reward's electric term, s (the cycles' 1 s)."""
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    """Reward weights (paper: alpha 1, beta 350, n 2, soc_ref 0.6)."""
+    ddpg: DDPGConfig = field(default_factory=DDPGConfig)
+    """Train mode: DDPG hyper-parameters of the online learner (paper Table II)."""
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    """Train mode: exploration noise of the online learner."""
+
+
+class PolicyLoadError(ValueError):
+    """A checkpoint cannot be used by this agent; the message names the path and the reason."""
+
+
+@dataclass
+class _Pending:
+    """What is known of step k's transition so far."""
+
+    obs: np.ndarray
+    action_cmd: float
+    reward: float | None = None
+    action_applied: float | None = None
+    done: bool = False
+
+
+class AgentCore:
+    """The agent behind the node (K = 1), with infer and train backends.
+
+    Args:
+        cfg: the node config.
+        learner: a prebuilt learner with the :class:`hev_ems_agent.online.OnlineDDPG` interface
+            (tests inject a stand-in); None builds one in train mode.
+    """
+
+    def __init__(self, cfg: EmsAgentConfig, learner: Any = None) -> None:
+        import torch
+        torch.set_num_threads(cfg.torch_threads)
+        self.cfg = cfg
+        self.actor_fn = None
+        self.learner = learner
+        self.obs_norm = None
+        self.power_max_w = 0.0
+        self.pending: dict[int, _Pending] = {}
+        self.ready: list[tuple] = []           # complete transitions awaiting learn()
+        self.last_obs: np.ndarray | None = None
+        self.episode_return, self.steps, self.returns = 0.0, 0, []
+        if cfg.mode == "train" and learner is None:
+            from hev_ems_agent.online import OnlineDDPG
+            from hev_sim.params import prius
+            self.learner = OnlineDDPG(cfg.ddpg, cfg.noise, seed=cfg.seed,
+                                      power_eng_max_w=float(prius().engine.power_max_w))
+        if cfg.policy_path:
+            self.load_policy(cfg.policy_path, cfg.transfer_mode)
+        elif cfg.mode == "infer":
+            raise PolicyLoadError("ems_agent mode 'infer' needs policy_path (a .pt checkpoint); "
+                                  "set -p policy_path:=... or use mode:=train")
+        if self.learner is not None and self.obs_norm is None:
+            meta = getattr(self.learner, "metadata", None)
+            self._adopt_meta((meta() if callable(meta) else meta) or {})
+
+    # -- policy -------------------------------------------------------------------------
+    def _adopt_meta(self, meta: dict) -> None:
+        from hev_sim.env import ObsNorm
+        norm = meta.get("obs_norm")
+        self.obs_norm = ObsNorm.from_dict(norm) if norm else ObsNorm.default()
+        if "power_eng_max_w" in meta:
+            self.power_max_w = float(meta["power_eng_max_w"])
+        elif not self.power_max_w:
+            from hev_sim.params import prius
+            self.power_max_w = float(prius().engine.power_max_w)
+
+    def load_policy(self, path: str, transfer_mode: str = "full") -> dict:
+        """Swap in the checkpoint at ``path`` (train: ``transfer_mode`` into the learner).
+
+        Raises:
+            PolicyLoadError: missing/unreadable file or incompatible architecture; the current
+                policy is left untouched.
+        """
+        if not Path(path).with_suffix(".pt").exists() and not Path(path).exists():
+            raise PolicyLoadError(f"policy_path {path!r} does not exist; give a .pt checkpoint")
+        try:
+            from hev_ems_agent.checkpoint import load_actor
+            actor_fn, meta = load_actor(path)
+            if self.learner is not None:
+                self.learner.load(path, transfer_mode=transfer_mode)
+        except Exception as exc:  # CheckpointError, torch/JSON errors: all mean "unusable"
+            raise PolicyLoadError(f"policy_path {path!r} rejected: {exc}") from None
+        if self.learner is None:
+            self.actor_fn = actor_fn
+        self._adopt_meta(meta)
+        return meta
+
+    def save(self, path: str) -> str:
+        """Save the learner (train) as a checkpoint; returns the path written."""
+        if self.learner is None:
+            raise PolicyLoadError("save_checkpoint needs mode 'train' (infer mode has no learner;"
+                                  " its weights are policy_path already)")
+        self.learner.save(path)
+        return str(path)
+
+    # -- stepping -----------------------------------------------------------------------
+    def observe_state(self, soc: float, speed_mps: float, accel_mps2: float) -> np.ndarray:
+        """Normalised observation; NaN/inf inputs reuse the last valid observation."""
+        values = (soc, speed_mps, accel_mps2)
+        if not all(math.isfinite(v) for v in values):
+            if self.last_obs is None:
+                raise ValueError(f"state {values} is not finite and no earlier state exists")
+            return self.last_obs
+        obs = self.obs_norm.normalise(min(max(soc, 0.0), 1.0), speed_mps, accel_mps2)
+        self.last_obs = obs
+        return obs
+
+    def act(self, step: int, soc: float, speed_mps: float, accel_mps2: float) -> float:
+        """Engine power command for step ``step``, W (in [0, power_max_w]).
+
+        Step 0 starts a new episode (an unfinished one is closed first). In train mode the
+        transition of step − 1 becomes complete here; call :meth:`learn` after publishing.
+        """
+        if step == 0 and (self.steps or self.pending):
+            self.end_episode()
+        obs = self.observe_state(soc, speed_mps, accel_mps2)
+        if self.learner is None:
+            frac = float(self.actor_fn(obs[None, :])[0])
+        else:
+            frac = float(np.asarray(self.learner.act(obs, explore=self.cfg.explore)).reshape(-1)[0])
+        frac = min(max(frac, 0.0), 1.0)
+        if self.learner is not None:
+            for old in [s for s in self.pending if s < step - 1 or s >= step]:
+                del self.pending[old]           # never completed (lost step) or a new episode
+            self.pending[step] = _Pending(obs=obs, action_cmd=frac)
+            self._flush(step - 1, next_obs=obs)
+        return frac * self.power_max_w
+
+    def on_energy(self, step: int, fuel_g: float, power_batt_w: float, soc_next: float,
+                  power_eng_w: float, done: bool) -> float:
+        """Record step ``step``'s outcome; returns the reward computed agent-side."""
+        reward, _ = paper_reward(fuel_g, power_batt_w, soc_next, self.cfg.dt_s, self.cfg.reward)
+        reward = float(reward)
+        self.episode_return += reward
+        self.steps += 1
+        pend = self.pending.get(step)
+        if pend is not None:
+            pend.reward, pend.done = reward, done
+            pend.action_applied = min(max(power_eng_w / self.power_max_w, 0.0), 1.0)
+            if done:
+                self._flush(step, next_obs=pend.obs)
+            elif step + 1 in self.pending:
+                self._flush(step, next_obs=self.pending[step + 1].obs)
+        if done:
+            self.end_episode()
+        return reward
+
+    def _flush(self, step: int, next_obs: np.ndarray) -> None:
+        """Hand the transition of ``step`` to the learner once its reward is known."""
+        pend = self.pending.get(step)
+        if pend is None or pend.reward is None:
+            return
+        del self.pending[step]
+        self.ready.append((pend.obs, pend.action_applied, pend.reward, next_obs, pend.done))
+
+    def learn(self) -> int:
+        """Hand the completed transitions to the learner (its schedule runs the updates).
+
+        The node calls this right after publishing a command, so the gradient steps overlap
+        with the simulator computing the step. Returns the number of transitions stored.
+        """
+        n, ready = len(self.ready), self.ready
+        self.ready = []
+        for obs, action, reward, next_obs, done in ready:
+            self.learner.observe(obs, action, reward, next_obs, done)
+        return n
+
+    def end_episode(self) -> float:
+        """Close the episode (returns its return, also appended to :attr:`returns`).
+
+        Completed transitions stay queued for :meth:`learn`; unfinished ones are dropped.
+        """
+        ret = self.episode_return
+        if self.steps:
+            self.returns.append(ret)
+        self.reset()
+        return ret
+
+    def reset(self) -> None:
+        """Forget the episode: unfinished transitions, return, noise state."""
+        self.pending.clear()
+        self.last_obs, self.episode_return, self.steps = None, 0.0, 0
+        if self.learner is not None and hasattr(self.learner, "reset"):
+            self.learner.reset()

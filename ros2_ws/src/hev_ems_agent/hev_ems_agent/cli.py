@@ -1,0 +1,145 @@
+"""``hev-ems``: train | transfer | evaluate DDPG agents (and ``study``, from hev_ems_agent.study).
+
+Every flag comes from the config dataclasses (``hev_sim.configtools``): ``--episodes``,
+``--ddpg.lr-actor``, ``--noise.action ou`` …; ``--config FILE`` loads a YAML with sections
+``trainer`` and ``noise`` (``config/ddpg.yaml``) under the flags. Runs go to
+``<runs-dir>/<name>/``: ``config.yaml`` (resolved), one folder per agent (metrics.csv,
+checkpoints, resume state) and ``learning_curve.png``. Re-running the same command resumes.
+
+Examples::
+
+    hev-ems train --name src_udds --cycles UDDS --episodes 1000 --agents 3 --noise.action ou \\
+        --noise.action-variance 0.09
+    hev-ems transfer --name nedc --from runs/src_udds/seed0/checkpoints/latest.pt
+    hev-ems evaluate runs/nedc/seed0/checkpoints/latest.pt --cycles NEDC,UDDS
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+from hev_sim import configtools
+from hev_ems_agent.config import AgentSpec, NoiseConfig, TrainerConfig, target_domain_ddpg
+
+STUDY_MODULE = "hev_ems_agent.study.cli"
+"""Module providing ``add_arguments(parser)`` / ``run(args)`` for ``hev-ems study`` (issue 6)."""
+
+
+def _add_run_flags(p: argparse.ArgumentParser, base: TrainerConfig) -> None:
+    p.add_argument("--name", required=True, help="run name; output goes to <runs-dir>/<name>/")
+    p.add_argument("--runs-dir", default="runs", help="parent folder of runs (default: runs)")
+    p.add_argument("--config", default=None, help="YAML with 'trainer' and 'noise' sections")
+    p.add_argument("--agents", type=int, default=1, help="number of agents (seeds seed … seed+N−1)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first agent")
+    configtools.add_arguments(p, TrainerConfig, defaults=base)
+    configtools.add_arguments(p, NoiseConfig, prefix="noise.")
+
+
+def _resolve(args: argparse.Namespace, base: TrainerConfig) -> tuple[TrainerConfig, NoiseConfig]:
+    noise_base = NoiseConfig()
+    if args.config:
+        base = configtools.load_yaml(TrainerConfig, args.config, section="trainer")
+        noise_base = configtools.load_yaml(NoiseConfig, args.config, section="noise")
+    return (configtools.from_namespace(TrainerConfig, args, base=base),
+            configtools.from_namespace(NoiseConfig, args, prefix="noise.", base=noise_base))
+
+
+def _run(args: argparse.Namespace, base: TrainerConfig, init: str = "", mode: str = "all-but-output",
+         freeze: bool = False) -> int:
+    from hev_ems_agent.plots import plot_learning_curves
+    from hev_ems_agent.trainer import BatchedTrainer
+    cfg, noise = _resolve(args, base)
+    if args.agents < 1:
+        raise configtools.ConfigError("--agents must be ≥ 1")
+    specs = [AgentSpec(name=f"seed{args.seed + i}", seed=args.seed + i, noise=noise,
+                       init_checkpoint=init, transfer_mode=mode, freeze=freeze)
+             for i in range(args.agents)]
+    run_dir = Path(args.runs_dir) / args.name
+    resolved = {"trainer": configtools.to_dict(cfg), "noise": configtools.to_dict(noise),
+                "agents": [configtools.to_dict(s) for s in specs]}
+    import yaml
+    configtools.atomic_write_text(run_dir / "config.yaml", yaml.safe_dump(resolved, sort_keys=False))
+    curves = BatchedTrainer(cfg, specs, run_dir).train()
+    png = plot_learning_curves(curves, run_dir / "learning_curve.png", title=args.name)
+    for name, rows in curves.items():
+        last = rows[-1]
+        print(f"{name}: {len(rows)} episodes, last mean reward {last['mean_reward']:.3f}, "
+              f"fuel {last['fuel_corr_l_100km']:.2f} L/100 km (SoC-corrected), "
+              f"final SoC {last['soc_final']:.3f}")
+    print(f"wrote {run_dir} and {png}")
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    """Greedy evaluation of a checkpoint on cycles with ``hev_sim.evaluate``."""
+    from hev_sim.cycles import cycle_set
+    from hev_sim.evaluate import evaluate
+    from hev_ems_agent.actor_policy import ActorPolicy
+    policy = ActorPolicy.from_checkpoint(args.checkpoint)
+    out = []
+    for cyc in cycle_set(args.cycles):
+        r = evaluate(policy, cyc, soc0=args.soc0, name="ddpg")
+        row = {"cycle": cyc.name, "fuel_g": r.fuel_g, "fuel_l_100km": r.fuel_l_per_100km,
+               "fuel_corr_l_100km": r.fuel_l_per_100km_corrected, "soc_final": r.soc_final,
+               "reward_mean": r.reward_mean, "engine_starts": r.engine_starts}
+        out.append(row)
+        print(json.dumps(row))
+    if args.out:
+        configtools.atomic_write_text(args.out, json.dumps(out, indent=2))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``hev-ems`` argument parser."""
+    p = argparse.ArgumentParser(prog="hev-ems", description=__doc__.split("\n")[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    tr = sub.add_parser("train", help="train agents on source cycles")
+    _add_run_flags(tr, TrainerConfig())
+    tf = sub.add_parser("transfer", help="train agents initialised from a source checkpoint")
+    _add_run_flags(tf, _transfer_base())
+    tf.add_argument("--from", dest="init", required=True, help="source checkpoint (.pt)")
+    tf.add_argument("--transfer-mode", default="all-but-output", choices=["all-but-output", "full"])
+    tf.add_argument("--freeze", action="store_true", help="freeze the transferred hidden layers")
+    ev = sub.add_parser("evaluate", help="greedy evaluation of a checkpoint")
+    ev.add_argument("checkpoint", help="checkpoint .pt")
+    ev.add_argument("--cycles", default="NEDC", help="cycle set or comma-separated cycle names")
+    ev.add_argument("--soc0", type=float, default=0.6, help="initial SoC (0–1)")
+    ev.add_argument("--out", default=None, help="also write the results as JSON here")
+    if importlib.util.find_spec("hev_ems_agent.study") is not None:
+        st = sub.add_parser("study", help="the comparative study (hev_ems_agent.study)")
+        try:
+            importlib.import_module(STUDY_MODULE).add_arguments(st)
+        except ModuleNotFoundError:
+            pass
+    return p
+
+
+def _transfer_base() -> TrainerConfig:
+    """Target-domain defaults: NEDC, 300 episodes, the paper's target learning rates."""
+    return configtools.replace(TrainerConfig(), **{f"ddpg.{k}": v for k, v in
+                                                   configtools.to_dict(target_domain_ddpg()).items()},
+                               episodes=300, cycles=("NEDC",))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``hev-ems`` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "train":
+            return _run(args, TrainerConfig())
+        if args.command == "transfer":
+            return _run(args, _transfer_base(), args.init, args.transfer_mode, args.freeze)
+        if args.command == "evaluate":
+            return cmd_evaluate(args)
+        return importlib.import_module(STUDY_MODULE).run(args)
+    except (configtools.ConfigError, ValueError) as exc:
+        print(f"hev-ems: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

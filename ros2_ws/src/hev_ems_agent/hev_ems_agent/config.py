@@ -1,0 +1,164 @@
+"""Typed configuration of the DDPG agent, its exploration and the batched trainer.
+
+Every config is a frozen dataclass with a one-line docstring under each field, so
+``hev_sim.configtools`` derives the CLI flags, the YAML file (``config/ddpg.yaml``) and the ROS
+parameter specs from the one declaration. Defaults are the paper's Table II (Xu et al.) unless
+the docstring says otherwise; deviations are listed in ``docs/algorithm.md``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal, Optional
+
+from hev_sim.configtools import ConfigError
+
+ActionNoiseKind = Literal["none", "gaussian", "ou"]
+ParamNoiseKind = Literal["none", "adaptive", "legacy"]
+TransferMode = Literal["full", "all-but-output"]
+
+
+@dataclass(frozen=True)
+class DDPGConfig:
+    """DDPG hyper-parameters (paper Table II; the source-domain learning rates)."""
+
+    hidden_sizes: tuple = (200, 100, 50)
+    """Hidden layer widths of actor and critic (paper: 200, 100, 50)."""
+    lr_actor: float = field(default=1e-3, metadata={"range": (0.0, 1.0)})
+    """Adam learning rate of the actor (paper: 1e-3 source, 9e-4 target)."""
+    lr_critic: float = field(default=1e-2, metadata={"range": (0.0, 1.0)})
+    """Adam learning rate of the critic (paper: 1e-2 source, 9e-3 target)."""
+    adam_eps: float = field(default=1e-8, metadata={"range": (0.0, 1.0)})
+    """Adam epsilon (PyTorch default)."""
+    gamma: float = field(default=0.9, metadata={"range": (0.0, 1.0)})
+    """Discount factor (paper: 0.9)."""
+    tau: float = field(default=0.01, metadata={"range": (0.0, 1.0)})
+    """Soft target update rate, target ← τ·online + (1−τ)·target (paper: 0.01)."""
+    buffer_size: int = field(default=50_000, metadata={"range": (1, 10**8)})
+    """Replay capacity per agent, transitions (paper: 50 000)."""
+    batch_size: int = field(default=64, metadata={"range": (1, 10**6)})
+    """Minibatch size per update (paper: 64)."""
+    learning_starts: int = field(default=1_000, metadata={"range": (0, 10**8)})
+    """Transitions stored before the first update; the paper's code waits for a full buffer
+    (50 000); 1 000 here, see docs/algorithm.md."""
+    updates_per_step: int = field(default=1, metadata={"range": (0, 1000)})
+    """Gradient updates per environment step (paper: 1)."""
+    actor_layer_norm: Literal["auto", "on", "off"] = "auto"
+    """Parameter-free layer norm after each hidden layer of the actor; auto = on iff the agent
+    uses parameter-space noise (Plappert et al. 2018)."""
+    reward_scale: float = field(default=1.0, metadata={"range": (0.0, 1e6)})
+    """Multiplier applied to rewards in the TD target (1 = paper)."""
+
+    def __post_init__(self) -> None:
+        try:
+            hidden = tuple(int(h) for h in self.hidden_sizes)
+        except (TypeError, ValueError):
+            hidden = ()
+        if not hidden or min(hidden) < 1:
+            raise ConfigError(f"config field 'hidden_sizes': {self.hidden_sizes!r} must be one or "
+                              "more positive layer widths, e.g. 200,100,50")
+        object.__setattr__(self, "hidden_sizes", hidden)
+
+
+def target_domain_ddpg(base: DDPGConfig | None = None) -> DDPGConfig:
+    """The paper's target-domain learning rates (9e-4 actor, 9e-3 critic) on top of ``base``."""
+    from hev_sim import configtools
+    return configtools.replace(base or DDPGConfig(), lr_actor=9e-4, lr_critic=9e-3)
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """Exploration: one action noise and/or one parameter-space noise (a mixture when both)."""
+
+    action: ActionNoiseKind = "gaussian"
+    """Action-space noise: none, gaussian (N(0, σ²)) or ou (Ornstein-Uhlenbeck)."""
+    action_variance: float = field(default=0.05, metadata={"range": (0.0, 10.0)})
+    """Variance σ² of the action noise in normalised action units (paper: Gaussian 0.02–0.06,
+    OU 0.08–0.13); for OU it is the stationary variance, see noise.py."""
+    ou_theta: float = field(default=0.15, metadata={"range": (0.0, 1e3)})
+    """OU mean-reversion rate θ, 1/s (OpenAI baselines default 0.15)."""
+    ou_dt_s: float = field(default=1.0, metadata={"range": (1e-6, 1e3)})
+    """OU integration step, s (the cycle step, 1 s)."""
+    param: ParamNoiseKind = "none"
+    """Parameter-space noise: none, adaptive (Plappert et al. 2018) or legacy (paper's code)."""
+    param_initial_variance: float = field(default=0.03, metadata={"range": (0.0, 10.0)})
+    """Initial variance σ² of the weight perturbation (paper: 0.03, 0.04)."""
+    param_target_std: Optional[float] = None
+    """Target action distance δ (normalised action units); None → sqrt(param_initial_variance),
+    as OpenAI baselines' desired_action_stddev = initial_stddev."""
+    param_adapt_factor: float = field(default=1.01, metadata={"range": (1.0, 10.0)})
+    """σ adaptation factor α: σ·α when distance ≤ δ, else σ/α (Plappert: 1.01)."""
+    param_adapt_every: int = field(default=50, metadata={"range": (1, 10**7)})
+    """Adapt σ every this many updates (Plappert's code: 50)."""
+
+    def __post_init__(self) -> None:
+        if self.param_target_std is not None and not (0.0 < self.param_target_std < 10.0):
+            raise ConfigError(f"config field 'param_target_std': {self.param_target_std!r} must "
+                              "be in (0, 10) or None")
+
+    @property
+    def action_std(self) -> float:
+        """σ of the action noise (sqrt of the configured variance)."""
+        return math.sqrt(self.action_variance)
+
+    @property
+    def param_std(self) -> float:
+        """Initial σ of the parameter perturbation."""
+        return math.sqrt(self.param_initial_variance)
+
+    @property
+    def target_std(self) -> float:
+        """δ, the target action distance of adaptive parameter noise."""
+        return self.param_target_std if self.param_target_std is not None else self.param_std
+
+    @property
+    def uses_param_noise(self) -> bool:
+        """True when the exploration perturbs the actor's weights."""
+        return self.param != "none"
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """One agent of a batched run: its name, seed, exploration and optional initialisation."""
+
+    name: str = "agent"
+    """Agent name; its files go to run_dir/<name>/."""
+    seed: int = field(default=0, metadata={"range": (0, 2**31 - 1)})
+    """Seed of the agent's own RNGs (weights, action noise, parameter noise, replay sampling)."""
+    noise: NoiseConfig = NoiseConfig()
+    """Exploration of this agent."""
+    cycles: tuple = ()
+    """Cycles this agent trains on, episode e uses cycles[e % len]; empty → TrainerConfig.cycles."""
+    init_checkpoint: str = ""
+    """Checkpoint (.pt) to initialise from; empty → random initialisation."""
+    transfer_mode: TransferMode = "all-but-output"
+    """Which layers of init_checkpoint to load: full or all-but-output (the paper's transfer)."""
+    freeze: bool = False
+    """Freeze the transferred hidden layers (no gradient steps on them)."""
+
+
+@dataclass(frozen=True)
+class TrainerConfig:
+    """One training phase (source or target) for a batch of agents."""
+
+    ddpg: DDPGConfig = DDPGConfig()
+    """DDPG hyper-parameters of this phase."""
+    episodes: int = field(default=1000, metadata={"range": (1, 10**7)})
+    """Episodes per agent (paper: 1000 source, 300 target)."""
+    cycles: tuple = ("UDDS",)
+    """Default training cycles of every agent (cycle names, or a set: source, target, all)."""
+    norm_cycles: tuple = ("source",)
+    """Cycles (or sets: source, target, all) whose statistics fix the observation normalisation;
+    ignored for agents that start from a checkpoint, whose normalisation is reused."""
+    soc_init: float = field(default=0.6, metadata={"range": (0.0, 1.0)})
+    """State of charge at the start of each episode."""
+    checkpoint_every: int = field(default=10, metadata={"range": (1, 10**7)})
+    """Episodes per agent between checkpoints (all agents synchronise there)."""
+    keep_checkpoint_every: int = field(default=100, metadata={"range": (1, 10**7)})
+    """Also keep checkpoints/epNNNNNN.{pt,json} every this many episodes (latest is always kept)."""
+    device: str = "cpu"
+    """Torch device: cpu, or cuda when available."""
+    threads: int = field(default=0, metadata={"range": (0, 1024)})
+    """torch.set_num_threads value; 0 leaves the torch default."""
+    progress: bool = True
+    """Show a tqdm progress bar."""

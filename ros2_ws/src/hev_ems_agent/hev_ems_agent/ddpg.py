@@ -1,0 +1,164 @@
+"""DDPG for K stacked agents: networks, a per-agent Adam, and the update step.
+
+The update (:meth:`StackedDDPG.update`) is the textbook DDPG of Lillicrap et al. 2016 as in the
+paper's Table II: critic regression on ``y = r + γ (1 − done) Q'(s', μ'(s'))``, then the actor
+ascends ``Q(s, μ(s))`` through the freshly updated critic, then Polyak-averaged targets.
+Every loss is a *sum over agents of per-agent means*, so agent k's gradient depends on agent k's
+data only; the optimiser is elementwise with a per-agent step count and an update mask, so an
+agent that does not learn this step (buffer still filling, or waiting at a checkpoint barrier)
+is left exactly unchanged. Nothing here knows about environments or ROS.
+"""
+from __future__ import annotations
+
+import torch
+
+from hev_ems_agent.config import DDPGConfig
+from hev_ems_agent.networks import StackedMLP, actor_spec, critic_spec, mlp_forward
+from hev_ems_agent.replay import Batch
+
+ADAM_BETAS = (0.9, 0.999)
+"""Adam (β1, β2), the PyTorch/Kingma & Ba defaults."""
+
+
+class StackedAdam:
+    """Adam over stacked (K, …) parameters with per-agent step counts and update masks."""
+
+    def __init__(self, params: list[torch.Tensor], lr: float, eps: float) -> None:
+        """Args: params: stacked tensors, dim 0 = agent; lr: learning rate; eps: Adam ε."""
+        self.params, self.lr, self.eps = params, lr, eps
+        self.m = [torch.zeros_like(p) for p in params]
+        self.v = [torch.zeros_like(p) for p in params]
+        k = params[0].shape[0]
+        self.t = torch.zeros(k, device=params[0].device)
+        self.trainable = [torch.ones(k, dtype=torch.bool, device=params[0].device) for _ in params]
+
+    @torch.no_grad()
+    def step(self, grads: list[torch.Tensor], learners: torch.Tensor) -> None:
+        """One Adam step for the agents where ``learners`` (K,) is True (and the layer trains)."""
+        b1, b2 = ADAM_BETAS
+        self.t += learners.to(self.t.dtype)
+        t = self.t.clamp(min=1.0)
+        for p, g, m, v, tr in zip(self.params, grads, self.m, self.v, self.trainable):
+            shape = (-1,) + (1,) * (p.dim() - 1)
+            mask = (learners & tr).view(shape)
+            m_new = torch.lerp(m, g, 1.0 - b1)
+            v_new = torch.lerp(v, g * g, 1.0 - b2)
+            bc1 = (1.0 - b1 ** t).view(shape)
+            bc2 = (1.0 - b2 ** t).view(shape)
+            upd = self.lr * (m_new / bc1) / (torch.sqrt(v_new / bc2) + self.eps)
+            m.copy_(torch.where(mask, m_new, m))
+            v.copy_(torch.where(mask, v_new, v))
+            p.sub_(torch.where(mask, upd, torch.zeros_like(upd)))
+
+    def agent_state(self, k: int) -> dict[str, torch.Tensor]:
+        """Agent k's moments and step count."""
+        sd = {"t": self.t[k].detach().cpu().clone()}
+        for i, (m, v) in enumerate(zip(self.m, self.v)):
+            sd[f"m{i}"], sd[f"v{i}"] = m[k].detach().cpu().clone(), v[k].detach().cpu().clone()
+        return sd
+
+    @torch.no_grad()
+    def load_agent_state(self, k: int, sd: dict[str, torch.Tensor]) -> None:
+        """Restore :meth:`agent_state` output into slot k."""
+        self.t[k] = sd["t"].to(self.t.device)
+        for i, (m, v) in enumerate(zip(self.m, self.v)):
+            m[k].copy_(sd[f"m{i}"])
+            v[k].copy_(sd[f"v{i}"])
+
+
+def polyak_update(targets: list[torch.Tensor], sources: list[torch.Tensor],
+                  tau: torch.Tensor) -> None:
+    """target ← target + τ (source − target), τ of shape (K,) (0 leaves an agent unchanged)."""
+    with torch.no_grad():
+        for t, s in zip(targets, sources):
+            t.lerp_(s, tau.view((-1,) + (1,) * (t.dim() - 1)))
+
+
+class StackedDDPG:
+    """Actor, critic, their targets and optimisers for K agents (see module docstring)."""
+
+    def __init__(self, cfg: DDPGConfig, gens: list[torch.Generator], ln_mask: list[bool],
+                 device: str | torch.device = "cpu") -> None:
+        """Args: cfg: hyper-parameters; gens: one init Generator per agent; ln_mask: per-agent
+        actor layer norm; device: torch device."""
+        self.cfg, self.k = cfg, len(gens)
+        self.actor = StackedMLP(actor_spec(cfg.hidden_sizes), self.k, gens).to(device)
+        self.critic = StackedMLP(critic_spec(cfg.hidden_sizes), self.k, gens).to(device)
+        self.actor_t = [p.detach().clone() for p in self.actor.flat_params()]
+        self.critic_t = [p.detach().clone() for p in self.critic.flat_params()]
+        self.ln_mask = torch.tensor(ln_mask, dtype=torch.bool, device=device).view(-1, 1, 1)
+        self.actor_opt = StackedAdam(self.actor.flat_params(), cfg.lr_actor, cfg.adam_eps)
+        self.critic_opt = StackedAdam(self.critic.flat_params(), cfg.lr_critic, cfg.adam_eps)
+        self.device = torch.device(device)
+
+    def act(self, obs: torch.Tensor) -> torch.Tensor:
+        """Greedy action fractions (K, B, 1) in [0, 1] for states (K, B, 3)."""
+        with torch.no_grad():
+            return torch.sigmoid(self.actor(obs, self.ln_mask))
+
+    def update(self, b: Batch, learners: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """One DDPG update of every agent where ``learners`` (K,) bool is True.
+
+        Returns:
+            (critic_loss, actor_loss), each (K,) (computed for all agents, applied to learners).
+        """
+        cfg = self.cfg
+        critic_p, actor_p = self.critic.flat_params(), self.actor.flat_params()
+        # 1. TD target from the target networks: y = r + γ (1 − done) Q'(s', μ'(s')).
+        with torch.no_grad():
+            a_next = torch.sigmoid(mlp_forward(self.actor_t, b.next_obs, self.ln_mask))
+            q_next = mlp_forward(self.critic_t, torch.cat([b.next_obs, a_next], dim=-1))
+            y = cfg.reward_scale * b.reward + cfg.gamma * (1.0 - b.done) * q_next
+        # 2. Critic: minimise the per-agent mean squared TD error.
+        q = self.critic(torch.cat([b.obs, b.action], dim=-1))
+        critic_loss = ((q - y) ** 2).mean(dim=(1, 2))
+        grads = torch.autograd.grad(critic_loss.sum(), critic_p)
+        self.critic_opt.step(list(grads), learners)
+        # 3. Actor: maximise Q(s, μ(s)) through the updated critic (critic weights not stepped).
+        a = torch.sigmoid(self.actor(b.obs, self.ln_mask))
+        actor_loss = -self.critic(torch.cat([b.obs, a], dim=-1)).mean(dim=(1, 2))
+        grads = torch.autograd.grad(actor_loss.sum(), actor_p)
+        self.actor_opt.step(list(grads), learners)
+        # 4. Soft target update, only for agents that learnt.
+        tau = cfg.tau * learners.to(torch.float32)
+        polyak_update(self.actor_t, actor_p, tau)
+        polyak_update(self.critic_t, critic_p, tau)
+        return critic_loss.detach(), actor_loss.detach()
+
+    # -- per-agent state (checkpoints, transfer) -------------------------------------------
+    def agent_weights(self, k: int) -> dict[str, torch.Tensor]:
+        """nn.Linear-convention weights of agent k: actor, critic and both targets."""
+        sd = {**self.actor.agent_state(k, "actor"), **self.critic.agent_state(k, "critic")}
+        for prefix, net, params in (("target_actor", self.actor, self.actor_t),
+                                    ("target_critic", self.critic, self.critic_t)):
+            for name, w, bias in zip(net.spec.layer_names, params[0::2], params[1::2]):
+                sd[f"{prefix}.{name}.weight"] = w[k].t().contiguous().cpu().clone()
+                sd[f"{prefix}.{name}.bias"] = bias[k, 0].cpu().clone()
+        return sd
+
+    @torch.no_grad()
+    def load_agent_weights(self, k: int, sd: dict[str, torch.Tensor],
+                           layers: list[str] | None = None, with_targets: bool = True) -> None:
+        """Load agent k's weights (optionally only ``layers``); targets from ``target_*`` keys or,
+        when ``with_targets`` is False, copied from the freshly loaded online networks."""
+        self.actor.load_agent_state(k, "actor", sd, layers)
+        self.critic.load_agent_state(k, "critic", sd, layers)
+        for prefix, net, params in (("target_actor", self.actor, self.actor_t),
+                                    ("target_critic", self.critic, self.critic_t)):
+            src = net.flat_params()
+            for i, name in enumerate(net.spec.layer_names):
+                w, bias = params[2 * i], params[2 * i + 1]
+                if with_targets:
+                    w[k].copy_(sd[f"{prefix}.{name}.weight"].t())
+                    bias[k, 0].copy_(sd[f"{prefix}.{name}.bias"])
+                else:
+                    w[k].copy_(src[2 * i][k])
+                    bias[k].copy_(src[2 * i + 1][k])
+
+    def freeze_layers(self, k: int, layers: list[str]) -> None:
+        """Stop gradient steps on ``layers`` (actor and critic) of agent k."""
+        for net, opt in ((self.actor, self.actor_opt), (self.critic, self.critic_opt)):
+            for i, name in enumerate(net.spec.layer_names):
+                if name in layers:
+                    opt.trainable[2 * i][k] = False
+                    opt.trainable[2 * i + 1][k] = False

@@ -1,0 +1,163 @@
+"""Stacked multilayer perceptrons: K independent networks evaluated with one batched matmul.
+
+Layer ``l`` of K networks holds ``weight`` of shape (K, in, out) and ``bias`` of shape (K, 1, out);
+a batch ``x`` of shape (K, B, in) goes through ``torch.baddbmm(bias, x, weight)``. Agent k's
+output depends only on agent k's slice, so K agents train independently in one process.
+
+Per-agent checkpoints use the ``torch.nn.Linear`` convention: ``<net>.<layer>.weight`` of shape
+(out, in) and ``<net>.<layer>.bias`` of shape (out,), layers named ``fc1 … fcH`` and ``out``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+LAYER_NORM_EPS = 1e-5
+"""Epsilon of the parameter-free layer normalisation (torch.nn.LayerNorm default)."""
+
+STATE_DIM = 3
+"""Observation size: normalised {SoC, speed, acceleration}."""
+ACTION_DIM = 1
+"""Action size: the engine power fraction of power_max_w."""
+
+
+@dataclass(frozen=True)
+class MLPSpec:
+    """Shape of one network: input size, hidden widths, output size."""
+
+    in_dim: int
+    """Input features."""
+    hidden: tuple
+    """Hidden layer widths."""
+    out_dim: int
+    """Output features."""
+
+    @property
+    def dims(self) -> list[int]:
+        """All layer widths, input to output."""
+        return [self.in_dim, *self.hidden, self.out_dim]
+
+    @property
+    def layer_names(self) -> list[str]:
+        """Names of the linear layers, ``fc1 … fcH, out``."""
+        return [f"fc{i + 1}" for i in range(len(self.hidden))] + ["out"]
+
+    def flops_per_sample(self) -> int:
+        """Multiply-add FLOPs (2 per MAC) of one forward pass for one sample."""
+        d = self.dims
+        return sum(2 * a * b for a, b in zip(d[:-1], d[1:]))
+
+
+def init_layer(k: int, fan_in: int, fan_out: int, gens: list[torch.Generator]) -> tuple:
+    """PyTorch-default (Kaiming-uniform) init of K layers, agent k drawn from ``gens[k]``.
+
+    Returns:
+        (weight (K, in, out), bias (K, 1, out)) float32 CPU tensors.
+    """
+    bound = 1.0 / math.sqrt(fan_in)
+    w = torch.empty(k, fan_in, fan_out)
+    b = torch.empty(k, 1, fan_out)
+    for i, g in enumerate(gens):
+        w[i].uniform_(-bound, bound, generator=g)
+        b[i].uniform_(-bound, bound, generator=g)
+    return w, b
+
+
+def layer_norm(h: torch.Tensor) -> torch.Tensor:
+    """Parameter-free layer normalisation over the last dimension."""
+    mean = h.mean(dim=-1, keepdim=True)
+    var = h.var(dim=-1, unbiased=False, keepdim=True)
+    return (h - mean) * torch.rsqrt(var + LAYER_NORM_EPS)
+
+
+def mlp_forward(params: list[torch.Tensor], x: torch.Tensor,
+                ln_mask: torch.Tensor | None = None) -> torch.Tensor:
+    """Forward K stacked MLPs (ReLU hidden layers, linear output).
+
+    Args:
+        params: [w1, b1, w2, b2, …] with w (K, in, out) and b (K, 1, out).
+        x: (K, B, in) inputs.
+        ln_mask: optional (K, 1, 1) bool; agents where True get layer norm after each hidden
+            layer (before the ReLU), as in Plappert et al. 2018.
+
+    Returns:
+        (K, B, out) pre-activation output.
+    """
+    n_layers = len(params) // 2
+    use_ln = ln_mask is not None and bool(ln_mask.any())
+    h = x
+    for i in range(n_layers):
+        h = torch.baddbmm(params[2 * i + 1], h, params[2 * i])
+        if i < n_layers - 1:
+            if use_ln:
+                h = torch.where(ln_mask, layer_norm(h), h)
+            h = torch.relu(h)
+    return h
+
+
+class StackedMLP(torch.nn.Module):
+    """K independent MLPs with stacked parameters (see module docstring)."""
+
+    def __init__(self, spec: MLPSpec, k: int, gens: list[torch.Generator]) -> None:
+        super().__init__()
+        if len(gens) != k:
+            raise ValueError(f"StackedMLP: got {len(gens)} generators for k={k}; pass one per agent")
+        self.spec, self.k = spec, k
+        self.weights = torch.nn.ParameterList()
+        self.biases = torch.nn.ParameterList()
+        d = spec.dims
+        for fan_in, fan_out in zip(d[:-1], d[1:]):
+            w, b = init_layer(k, fan_in, fan_out, gens)
+            self.weights.append(torch.nn.Parameter(w))
+            self.biases.append(torch.nn.Parameter(b))
+
+    def flat_params(self) -> list[torch.Tensor]:
+        """[w1, b1, w2, b2, …] in forward order."""
+        out: list[torch.Tensor] = []
+        for w, b in zip(self.weights, self.biases):
+            out += [w, b]
+        return out
+
+    def forward(self, x: torch.Tensor, ln_mask: torch.Tensor | None = None) -> torch.Tensor:
+        """(K, B, in) → (K, B, out); see :func:`mlp_forward`."""
+        return mlp_forward(self.flat_params(), x, ln_mask)
+
+    def agent_state(self, idx: int, prefix: str) -> dict[str, torch.Tensor]:
+        """nn.Linear-convention state dict of agent ``idx`` (weights transposed to (out, in))."""
+        sd: dict[str, torch.Tensor] = {}
+        for name, w, b in zip(self.spec.layer_names, self.weights, self.biases):
+            sd[f"{prefix}.{name}.weight"] = w.detach()[idx].t().contiguous().cpu().clone()
+            sd[f"{prefix}.{name}.bias"] = b.detach()[idx, 0].clone().cpu()
+        return sd
+
+    @torch.no_grad()
+    def load_agent_state(self, idx: int, prefix: str, sd: dict[str, torch.Tensor],
+                         layers: list[str] | None = None) -> None:
+        """Copy layers (all by default) of an nn.Linear-convention state dict into agent ``idx``."""
+        for name, w, b in zip(self.spec.layer_names, self.weights, self.biases):
+            if layers is not None and name not in layers:
+                continue
+            w[idx].copy_(sd[f"{prefix}.{name}.weight"].t())
+            b[idx, 0].copy_(sd[f"{prefix}.{name}.bias"])
+
+
+def expected_shapes(spec: MLPSpec, prefix: str) -> dict[str, tuple]:
+    """nn.Linear-convention shapes of every tensor of one network."""
+    shapes: dict[str, tuple] = {}
+    d = spec.dims
+    for name, fan_in, fan_out in zip(spec.layer_names, d[:-1], d[1:]):
+        shapes[f"{prefix}.{name}.weight"] = (fan_out, fan_in)
+        shapes[f"{prefix}.{name}.bias"] = (fan_out,)
+    return shapes
+
+
+def actor_spec(hidden: tuple) -> MLPSpec:
+    """Actor: state (3) → hidden → 1 (a sigmoid maps it to the power fraction)."""
+    return MLPSpec(STATE_DIM, tuple(int(h) for h in hidden), ACTION_DIM)
+
+
+def critic_spec(hidden: tuple) -> MLPSpec:
+    """Critic: concatenated (state, action) (4) → hidden → Q (1)."""
+    return MLPSpec(STATE_DIM + ACTION_DIM, tuple(int(h) for h in hidden), 1)

@@ -1,0 +1,147 @@
+"""OnlineDDPG: one agent (K = 1 of the batched code) driven step by step, for the ROS agent node.
+
+The node owns the loop: it normalises observations with :attr:`OnlineDDPG.obs_norm`, calls
+:meth:`act`, sends the command, and once the simulator reports the applied action and reward
+calls :meth:`observe`, which stores the transition and runs ``updates_per_step`` DDPG updates
+once ``learning_starts`` transitions are stored. ``done=True`` ends the episode (a cycle end,
+which bootstraps; pass ``terminated=True`` only for a true termination): the action noise is
+reset and parameter noise re-perturbed. Exactly the code paths of
+:class:`hev_ems_agent.trainer.BatchedTrainer`, so offline and online agents are one learner.
+"""
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+import torch
+
+from hev_sim import configtools
+from hev_ems_agent.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from hev_ems_agent.config import DDPGConfig, NoiseConfig
+from hev_ems_agent.ddpg import StackedAdam, StackedDDPG
+from hev_ems_agent.noise import make_action_noise
+from hev_ems_agent.param_noise import StackedParamNoise
+from hev_ems_agent.replay import StackedReplay
+from hev_ems_agent.transfer import apply_transfer, check_compatible
+
+DEFAULT_POWER_MAX_W = 56e3
+"""Prius engine maximum power, W (paper Table I) — used only when none is given."""
+
+
+class OnlineDDPG:
+    """A single DDPG agent with a step-by-step API (see module docstring)."""
+
+    def __init__(self, ddpg: DDPGConfig = DDPGConfig(), noise: NoiseConfig = NoiseConfig(),
+                 seed: int = 0, obs_norm: dict | None = None,
+                 power_eng_max_w: float = DEFAULT_POWER_MAX_W, device: str = "cpu") -> None:
+        """Args:
+            ddpg: hyper-parameters; noise: exploration; seed: RNG seed.
+            obs_norm: ``{"mean": [3], "scale": [3]}``; default ``hev_sim``'s source-set norm.
+            power_eng_max_w: action scale, W (recorded in checkpoints).
+            device: torch device.
+        """
+        if obs_norm is None:
+            from hev_ems_agent.trainer import default_norm
+            obs_norm = default_norm(("source",))
+        self.cfg, self.noise_cfg, self.seed = ddpg, noise, seed
+        self.obs_norm, self.power_eng_max_w = obs_norm, float(power_eng_max_w)
+        self.device = torch.device(device)
+        ss = np.random.SeedSequence(seed)
+        self.rng_noise, self.rng_replay, self.rng_param = (np.random.default_rng(s) for s in ss.spawn(3))
+        ln = noise.uses_param_noise if ddpg.actor_layer_norm == "auto" else ddpg.actor_layer_norm == "on"
+        self.net = StackedDDPG(ddpg, [torch.Generator().manual_seed(seed)], [ln], self.device)
+        self.replay = StackedReplay(1, ddpg.buffer_size, self.device)
+        self.noise = make_action_noise(noise, self.rng_noise)
+        self.pnoise = StackedParamNoise([noise], [self.rng_param], self.net.actor.flat_params())
+        self.steps = self.updates = self.episodes = 0
+        self.last_losses = (float("nan"), float("nan"))
+        self._new_episode()
+
+    @property
+    def layer_norm(self) -> bool:
+        """Whether the actor uses layer norm between hidden layers."""
+        return bool(self.net.ln_mask.view(-1)[0])
+
+    def _new_episode(self) -> None:
+        self.noise.reset()
+        self.pnoise.on_episode_start(0, self.net.actor.flat_params())
+
+    def act(self, obs_norm: np.ndarray, explore: bool = True) -> float:
+        """Engine power fraction in [0, 1] for one normalised observation (3,).
+
+        With ``explore`` the parameter-perturbed actor (if any) and the action noise are used.
+        """
+        obs = np.asarray(obs_norm, dtype=np.float32).reshape(1, 1, 3)
+        if not np.all(np.isfinite(obs)):
+            raise ValueError(f"OnlineDDPG.act: obs_norm {obs.ravel()} must be 3 finite numbers")
+        x = torch.as_tensor(obs, device=self.device)
+        if explore:
+            pre = self.pnoise.acting_output(self.net.actor.flat_params(), x, self.net.ln_mask)
+            a = float(torch.sigmoid(pre).item()) + self.noise()
+        else:
+            a = float(self.net.act(x).item())
+        return float(np.clip(a, 0.0, 1.0))
+
+    def observe(self, obs: np.ndarray, action_applied: float, reward: float,
+                next_obs: np.ndarray, done: bool, terminated: bool = False) -> None:
+        """Store one transition (the *applied* action) and run the update schedule."""
+        self.replay.add(np.array([0]), np.asarray(obs, np.float64).reshape(1, 3),
+                        np.array([action_applied], np.float64), np.array([reward], np.float64),
+                        np.asarray(next_obs, np.float64).reshape(1, 3), np.array([float(terminated)]))
+        self.steps += 1
+        learners = np.array([self.replay.size[0] >= max(self.cfg.learning_starts, 1)])
+        if learners[0]:
+            mask = torch.as_tensor(learners, device=self.device)
+            for _ in range(self.cfg.updates_per_step):
+                batch = self.replay.sample(self.cfg.batch_size, [self.rng_replay], learners)
+                closs, aloss = self.net.update(batch, mask)
+                self.pnoise.adapt(self.net.actor.flat_params(), batch.obs, self.net.ln_mask, learners)
+                self.updates += 1
+                self.last_losses = (float(closs[0]), float(aloss[0]))
+        if done:
+            self.episodes += 1
+            self._new_episode()
+
+    def metadata(self) -> dict[str, Any]:
+        """Checkpoint metadata (same keys as the trainer's)."""
+        from hev_sim.reward import RewardConfig
+        return {"architecture": {"hidden_sizes": list(self.cfg.hidden_sizes),
+                                 "actor_layer_norm": self.layer_norm, "state_dim": 3, "action_dim": 1},
+                "obs_norm": self.obs_norm, "power_eng_max_w": self.power_eng_max_w,
+                "reward": configtools.to_dict(RewardConfig()),
+                "noise": configtools.to_dict(self.noise_cfg), "ddpg": configtools.to_dict(self.cfg),
+                "agent": "online", "cycles": [], "seed": self.seed, "episode": self.episodes,
+                "steps": self.steps, "metrics": {}}
+
+    def save(self, path: str | os.PathLike) -> str:
+        """Write ``<path>.pt`` + ``<path>.json`` atomically; returns the .pt path."""
+        return str(save_checkpoint(path, self.net.agent_weights(0), self.metadata()))
+
+    def load(self, path: str | os.PathLike, transfer_mode: str = "full") -> dict[str, Any]:
+        """Load a checkpoint; on any error raise and keep the current weights.
+
+        ``full`` continues the checkpoint (all networks incl. targets, replay kept);
+        ``all-but-output`` is the paper's transfer (hidden layers only, fresh output layers,
+        targets copied, replay cleared). Both adopt the checkpoint's obs_norm and layer-norm
+        flag and restart the Adam moments.
+
+        Raises:
+            CheckpointError: unreadable file, unknown mode or an architecture mismatch.
+        """
+        if transfer_mode not in ("full", "all-but-output"):
+            raise CheckpointError(f"transfer_mode={transfer_mode!r}; use 'full' or 'all-but-output'")
+        weights, meta = load_checkpoint(path)
+        check_compatible(meta, tuple(self.cfg.hidden_sizes), str(path))
+        if transfer_mode == "full":
+            self.net.load_agent_weights(0, weights, with_targets=True)
+        else:
+            apply_transfer(self.net, 0, str(path), "all-but-output", freeze=False)
+            self.replay = StackedReplay(1, self.cfg.buffer_size, self.device)
+        self.net.ln_mask.fill_(bool(meta["architecture"]["actor_layer_norm"]))
+        self.net.actor_opt = StackedAdam(self.net.actor.flat_params(), self.cfg.lr_actor, self.cfg.adam_eps)
+        self.net.critic_opt = StackedAdam(self.net.critic.flat_params(), self.cfg.lr_critic, self.cfg.adam_eps)
+        self.obs_norm = meta["obs_norm"]
+        self.power_eng_max_w = float(meta.get("power_eng_max_w", self.power_eng_max_w))
+        self._new_episode()
+        return meta

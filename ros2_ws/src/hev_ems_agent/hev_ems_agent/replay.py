@@ -1,0 +1,95 @@
+"""K replay buffers in one (K, capacity, width) tensor, each a ring buffer with its own cursor.
+
+A row is ``[obs (3), action_applied (1), reward (1), next_obs (3), done (1)]``: the *applied*
+action (after clipping and the simulator's feasibility projection), and ``done`` = 1 only on a
+true termination (a cycle end is a time limit and bootstraps; see docs/algorithm.md).
+Sampling draws uniform indices from the agent's own ``numpy.random.Generator``.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+OBS_DIM = 3
+"""Observation width."""
+ROW_WIDTH = 2 * OBS_DIM + 3
+"""obs + action + reward + next_obs + done."""
+
+
+class Batch(NamedTuple):
+    """A minibatch of K agents, each tensor (K, B, ·)."""
+
+    obs: torch.Tensor
+    """Normalised states (K, B, 3)."""
+    action: torch.Tensor
+    """Applied action fractions (K, B, 1)."""
+    reward: torch.Tensor
+    """Rewards (K, B, 1)."""
+    next_obs: torch.Tensor
+    """Next normalised states (K, B, 3)."""
+    done: torch.Tensor
+    """1.0 where the episode terminated (K, B, 1)."""
+
+
+class StackedReplay:
+    """K independent ring buffers sharing one tensor."""
+
+    def __init__(self, k: int, capacity: int, device: str | torch.device = "cpu") -> None:
+        """Args: k: agents; capacity: transitions per agent; device: torch device."""
+        if capacity < 1:
+            raise ValueError(f"StackedReplay: capacity={capacity} must be ≥ 1")
+        self.k, self.capacity = k, capacity
+        self.data = torch.zeros(k, capacity, ROW_WIDTH, device=device)
+        self.ptr = np.zeros(k, dtype=np.int64)
+        self.size = np.zeros(k, dtype=np.int64)
+
+    def add(self, agents: np.ndarray, obs: np.ndarray, action: np.ndarray, reward: np.ndarray,
+            next_obs: np.ndarray, done: np.ndarray) -> None:
+        """Append one transition for each agent index in ``agents`` (arrays aligned with it)."""
+        if len(agents) == 0:
+            return
+        rows = np.concatenate([obs.reshape(-1, OBS_DIM), action.reshape(-1, 1),
+                               reward.reshape(-1, 1), next_obs.reshape(-1, OBS_DIM),
+                               done.reshape(-1, 1)], axis=1).astype(np.float32)
+        ks = torch.as_tensor(agents, device=self.data.device)
+        ps = torch.as_tensor(self.ptr[agents], device=self.data.device)
+        self.data[ks, ps] = torch.from_numpy(rows).to(self.data.device)
+        self.ptr[agents] = (self.ptr[agents] + 1) % self.capacity
+        self.size[agents] = np.minimum(self.size[agents] + 1, self.capacity)
+
+    def sample(self, batch_size: int, rngs: list[np.random.Generator], learners: np.ndarray) -> Batch:
+        """Minibatch for every agent; only agents where ``learners`` is True draw from their RNG.
+
+        Non-learning agents get index 0 rows (their update is masked out by the caller).
+        """
+        idx = np.zeros((self.k, batch_size), dtype=np.int64)
+        for k in np.flatnonzero(learners):
+            idx[k] = rngs[k].integers(0, self.size[k], size=batch_size)
+        ar = torch.arange(self.k, device=self.data.device).view(-1, 1)
+        rows = self.data[ar, torch.as_tensor(idx, device=self.data.device)]
+        o = OBS_DIM
+        return Batch(rows[..., :o], rows[..., o:o + 1], rows[..., o + 1:o + 2],
+                     rows[..., o + 2:2 * o + 2], rows[..., 2 * o + 2:2 * o + 3])
+
+    def agent_state(self, k: int) -> dict[str, torch.Tensor]:
+        """Agent k's filled rows in insertion order plus its cursor, for a resume file."""
+        n = int(self.size[k])
+        return {"rows": self.data[k, :n].detach().cpu().clone(),
+                "ptr": torch.tensor(int(self.ptr[k]))}
+
+    def load_agent_state(self, k: int, state: dict[str, torch.Tensor]) -> None:
+        """Restore :meth:`agent_state` output into slot k."""
+        rows = state["rows"]
+        if rows.shape[0] > self.capacity or rows.shape[1:] != (ROW_WIDTH,):
+            raise ValueError(f"replay state for agent {k}: {tuple(rows.shape)} rows do not fit "
+                             f"capacity {self.capacity} × width {ROW_WIDTH}")
+        self.data[k].zero_()
+        self.data[k, :rows.shape[0]] = rows.to(self.data.device)
+        self.size[k] = rows.shape[0]
+        self.ptr[k] = int(state["ptr"])
+
+    def nbytes(self) -> int:
+        """Memory of the storage tensor, bytes."""
+        return self.data.element_size() * self.data.nelement()

@@ -1,0 +1,106 @@
+"""Files of one agent in a run directory, and the exact resume state.
+
+Layout (``run_dir/<agent>/``)::
+
+    config.json                resolved TrainerConfig + AgentSpec of the phase
+    metrics.csv                one row per finished episode (rewritten atomically at checkpoints)
+    checkpoints/latest.{pt,json}, checkpoints/ep000100.{pt,json} (every keep_checkpoint_every)
+    resume/state_ep000010.pt   weights + Adam moments + replay buffer (tensors only)
+    resume/state.json          episode, RNG states, noise states — written last
+
+Resume semantics: checkpoints are taken at episode boundaries only, so a killed run restarts
+from the last ``state.json`` with exactly the weights, optimiser moments, replay content, RNG
+states and noise states it had then; the episodes after it are rerun from that identical state
+(and so give identical results), none is lost or counted twice.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from hev_sim.configtools import atomic_write_text
+from hev_ems_agent.checkpoint import atomic_torch_save
+
+METRIC_FIELDS = ("episode", "cycle", "steps", "return", "mean_reward", "fuel_g", "fuel_l_100km",
+                 "fuel_corr_l_100km", "soc_final", "critic_loss", "actor_loss", "action_mean",
+                 "action_std", "param_sigma", "param_distance")
+"""Columns of metrics.csv, in order."""
+
+
+def agent_dir(run_dir: str | Path, name: str) -> Path:
+    """``run_dir/<name>``."""
+    return Path(run_dir) / name
+
+
+def write_metrics(path: Path, rows: list[dict[str, Any]]) -> None:
+    """Write all rows to ``metrics.csv`` atomically."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(METRIC_FIELDS), extrasaction="ignore")
+    w.writeheader()
+    for r in rows:
+        w.writerow(r)
+    atomic_write_text(path, buf.getvalue())
+
+
+def read_metrics(path: str | Path) -> list[dict[str, Any]]:
+    """Rows of a metrics.csv with numbers parsed (``cycle`` stays text)."""
+    rows = []
+    with open(path, newline="") as fh:
+        for r in csv.DictReader(fh):
+            rows.append({k: (v if k == "cycle" else _num(v)) for k, v in r.items()})
+    return rows
+
+
+def _num(v: str) -> float | int:
+    f = float(v) if v not in ("", None) else float("nan")
+    return int(f) if f.is_integer() and "." not in str(v) and "e" not in str(v) else f
+
+
+def rng_state(rng: np.random.Generator) -> dict:
+    """JSON-able state of a numpy Generator."""
+    return rng.bit_generator.state
+
+
+def set_rng_state(rng: np.random.Generator, state: dict) -> None:
+    """Restore :func:`rng_state` output."""
+    rng.bit_generator.state = state
+
+
+def save_resume(adir: Path, episode: int, tensors: dict[str, torch.Tensor],
+                state: dict[str, Any]) -> None:
+    """Write the resume tensors for ``episode``, then the JSON pointer, then drop older files."""
+    rdir = adir / "resume"
+    name = f"state_ep{episode:06d}.pt"
+    atomic_torch_save(tensors, rdir / name)
+    atomic_write_text(rdir / "state.json", json.dumps({**state, "episode": episode,
+                                                       "tensors": name}, indent=1))
+    for old in rdir.glob("state_ep*.pt"):
+        if old.name != name:
+            old.unlink(missing_ok=True)
+
+
+def load_resume(adir: Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]] | None:
+    """(tensors, state) of the last complete resume point, or None when there is none."""
+    js = adir / "resume" / "state.json"
+    if not js.exists():
+        return None
+    state = json.loads(js.read_text())
+    tensors = torch.load(adir / "resume" / state["tensors"], map_location="cpu", weights_only=True)
+    return tensors, state
+
+
+def prefixed(prefix: str, d: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """Keys of ``d`` prefixed with ``prefix/``."""
+    return {f"{prefix}/{k}": v for k, v in d.items()}
+
+
+def unprefixed(prefix: str, d: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """The entries of ``d`` under ``prefix/``, prefix removed."""
+    p = prefix + "/"
+    return {k[len(p):]: v for k, v in d.items() if k.startswith(p)}

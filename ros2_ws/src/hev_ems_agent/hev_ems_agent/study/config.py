@@ -1,0 +1,210 @@
+"""Typed protocol of the comparative study, and its three profiles (paper, quick, tiny).
+
+:class:`StudyConfig` is one frozen dataclass with a one-line docstring under each field, so
+``hev_sim.configtools`` derives the ``hev-ems study`` flags and the YAML files
+(``config/study_quick.yaml``, ``config/study_paper.yaml``) from this one declaration.
+
+The dataclass defaults ARE the paper profile (Xu et al., Section IV: 1000 source episodes on a
+set of standard cycles, 300 target episodes on NEDC, the noise grid of their Fig. 4). ``quick``
+and ``tiny`` are named overrides of it (:data:`PROFILE_OVERRIDES`); the shipped YAML files are
+checked against them by the tests so they cannot drift.
+
+This module imports neither rclpy nor torch.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, Mapping
+
+from hev_sim import configtools
+from hev_sim.configtools import ConfigError
+
+ProfileName = Literal["quick", "paper", "tiny"]
+
+#: The five initialisations of the target grid (paper Table III rows), TFS = no transfer.
+INITIALISATIONS = ("TFS", "Gaussian_AS", "OU_AS", "Gaussian_PS", "APS")
+#: The five target-domain exploration methods (paper Table III columns / Fig. 5 a-e).
+EXPLORATIONS = ("none", "gaussian_as", "ou_as", "ps", "as_ps")
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """The comparative study's protocol (defaults = the paper profile)."""
+
+    name: str = "paper"
+    """Study name; artefacts go to <runs_dir>/<name>/."""
+    runs_dir: str = "runs"
+    """Folder holding every study's output folder."""
+    source_cycles: tuple = ("UDDS", "FTP75", "HWFET", "US06", "WLTC3b")
+    """Source-domain cycles, one per episode in this (file-system-independent) order."""
+    target_cycle: str = "NEDC"
+    """Target-domain cycle (paper: NEDC)."""
+    source_episodes: int = field(default=1000, metadata={"range": (1, 10**6)})
+    """Episodes per source run (paper: 1000)."""
+    target_episodes: int = field(default=300, metadata={"range": (1, 10**6)})
+    """Episodes per target run (paper: 300)."""
+    target_seeds: int = field(default=3, metadata={"range": (1, 1000)})
+    """Seeds per target cell (the paper reports one run; ≥ 3 gives a confidence interval)."""
+    base_seed: int = field(default=0, metadata={"range": (0, 2**30)})
+    """Seed offset; run i of a phase uses base_seed + a fixed per-run offset."""
+    soc_init: float = field(default=0.6, metadata={"range": (0.0, 1.0)})
+    """Initial state of charge of every episode (paper: 0.6 = SoC_ref)."""
+    gaussian_variances: tuple = (0.02, 0.03, 0.04, 0.05, 0.06)
+    """Gaussian action-noise variances σ² of the source grid (paper Fig. 4a)."""
+    ou_variances: tuple = (0.08, 0.09, 0.10, 0.11, 0.13)
+    """Ornstein-Uhlenbeck action-noise variances σ² of the source grid (paper Fig. 4b)."""
+    param_variances: tuple = (0.03, 0.04)
+    """Parameter-space noise initial variances σ² of the source grid (paper Fig. 4c)."""
+    mix_gaussian_ps: tuple = (0.06, 0.03)
+    """Mixture source run: (Gaussian σ², parameter σ²) (paper: 0.06 & 0.03)."""
+    mix_ou_ps: tuple = (0.09, 0.03)
+    """Mixture source run: (OU σ², parameter σ²) (paper: 0.09 & 0.03)."""
+    target_gaussian_variance: float = field(default=0.04, metadata={"range": (0.0, 10.0)})
+    """Gaussian σ² of the target 'gaussian_as' exploration (paper silent: middle of its grid)."""
+    target_ou_variance: float = field(default=0.10, metadata={"range": (0.0, 10.0)})
+    """OU σ² of the target 'ou_as' exploration (paper silent: middle of its grid)."""
+    target_param_variance: float = field(default=0.03, metadata={"range": (0.0, 10.0)})
+    """Parameter σ² of the target 'ps' and 'as_ps' explorations (paper's mixture value)."""
+    target_mix_gaussian_variance: float = field(default=0.06, metadata={"range": (0.0, 10.0)})
+    """Gaussian σ² of the target 'as_ps' mixture (paper's Gaussian & PS mixture value)."""
+    param_noise_kind: Literal["adaptive", "legacy"] = "adaptive"
+    """Parameter-noise variant: adaptive (Plappert et al. 2018) or legacy (the paper's code)."""
+    selection_window: int = field(default=100, metadata={"range": (2, 10**6)})
+    """Source selection: last W episodes over which stability (reward variance) is measured."""
+    selection_converged_tol: float = field(default=0.05, metadata={"range": (0.0, 10.0)})
+    """A source run is 'converged' when its last-W mean differs from the W before by at most
+    this fraction of its learning range (max−min of the smoothed curve)."""
+    jp_episodes: int = field(default=50, metadata={"range": (1, 10**6)})
+    """Jumpstart JP = mean reward over the first this many target episodes (paper: 50)."""
+    ap_episodes: int = field(default=50, metadata={"range": (1, 10**6)})
+    """Asymptotic performance AP = mean over the last this many target episodes (the
+    convergence interval)."""
+    tt_band: float = field(default=0.05, metadata={"range": (0.0, 10.0)})
+    """Time to threshold: moving average stays within this fraction of |AP| of AP."""
+    tt_window: int = field(default=10, metadata={"range": (1, 10**6)})
+    """Moving-average window (episodes) of the time-to-threshold test."""
+    learning_starts: int = field(default=1000, metadata={"range": (0, 10**8)})
+    """Transitions stored before the first update (DDPGConfig.learning_starts)."""
+    buffer_size: int = field(default=50_000, metadata={"range": (1, 10**8)})
+    """Replay capacity per agent (paper: 50 000)."""
+    checkpoint_every: int = field(default=10, metadata={"range": (1, 10**7)})
+    """Episodes between trainer checkpoints (resume granularity)."""
+    dp_soc_step: float = field(default=0.001, metadata={"range": (1e-5, 0.1)})
+    """DP state-of-charge grid step (issue 3 default 0.001)."""
+    dp_power_step_w: float = field(default=1000.0, metadata={"range": (10.0, 56e3)})
+    """DP engine-power grid step, W (issue 3 default 1 kW)."""
+    extra_cycles: tuple = ()
+    """Generalisation cycles no agent trained on: names (get_cycle) or CSV paths."""
+    write_bags: bool = True
+    """Write MCAP bags of the final NEDC evaluation episodes."""
+    paper_values: str = ""
+    """YAML of the paper's published Table III values (nulls = not available); empty → the
+    file shipped in hev_ems_agent/config/study_paper_table3.yaml when present."""
+    device: str = "cpu"
+    """Torch device of the trainer: cpu, or cuda when available."""
+    threads: int = field(default=2, metadata={"range": (0, 1024)})
+    """torch.set_num_threads for training; 0 leaves the torch default."""
+    progress: bool = True
+    """Show progress bars with ETA."""
+
+    def __post_init__(self) -> None:
+        for name in ("gaussian_variances", "ou_variances", "param_variances", "mix_gaussian_ps",
+                     "mix_ou_ps"):  # CLI/YAML may give text: store floats (frozen → setattr)
+            object.__setattr__(self, name, tuple(_as_float(name, v) for v in getattr(self, name)))
+        for name in ("source_cycles", "extra_cycles"):
+            object.__setattr__(self, name, tuple(str(v).strip() for v in getattr(self, name)))
+        _check_pair("mix_gaussian_ps", self.mix_gaussian_ps)
+        _check_pair("mix_ou_ps", self.mix_ou_ps)
+        for name in ("gaussian_variances", "ou_variances", "param_variances"):
+            values = getattr(self, name)
+            if len(values) == 0:
+                raise ConfigError(f"config field '{name}': give at least one variance")
+            for v in values:
+                if not 0.0 < float(v) < 10.0:
+                    raise ConfigError(f"config field '{name}': variance {v!r} must be in (0, 10)")
+        if len(self.source_cycles) == 0:
+            raise ConfigError("config field 'source_cycles': give at least one cycle name")
+
+
+def _as_float(name: str, value: Any) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"config field '{name}': {value!r} is not a number; give variances "
+                          "as numbers, e.g. 0.02,0.03") from None
+
+
+def _check_pair(name: str, value: tuple) -> None:
+    if len(value) != 2 or not all(0.0 < float(v) < 10.0 for v in value):
+        raise ConfigError(f"config field '{name}': {value!r} must be two variances in (0, 10), "
+                          "(action σ², parameter σ²)")
+
+
+#: Profile → overrides of the paper defaults. quick: the full grid, few episodes, one seed,
+#: sized to finish in ≤ 15 min on 2 shared cores; tiny: the full grid at toy size for the tests.
+PROFILE_OVERRIDES: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "quick": {
+        "name": "quick", "source_episodes": 5, "target_episodes": 4, "target_seeds": 1,
+        "selection_window": 2, "jp_episodes": 2, "ap_episodes": 2, "tt_window": 2,
+        "checkpoint_every": 1, "dp_soc_step": 0.002, "dp_power_step_w": 2000.0,
+    },
+    "tiny": {
+        "name": "tiny", "source_cycles": ("ECE15",), "target_cycle": "ECE15",
+        "source_episodes": 2, "target_episodes": 2, "target_seeds": 2, "selection_window": 2,
+        "jp_episodes": 1, "ap_episodes": 1, "tt_window": 1, "learning_starts": 300,
+        "buffer_size": 2000, "checkpoint_every": 1, "dp_soc_step": 0.01,
+        "dp_power_step_w": 8000.0, "extra_cycles": ("EUDC",), "threads": 0, "progress": False,
+    },
+}
+
+
+def profile(name: str, **changes: Any) -> StudyConfig:
+    """Return the named profile's config, with ``changes`` (dotted or flat keys) applied.
+
+    Raises:
+        ConfigError: for an unknown profile or a bad override (the message names the field).
+    """
+    if name not in PROFILE_OVERRIDES:
+        raise ConfigError(f"unknown study profile {name!r}; choose one of "
+                          f"{sorted(PROFILE_OVERRIDES)}")
+    return configtools.from_dict(StudyConfig, {**PROFILE_OVERRIDES[name], **changes})
+
+
+def package_config_dir() -> Path:
+    """The hev_ems_agent ``config/`` folder (source tree or colcon ``share/``)."""
+    here = Path(__file__).resolve()
+    src = here.parents[2] / "config"
+    if src.is_dir():
+        return src
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        return Path(get_package_share_directory("hev_ems_agent")) / "config"
+    except Exception:  # noqa: BLE001 — no ament index: fall back to the source layout
+        return src
+
+
+def load_study_config(path: str | Path | None, base: StudyConfig,
+                      overrides: Mapping[str, Any] | None = None) -> StudyConfig:
+    """Layer a YAML file (optional) and explicit overrides over ``base``.
+
+    Args:
+        path: YAML file with StudyConfig fields (or None).
+        base: Starting config (usually a profile).
+        overrides: Field → value, applied last (e.g. from CLI flags).
+    """
+    data = configtools.to_dict(base)
+    if path is not None:
+        import yaml
+        try:
+            named = yaml.safe_load(Path(path).read_text()) or {}
+        except FileNotFoundError:
+            raise ConfigError(f"study config {path} does not exist; check the path") from None
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"study config {path} is not valid YAML: {exc}") from None
+        if not isinstance(named, dict):
+            raise ConfigError(f"study config {path} must be a mapping of StudyConfig fields")
+        data.update(named)
+    data.update(dict(overrides or {}))
+    return configtools.from_dict(StudyConfig, data)

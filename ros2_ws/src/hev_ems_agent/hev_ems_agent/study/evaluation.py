@@ -1,0 +1,100 @@
+"""Evaluating the trained policies against the DP optimum, vectorised over policies.
+
+:class:`StackedActorPolicy` runs N checkpoints' actors side by side as one
+:class:`hev_sim.policy.Policy` over N vehicles (row i of every ``PolicyInput`` belongs to actor
+i, with actor i's own observation normalisation from its checkpoint metadata), so one
+:func:`hev_sim.evaluate.evaluate` call with ``soc0`` of shape (N,) evaluates N final policies
+on a cycle at once; each row goes through that checkpoint's
+:class:`hev_ems_agent.actor_policy.ActorPolicy` (normalise, greedy actor, × power_eng_max_w).
+
+DP references come from :func:`hev_sim.baselines.dp.solve_cached` (cached on disk across
+studies) and are replayed through :func:`evaluate`, so DP and the agents share one fuel
+accounting (SoC-corrected L/100 km from ``hev_sim.accounting``).
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+
+
+class StackedActorPolicy:
+    """N DDPG actors (from checkpoints) acting on N vehicles, row i ↔ actor i."""
+
+    def __init__(self, checkpoints: Sequence[str | Path]) -> None:
+        """Args:
+            checkpoints: N checkpoint paths (``.pt``, metadata beside it).
+        """
+        from hev_ems_agent.actor_policy import ActorPolicy
+        if not checkpoints:
+            raise ValueError("StackedActorPolicy needs at least one checkpoint")
+        self.policies = [ActorPolicy.from_checkpoint(p) for p in checkpoints]
+
+    @property
+    def n(self) -> int:
+        """Number of actors."""
+        return len(self.policies)
+
+    def reset(self) -> None:
+        """Actors are stateless."""
+
+    def act(self, inp) -> np.ndarray:
+        """Engine power command, W, shape (N,): actor i on row i (its own normalisation)."""
+        if inp.n != self.n:
+            raise ValueError(f"StackedActorPolicy has {self.n} actors but the input has "
+                             f"{inp.n} vehicles; evaluate with soc0 of shape ({self.n},)")
+        out = np.empty(self.n)
+        for i, p in enumerate(self.policies):
+            obs = p.normalise(inp.soc[i], inp.speed_mps[i], inp.accel_mps2[i])
+            out[i] = float(p.actor_fn(obs)[0]) * p.power_eng_max_w
+        return out
+
+
+def evaluate_checkpoints(checkpoints: Sequence[str | Path], cycle, soc0: float,
+                         vehicle=None) -> list:
+    """Evaluate every checkpoint's final actor on ``cycle`` at once; one EvalResult each."""
+    from hev_sim.evaluate import evaluate
+    policy = StackedActorPolicy(checkpoints)
+    res = evaluate(policy, cycle, vehicle, soc0=np.full(policy.n, float(soc0)), name="ddpg")
+    return list(res)
+
+
+def dp_reference(cycle, soc0: float, soc_step: float, power_step_w: float,
+                 cache_dir: Path, vehicle=None):
+    """(DPSolution, EvalResult of its replay) for ``cycle``, from the on-disk DP cache."""
+    from hev_sim.baselines import dp
+    from hev_sim.evaluate import evaluate
+    config = dp.DPConfig(soc_step=soc_step, power_step_w=power_step_w)
+    sol = dp.solve_cached(cycle, vehicle, soc0=soc0, config=config, cache_dir=cache_dir)
+    return sol, evaluate(sol.policy(), cycle, vehicle, soc0=soc0, name="DP")
+
+
+def pct_of_dp(policy_l_100km: float, dp_l_100km: float) -> float:
+    """DP fuel economy as a percentage of the policy's: 100 · DP L/100 km / policy L/100 km.
+
+    100 % = as good as DP; lower = worse. NaN when either value is not positive and finite.
+    """
+    if not (math.isfinite(policy_l_100km) and math.isfinite(dp_l_100km)) or policy_l_100km <= 0:
+        return math.nan
+    return 100.0 * dp_l_100km / policy_l_100km
+
+
+def fuel_entry(res, dp_res, **keys) -> dict:
+    """One fuel-table entry (see ``tables.fuel_rows``) from an EvalResult and DP's."""
+    dp_l = float(dp_res.fuel_l_per_100km_corrected) if dp_res is not None else math.nan
+    pol = float(res.fuel_l_per_100km_corrected)
+    return {**keys, "cycle": res.cycle, "fuel_l_100km_corr": pol,
+            "fuel_l_100km_raw": float(res.fuel_l_per_100km), "soc_final": float(res.soc_final),
+            "reward_mean": float(res.reward_mean), "pct_of_dp": pct_of_dp(pol, dp_l),
+            "dp_l_100km": dp_l if math.isfinite(dp_l) else None}
+
+
+def resolve_cycle(spec: str):
+    """A cycle from a built-in name (``get_cycle``) or a CSV path (``load_cycle_csv``)."""
+    from hev_sim.cycles import get_cycle, load_cycle_csv
+    if spec.lower().endswith(".csv") or Path(spec).is_file():
+        return load_cycle_csv(spec)
+    return get_cycle(spec)

@@ -1,0 +1,156 @@
+"""From trained runs to artefacts: fuel evaluations, tables, figures, bags and REPORT.md.
+
+Evaluation is deterministic (the final actors act greedily) and vectorised over policies, so it
+is recomputed on every invocation instead of cached; DP solutions are cached on disk
+(``<runs_dir>/dp_cache``). Which policies are evaluated where:
+
+* target table — every target run's final policy on the target cycle (all seeds);
+* source table — every source run's final policy on each source cycle;
+* generalisation table — every target run's final policy on each ``extra_cycles`` entry.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from hev_sim.configtools import atomic_write_text
+
+from . import evaluation, figures, phases, tables
+from .conclusions import conclusions
+from .config import StudyConfig
+from .grid import EXPLORATION_LABELS
+from .report import ReportInputs, write_report
+
+
+def _progress(items, desc: str, enabled: bool):
+    from tqdm.auto import tqdm
+    return tqdm(items, desc=desc, disable=not enabled, unit="cycle")
+
+
+def _cell_keys(run) -> dict:
+    return {"run": run.name, "exploration": run.exploration, "init": run.init,
+            "target exploration": EXPLORATION_LABELS[run.exploration], "initialisation": run.init}
+
+
+def evaluate_all(cfg: StudyConfig, paths, facts: dict, log=print) -> dict:
+    """Run every fuel evaluation; returns {"target", "source", "general": entries, "traj": …}."""
+    cycles = {c: evaluation.resolve_cycle(c) for c in
+              (cfg.target_cycle, *cfg.source_cycles, *cfg.extra_cycles)}
+    dp = {}
+    for name in _progress(list(cycles), "DP optimum", cfg.progress):
+        dp[name] = evaluation.dp_reference(cycles[name], cfg.soc_init, cfg.dp_soc_step,
+                                           cfg.dp_power_step_w, paths.dp_cache)
+    tgt = facts["tgt_runs"]
+    tgt_ckpts = [phases.final_checkpoint(paths.target, r.name) for r in tgt]
+    target_res = evaluation.evaluate_checkpoints(tgt_ckpts, cycles[cfg.target_cycle], cfg.soc_init)
+    out = {"target": [evaluation.fuel_entry(res, dp[cfg.target_cycle][1], **_cell_keys(r))
+                      for r, res in zip(tgt, target_res)]}
+    src = facts["src_runs"]
+    src_ckpts = [phases.final_checkpoint(paths.source, r.name) for r in src]
+    out["source"] = []
+    for name in _progress(list(cfg.source_cycles), "source policies", cfg.progress):
+        for r, res in zip(src, evaluation.evaluate_checkpoints(src_ckpts, cycles[name], cfg.soc_init)):
+            out["source"].append(evaluation.fuel_entry(res, dp[name][1], run=r.name,
+                                                       family=r.family, **{"source run": r.name}))
+    out["general"] = []
+    for name in _progress(list(cfg.extra_cycles), "generalisation", cfg.progress):
+        for r, res in zip(tgt, evaluation.evaluate_checkpoints(tgt_ckpts, cycles[name], cfg.soc_init)):
+            out["general"].append(evaluation.fuel_entry(res, dp[name][1], **_cell_keys(r)))
+    out["target_results"] = target_res
+    out["dp"] = dp
+    out["target_cycle"] = cycles[cfg.target_cycle]
+    saved = {k: out[k] for k in ("target", "source", "general")}
+    atomic_write_text(paths.root / "eval" / "evaluations.json", json.dumps(saved, indent=1))
+    return out
+
+
+def write_tables(cfg: StudyConfig, paths, facts: dict, ev: dict, paper_file: Path) -> tuple:
+    """Write every table; returns ({title: md path}, paper values available?)."""
+    paper = tables.load_paper_values(paper_file)
+    available = any(v is not None for m in paper.values() for v in m.values())
+    out = {}
+    rows, md = tables.table3(facts["cells"], paper)
+    note = (f"Mean ± 95 % CI over {cfg.target_seeds} seed(s) (Student t); one seed shows the "
+            "value alone. 'n/r' = runs that never reached the TT threshold. 'paper' = the "
+            "published value from the optional paper-values file (n/a = not available).")
+    out["Table III"] = tables.write_table(paths.tables, "table3", rows, md,
+                                          "Table III — transfer metrics per cell", note)
+    rows, md = tables.fuel_rows(ev["target"], ["target exploration", "initialisation", "cycle"])
+    out["Fuel, target"] = tables.write_table(
+        paths.tables, "fuel_target", rows, md, f"Fuel on {cfg.target_cycle}: final target policies",
+        "SoC-corrected L/100 km, final SoC and DP fuel economy as % of the policy's "
+        "(100 · DP / policy; 100 % = optimal), mean ± 95 % CI over seeds.")
+    rows, md = tables.fuel_rows(ev["source"], ["source run", "cycle"])
+    out["Fuel, source"] = tables.write_table(paths.tables, "fuel_source", rows, md,
+                                             "Fuel of the final source policies on each source cycle")
+    if ev["general"]:
+        rows, md = tables.fuel_rows(ev["general"], ["target exploration", "initialisation", "cycle"])
+        out["Generalisation"] = tables.write_table(
+            paths.tables, "generalisation", rows, md,
+            "Generalisation: final target policies on cycles no agent trained on")
+    return out, available
+
+
+def _best_runs(cfg: StudyConfig, ev: dict) -> dict:
+    """Label → index into target_results: per initialisation, its best-fuel seed-0 run."""
+    picks = {}
+    for i, e in enumerate(ev["target"]):
+        if not e["run"].endswith("__s0"):
+            continue
+        best = picks.get(e["init"])
+        if best is None or e["fuel_l_100km_corr"] < ev["target"][best]["fuel_l_100km_corr"]:
+            picks[e["init"]] = i
+    return {f"{ev['target'][i]['init']} ({EXPLORATION_LABELS[ev['target'][i]['exploration']]})": i
+            for i in picks.values()}
+
+
+def write_figures(cfg: StudyConfig, paths, facts: dict, ev: dict) -> dict:
+    """Write every figure; returns {caption: png path}."""
+    sel = {k: c.name for k, c in facts["choices"].items()}
+    out = {"Source learning curves per noise family (cf. paper Fig. 4 a–e)":
+           figures.source_curves(paths.figures / "source_curves.png", facts["src_runs"],
+                                 facts["src_curves"], sel)}
+    per_cell: dict = {}
+    for r in facts["tgt_runs"]:
+        per_cell.setdefault(r.cell, []).append(facts["tgt_curves"][r.name])
+    out["Target learning curves per exploration, five initialisations (cf. paper Fig. 5 a–e)"] = \
+        figures.target_curves(paths.figures / "target_curves.png", per_cell, cfg.target_cycle)
+    dp_sol, dp_res = ev["dp"][cfg.target_cycle]
+    series = {"DP optimum": {"soc": dp_res.trajectory.soc,
+                             "power_eng_w": dp_res.trajectory.power_eng_w}}
+    for label, i in _best_runs(cfg, ev).items():
+        tr = ev["target_results"][i].trajectory
+        series[label] = {"soc": tr.soc, "power_eng_w": tr.power_eng_w}
+    cyc = ev["target_cycle"]
+    out[f"SoC and engine power on {cfg.target_cycle}: DP vs the best run of each initialisation"] = \
+        figures.trajectories(paths.figures / "target_trajectories.png", cfg.target_cycle,
+                             cyc.time_s, cyc.speed_mps, series)
+    ap = {k: float(v["AP"].mean()) for k, v in facts["cells"].items()}
+    pct: dict = {}
+    for e in ev["target"]:
+        pct.setdefault((e["exploration"], e["init"]), []).append(e["pct_of_dp"])
+    pct_mean = {k: sum(v) / len(v) for k, v in pct.items()}
+    out["AP and % of DP fuel economy per cell"] = figures.cell_heatmaps(
+        paths.figures / "cell_heatmaps.png",
+        {"AP (mean reward/step, mean over seeds)": ap,
+         f"% of DP fuel economy on {cfg.target_cycle}": pct_mean})
+    return out, pct
+
+
+def write_outputs(cfg: StudyConfig, paths, facts: dict, paper_file: Path, log=print) -> Path:
+    """Evaluate, then write tables, figures, bags and REPORT.md; returns the report path."""
+    ev = evaluate_all(cfg, paths, facts, log)
+    table_files, available = write_tables(cfg, paths, facts, ev, paper_file)
+    figure_files, pct = write_figures(cfg, paths, facts, ev)
+    bag_dirs = []
+    if cfg.write_bags:
+        from .bags import write_eval_bags
+        bag_dirs = write_eval_bags(cfg, paths, facts, ev, log)
+    inp = ReportInputs(cfg=cfg, out_dir=paths.root, timings=facts["timings"],
+                       projection=facts.get("projection"), selection=facts["choices"],
+                       tables=table_files, figures=figure_files,
+                       conclusions=conclusions(facts["cells"], pct, cfg.target_seeds),
+                       bags=bag_dirs, paper_values_available=available)
+    path = write_report(inp)
+    log(f"[study] report: {path}")
+    return path

@@ -1,0 +1,123 @@
+"""Running one training phase through the batched trainer, resumably, with timing.
+
+A phase = one :class:`hev_ems_agent.trainer.BatchedTrainer` run over every agent of the phase
+at once. Files under ``<study>/<phase>/``:
+
+* ``phase.json`` — fingerprint of the phase (TrainerConfig + every AgentSpec), written before
+  training starts. A rerun with a different protocol in the same folder is refused (the trainer
+  would otherwise resume agents under a config they were not started with).
+* ``timing.json`` — cumulative wall time and agent-steps over every invocation that trained.
+* ``DONE.json`` — written atomically once every agent finished; a rerun then skips the phase.
+  Until then a rerun resumes through the trainer's own exact resume (``hev_ems_agent.runio``):
+  finished episodes are never redone.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from pathlib import Path
+from typing import Sequence
+
+from hev_sim import configtools
+from hev_sim.configtools import ConfigError, atomic_write_text
+
+
+def fingerprint(trainer_cfg, specs: Sequence) -> str:
+    """Hex digest of a phase's TrainerConfig and AgentSpecs (progress/threads excluded)."""
+    tdict = configtools.to_dict(trainer_cfg)
+    for volatile in ("progress", "threads", "device"):
+        tdict.pop(volatile, None)
+    payload = json.dumps({"trainer": tdict, "agents": [configtools.to_dict(s) for s in specs]},
+                         sort_keys=True)
+    return hashlib.sha256(payload.encode()).hexdigest()[:20]
+
+
+def _read_json(path: Path) -> dict | None:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def episode_steps(run_dir: Path, name: str) -> list[int]:
+    """Steps of each finished episode of agent ``name`` (from its metrics.csv; [] if none)."""
+    from hev_ems_agent import runio
+    path = runio.agent_dir(run_dir, name) / "metrics.csv"
+    if not path.exists():
+        return []
+    return [int(r["steps"]) for r in runio.read_metrics(path)]
+
+
+def _agent_steps(run_dir: Path, names: Sequence[str]) -> dict[str, int]:
+    return {n: len(episode_steps(run_dir, n)) for n in names}
+
+
+def run_phase(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, log=print) -> dict:
+    """Train every agent of a phase (or skip it when its DONE marker matches).
+
+    Returns:
+        The phase timing {wall_s, agent_steps, agent_steps_per_s, agents, skipped}.
+
+    Raises:
+        ConfigError: when ``run_dir`` holds the same phase started with another protocol.
+    """
+    from hev_ems_agent.trainer import BatchedTrainer
+    run_dir = Path(run_dir)
+    fp = fingerprint(trainer_cfg, specs)
+    done = _read_json(run_dir / "DONE.json")
+    if done is not None and done.get("fingerprint") == fp:
+        log(f"[{phase}] already done ({len(specs)} agents) — skipped")
+        return {**done["timing"], "skipped": True}
+    started = _read_json(run_dir / "phase.json")
+    if started is not None and started.get("fingerprint") != fp:
+        raise ConfigError(f"{run_dir} holds a {phase} phase started with a different protocol "
+                          f"(fingerprint {started.get('fingerprint')} ≠ {fp}); use another "
+                          "--name or remove that folder")
+    atomic_write_text(run_dir / "phase.json", json.dumps({"fingerprint": fp, "phase": phase,
+                                                          "agents": [s.name for s in specs]}))
+    names = [s.name for s in specs]
+    before = {n: len(episode_steps(run_dir, n)) for n in names}
+    log(f"[{phase}] training {len(specs)} agents × {trainer_cfg.episodes} episodes in one batch"
+        + (f" (resuming at {sum(before.values())} finished episodes)" if any(before.values()) else ""))
+    t0 = time.perf_counter()
+    BatchedTrainer(trainer_cfg, list(specs), run_dir).train()
+    wall = time.perf_counter() - t0
+    new_steps = sum(sum(episode_steps(run_dir, n)[before[n]:]) for n in names)
+    timing = _accumulate(run_dir / "timing.json", wall, new_steps, len(specs))
+    atomic_write_text(run_dir / "DONE.json", json.dumps({"fingerprint": fp, "timing": timing},
+                                                        indent=1))
+    log(f"[{phase}] done: {new_steps} agent-steps in {wall:.1f} s this run "
+        f"({new_steps / max(wall, 1e-9):.0f} agent-steps/s)")
+    return {**timing, "skipped": False}
+
+
+def _accumulate(path: Path, wall_s: float, agent_steps: int, agents: int) -> dict:
+    prev = _read_json(path) or {"wall_s": 0.0, "agent_steps": 0}
+    wall = float(prev["wall_s"]) + wall_s
+    steps = int(prev["agent_steps"]) + agent_steps
+    timing = {"wall_s": wall, "agent_steps": steps, "agents": agents,
+              "agent_steps_per_s": steps / wall if wall > 0 else float("nan")}
+    atomic_write_text(path, json.dumps(timing, indent=1))
+    return timing
+
+
+def final_checkpoint(run_dir: Path, name: str) -> Path:
+    """The last checkpoint (``checkpoints/latest.pt``) of agent ``name`` in a finished phase.
+
+    Raises:
+        FileNotFoundError: naming the agent when the checkpoint is missing.
+    """
+    from hev_ems_agent import runio
+    path = runio.agent_dir(run_dir, name) / "checkpoints" / "latest.pt"
+    if not path.exists():
+        raise FileNotFoundError(f"agent {name!r} has no final checkpoint at {path}; rerun the "
+                                "study to finish its phase")
+    return path
+
+
+def learning_curve(run_dir: Path, name: str, column: str = "mean_reward") -> list[float]:
+    """Per-episode ``column`` of agent ``name`` (default: mean reward per step)."""
+    from hev_ems_agent import runio
+    rows = runio.read_metrics(runio.agent_dir(run_dir, name) / "metrics.csv")
+    return [float(r[column]) for r in rows]

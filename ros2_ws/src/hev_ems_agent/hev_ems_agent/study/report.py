@@ -1,0 +1,162 @@
+"""REPORT.md: the protocol, the tables, the figures, the conclusions and the deviations.
+
+The report embeds the markdown tables written by ``tables.py`` (read back from disk, so the
+report and the CSV/MD files cannot disagree), links the PNG figures and the MCAP bags, and
+lists the conclusions computed by ``conclusions.py``. Deviations from the paper are derived
+from the config: every field that differs from the paper profile is listed with both values,
+followed by the fixed methodological deviations (documented in docs/study.md).
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping, Sequence
+
+from hev_sim import configtools
+from hev_sim.configtools import atomic_write_text
+
+from .config import StudyConfig, profile
+from .selection import Choice
+
+#: Deviations that hold for every profile (see docs/study.md for the reasons).
+FIXED_DEVIATIONS = (
+    "Source selection uses a stated stability criterion (lowest reward variance over the last "
+    "W episodes among converged runs, see selection.py); the paper says only 'most stable'.",
+    "Every target cell runs over several seeds with common random numbers and a 95 % Student-t "
+    "interval; the paper reports one run per cell.",
+    "JP / AP / TT follow the exact definitions of hev_ems_agent.metrics (first-N mean, last-N "
+    "mean, moving average within a band of AP); the paper's convergence interval is not "
+    "defined in its text.",
+    "Fuel economy is reported SoC-corrected (hev_sim.accounting) and as a percentage of the DP "
+    "optimum (100 · DP L/100 km / policy L/100 km); the paper reports no DP yardstick.",
+    "The target explorations' noise levels are not given in the paper: the StudyConfig target_* "
+    "fields fix them (middle of the source grid; the paper's mixture values).",
+)
+
+
+@dataclass
+class ReportInputs:
+    """Everything REPORT.md shows."""
+
+    cfg: StudyConfig
+    """The resolved study config."""
+    out_dir: Path
+    """The study folder (links are relative to it)."""
+    timings: Mapping[str, Mapping[str, float]]
+    """Phase → {wall_s, agent_steps, agent_steps_per_s}."""
+    projection: Mapping[str, float] | None
+    """Projected paper-profile time: {agent_steps, hours, hours_per_seed}."""
+    selection: Mapping[str, Choice]
+    """Initialisation → selected source run."""
+    tables: Mapping[str, Path]
+    """Title → markdown table file."""
+    figures: Mapping[str, Path]
+    """Caption → PNG file."""
+    conclusions: Sequence[str]
+    """Markdown bullet lines."""
+    bags: Sequence[Path] = field(default_factory=list)
+    """MCAP bag folders of the final target-cycle evaluations."""
+    paper_values_available: bool = False
+    """Whether any published Table III value was given."""
+
+
+def config_deviations(cfg: StudyConfig) -> list[str]:
+    """Fields of ``cfg`` that differ from the paper profile, as 'field: ours (paper: x)'."""
+    ours, paper = configtools.to_dict(cfg), configtools.to_dict(profile("paper"))
+    skip = {"name", "runs_dir", "progress", "threads", "device", "paper_values", "write_bags"}
+    return [f"`{k}`: {ours[k]!r} (paper profile: {paper[k]!r})" for k in ours
+            if k not in skip and ours[k] != paper[k]]
+
+
+def _rel(path: Path, base: Path) -> str:
+    return Path(os.path.relpath(path, base)).as_posix()
+
+
+def _protocol(cfg: StudyConfig) -> list[str]:
+    return [
+        "## Protocol", "",
+        f"- Source domain: {', '.join(cfg.source_cycles)} (one per episode, in this order), "
+        f"{cfg.source_episodes} episodes per run; initial SoC {cfg.soc_init}.",
+        f"- Source noise grid: Gaussian σ² {list(cfg.gaussian_variances)}, OU σ² "
+        f"{list(cfg.ou_variances)}, parameter noise ({cfg.param_noise_kind}) σ² "
+        f"{list(cfg.param_variances)}, mixtures Gaussian & PS {list(cfg.mix_gaussian_ps)}, "
+        f"OU & PS {list(cfg.mix_ou_ps)}, and no noise.",
+        f"- Target domain: {cfg.target_cycle}, {cfg.target_episodes} episodes, 5 explorations × "
+        f"5 initialisations × {cfg.target_seeds} seed(s); transfer of all but the output layers.",
+        f"- Metrics: JP = mean reward/step over the first {cfg.jp_episodes} target episodes; "
+        f"AP = mean over the last {cfg.ap_episodes}; TT = first episode after which the "
+        f"{cfg.tt_window}-episode moving average stays within ±{cfg.tt_band:.0%} of |AP|.",
+        f"- Source selection: window W = {cfg.selection_window}, convergence tolerance "
+        f"{cfg.selection_converged_tol} of the learning range (see docs/study.md).", ""]
+
+
+def _timing_lines(inp: ReportInputs) -> list[str]:
+    lines = ["## Time and throughput", "", "| phase | wall time (s) | agent-steps | agent-steps/s |",
+             "|---|---|---|---|"]
+    for phase, t in inp.timings.items():
+        lines.append(f"| {phase} | {t.get('wall_s', float('nan')):.1f} | "
+                     f"{int(t.get('agent_steps', 0))} | {t.get('agent_steps_per_s', float('nan')):.0f} |")
+    if inp.projection:
+        p = inp.projection
+        lines += ["", f"Projected paper profile at the measured throughput: "
+                      f"{int(p['agent_steps'])} agent-steps ≈ {p['hours']:.1f} h in all "
+                      f"({p['hours_per_seed']:.1f} h per target seed, source phase included); "
+                      "measured on a shared machine."]
+    return lines + [""]
+
+
+def _selection_lines(selection: Mapping[str, Choice]) -> list[str]:
+    lines = ["## Source selection", "", "| initialisation | selected run | converged | "
+             "last-W mean | last-W variance |", "|---|---|---|---|---|"]
+    for init, ch in selection.items():
+        cand = next((c for c in ch.candidates if c["name"] == ch.name), {})
+        lines.append(f"| {init} | {ch.name} | {'yes' if ch.converged else 'NO (flagged)'} | "
+                     f"{cand.get('last_mean', float('nan')):.4g} | "
+                     f"{cand.get('last_var', float('nan')):.3g} |")
+    return lines + [""]
+
+
+def _scale_caveat(cfg: StudyConfig) -> list[str]:
+    paper = profile("paper")
+    if cfg.source_episodes >= paper.source_episodes and cfg.target_episodes >= paper.target_episodes:
+        return []
+    return [f"> **Scale caveat.** This profile trains {cfg.source_episodes} source and "
+            f"{cfg.target_episodes} target episodes per run (paper: {paper.source_episodes} and "
+            f"{paper.target_episodes}); the agents are far from converged, so the statements "
+            "below describe this run's numbers, not the paper's question. Run "
+            "`hev-ems study --profile paper` for that.", ""]
+
+
+def write_report(inp: ReportInputs) -> Path:
+    """Write ``<out_dir>/REPORT.md`` atomically and return its path."""
+    cfg, out = inp.cfg, inp.out_dir
+    now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    lines = [f"# Comparative study of transferable DDPG EMS — profile `{cfg.name}`", "",
+             f"Generated {now} by `hev-ems study`. Reimplements Xu et al., *A Comparative Study "
+             "of Deep Reinforcement Learning-based Transferable Energy Management Strategies "
+             "for HEVs*, with a DP yardstick, seeds and confidence intervals.", ""]
+    lines += _protocol(cfg) + _timing_lines(inp) + _selection_lines(inp.selection)
+    lines += ["## Tables", ""]
+    if not inp.paper_values_available:
+        lines += ["The paper's published Table III values are not available offline: the "
+                  "'paper' columns show n/a. Fill `config/study_paper_table3.yaml` (or pass "
+                  "`--paper-values FILE`) to show them.", ""]
+    for title, path in inp.tables.items():
+        lines += [Path(path).read_text().strip(), "", f"([CSV]({_rel(Path(path).with_suffix('.csv'), out)}))", ""]
+    lines += ["## Figures", ""]
+    for caption, path in inp.figures.items():
+        lines += [f"**{caption}**", "", f"![{caption}]({_rel(Path(path), out)})", ""]
+    lines += ["## Conclusions (computed from the data above)", ""] + _scale_caveat(cfg)
+    lines += list(inp.conclusions) + [""]
+    lines += ["## Deviations from the paper", ""]
+    lines += [f"- {d}" for d in config_deviations(cfg)] + [f"- {d}" for d in FIXED_DEVIATIONS]
+    lines += [""]
+    if inp.bags:
+        lines += ["## Bags", "", "MCAP bags (rosbag2 layout, the ROS graph's topics and types) of "
+                  f"the final {cfg.target_cycle} evaluation episodes:", ""]
+        lines += [f"- `{_rel(Path(b), out)}`" for b in inp.bags] + [""]
+    path = out / "REPORT.md"
+    atomic_write_text(path, "\n".join(lines))
+    return path

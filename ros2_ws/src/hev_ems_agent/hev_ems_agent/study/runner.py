@@ -1,0 +1,182 @@
+"""The study pipeline, end to end and resumable: ``run_study(cfg)`` → ``<study>/REPORT.md``.
+
+Layout of ``<runs_dir>/<name>/``::
+
+    config.yaml / config.json   the resolved StudyConfig
+    source/   target/           one BatchedTrainer run each (phase.json, timing.json, DONE.json,
+                                <agent>/metrics.csv, <agent>/checkpoints/latest.pt, resume/)
+    selection.json              the selected source run per initialisation, with the figures
+    eval/evaluations.json       every fuel evaluation entry (target, source, generalisation)
+    tables/*.csv|md  figures/*.png  bags/<run>/  REPORT.md
+
+Killing it and rerunning continues: a finished phase is skipped (its DONE marker matches), an
+unfinished one resumes exactly through the trainer; evaluation, tables, figures and the report
+are cheap and deterministic and are simply recomputed.
+"""
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hev_sim import configtools
+from hev_sim.configtools import atomic_write_text
+
+from . import grid, phases, selection
+from .config import INITIALISATIONS, StudyConfig, package_config_dir, profile
+
+
+@dataclass(frozen=True)
+class StudyPaths:
+    """Folders of one study."""
+
+    root: Path
+    """<runs_dir>/<name>."""
+
+    @property
+    def source(self) -> Path:
+        """Source-phase run folder."""
+        return self.root / "source"
+
+    @property
+    def target(self) -> Path:
+        """Target-phase run folder."""
+        return self.root / "target"
+
+    @property
+    def tables(self) -> Path:
+        """Tables folder."""
+        return self.root / "tables"
+
+    @property
+    def figures(self) -> Path:
+        """Figures folder."""
+        return self.root / "figures"
+
+    @property
+    def bags(self) -> Path:
+        """MCAP bags folder."""
+        return self.root / "bags"
+
+    @property
+    def dp_cache(self) -> Path:
+        """DP cache shared by every study under the same runs_dir."""
+        return self.root.parent / "dp_cache"
+
+
+def trainer_configs(cfg: StudyConfig):
+    """(source TrainerConfig, target TrainerConfig) of the study."""
+    from hev_ems_agent.config import DDPGConfig, TrainerConfig, target_domain_ddpg
+    ddpg = DDPGConfig(learning_starts=cfg.learning_starts, buffer_size=cfg.buffer_size)
+    common = dict(norm_cycles=tuple(cfg.source_cycles), soc_init=cfg.soc_init,
+                  checkpoint_every=cfg.checkpoint_every, device=cfg.device, threads=cfg.threads,
+                  progress=cfg.progress)
+    src = TrainerConfig(ddpg=ddpg, episodes=cfg.source_episodes,
+                        cycles=tuple(cfg.source_cycles), **common)
+    tgt = TrainerConfig(ddpg=target_domain_ddpg(ddpg), episodes=cfg.target_episodes,
+                        cycles=(cfg.target_cycle,), **common)
+    return src, tgt
+
+
+def _write_config(cfg: StudyConfig, paths: StudyPaths) -> None:
+    paths.root.mkdir(parents=True, exist_ok=True)
+    configtools.save_yaml(cfg, paths.root / "config.yaml")
+    atomic_write_text(paths.root / "config.json", configtools.dumps_json(cfg))
+
+
+def run_training(cfg: StudyConfig, paths: StudyPaths, log=print) -> dict:
+    """Source phase → selection → target phase. Returns the training facts for the outputs."""
+    src_cfg, tgt_cfg = trainer_configs(cfg)
+    src_runs = grid.source_runs(cfg)
+    t_src = phases.run_phase("source", src_cfg, [r.spec() for r in src_runs], paths.source, log)
+    src_curves = {r.name: phases.learning_curve(paths.source, r.name) for r in src_runs}
+    choices = selection.select_sources(src_runs, src_curves, cfg.selection_window,
+                                       cfg.selection_converged_tol)
+    atomic_write_text(paths.root / "selection.json",
+                      json.dumps(selection.choices_to_json(choices), indent=1))
+    for init, ch in choices.items():
+        log(f"[selection] {init}: {ch.name}" + ("" if ch.converged else " (not converged)"))
+    ckpts = {init: str(phases.final_checkpoint(paths.source, ch.name).resolve())
+             for init, ch in choices.items()}
+    tgt_runs = grid.target_runs(cfg)
+    t_tgt = phases.run_phase("target", tgt_cfg, [r.spec(ckpts) for r in tgt_runs],
+                             paths.target, log)
+    tgt_curves = {r.name: phases.learning_curve(paths.target, r.name) for r in tgt_runs}
+    return {"src_runs": src_runs, "src_curves": src_curves, "choices": choices,
+            "tgt_runs": tgt_runs, "tgt_curves": tgt_curves,
+            "timings": {"source": t_src, "target": t_tgt}}
+
+
+def cell_metrics(cfg: StudyConfig, tgt_runs, tgt_curves) -> dict:
+    """(exploration, init) → {"JP", "AP", "TT", "AUC": per-seed arrays} from the target curves.
+
+    AUC is Taylor & Stone's area ratio of a run against the TFS run of the same exploration and
+    seed index (NaN for TFS itself, or when the baseline has no area above the common floor).
+    """
+    from hev_sim.configtools import ConfigError
+    from .transfer_metrics import transfer_metrics
+    tfs = {(r.exploration, r.seed_index): tgt_curves[r.name] for r in tgt_runs if r.init == "TFS"}
+    cells: dict = {}
+    for r in tgt_runs:
+        base = tfs.get((r.exploration, r.seed_index)) if r.init != "TFS" else None
+        try:
+            m = transfer_metrics(tgt_curves[r.name], cfg, baseline=base)
+        except ConfigError:             # degenerate baseline area: no ratio
+            m = {**transfer_metrics(tgt_curves[r.name], cfg), "AUC": math.nan}
+        d = cells.setdefault(r.cell, {"JP": [], "AP": [], "TT": [], "AUC": []})
+        for key in d:
+            d[key].append(m.get(key, math.nan))
+    return {k: {m: np.asarray(v, dtype=float) for m, v in d.items()} for k, d in cells.items()}
+
+
+def projection(cfg_paper: StudyConfig, timings: dict) -> dict | None:
+    """Projected agent-steps and hours of the paper profile at the measured throughputs."""
+    from hev_sim.cycles import get_cycle
+    rates = {p: t.get("agent_steps_per_s", math.nan) for p, t in timings.items()}
+    if not all(math.isfinite(r) and r > 0 for r in rates.values()):
+        return None
+    n_src = len(grid.source_runs(cfg_paper))
+    lengths = [get_cycle(c).n_steps for c in cfg_paper.source_cycles]
+    per_src = sum(lengths[e % len(lengths)] for e in range(cfg_paper.source_episodes))
+    src_steps = n_src * per_src
+    tgt_seed = 25 * cfg_paper.target_episodes * get_cycle(cfg_paper.target_cycle).n_steps
+    h_src = src_steps / rates["source"] / 3600.0
+    h_tgt_seed = tgt_seed / rates["target"] / 3600.0
+    return {"agent_steps": src_steps + tgt_seed * cfg_paper.target_seeds,
+            "hours": h_src + h_tgt_seed * cfg_paper.target_seeds,
+            "hours_per_seed": h_src + h_tgt_seed}
+
+
+def run_study(cfg: StudyConfig, log=print) -> Path:
+    """Run (or resume) the whole study; returns the path of REPORT.md."""
+    from .outputs import write_outputs
+    paths = StudyPaths(Path(cfg.runs_dir) / cfg.name)
+    _write_config(cfg, paths)
+    t0 = time.perf_counter()
+    facts = run_training(cfg, paths, log)
+    facts["cells"] = cell_metrics(cfg, facts["tgt_runs"], facts["tgt_curves"])
+    facts["projection"] = projection(profile("paper"), facts["timings"])
+    paper_values = Path(cfg.paper_values) if cfg.paper_values else \
+        package_config_dir() / "study_paper_table3.yaml"
+    report = write_outputs(cfg, paths, facts, paper_values, log)
+    wall = time.perf_counter() - t0
+    _print_summary(facts, wall, log)
+    return report
+
+
+def _print_summary(facts: dict, wall_s: float, log) -> None:
+    log(f"[study] wall time of this invocation: {wall_s:.1f} s")
+    for phase, t in facts["timings"].items():
+        log(f"[study] {phase}: {t['agent_steps']} agent-steps, {t['wall_s']:.1f} s training, "
+            f"{t['agent_steps_per_s']:.0f} agent-steps/s ({t['agents']} agents in one batch)")
+    p = facts.get("projection")
+    if p:
+        log(f"[study] paper profile projection: {p['agent_steps']:.3g} agent-steps ≈ "
+            f"{p['hours']:.1f} h ({p['hours_per_seed']:.1f} h per target seed incl. source)")
+
+
+__all__ = ["run_study", "StudyPaths", "trainer_configs", "projection", "INITIALISATIONS"]

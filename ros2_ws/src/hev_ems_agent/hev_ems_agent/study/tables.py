@@ -1,0 +1,168 @@
+"""The study's tables: Table III (JP/AP/TT), the fuel tables and the generalisation table.
+
+Every table is written twice, atomically: ``<stem>.csv`` (one row per entry, numbers only:
+``mean``, ``ci95`` half-width, ``n`` per quantity, for machines) and ``<stem>.md`` (formatted
+``mean ± ci95`` cells, for people). The paper's published Table III values come from an
+optional YAML (``config/study_paper_table3.yaml``) whose values are ``null`` until a user
+fills them in from the paper; a null shows as ``n/a`` — numbers are never invented.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+from hev_sim.configtools import ConfigError, atomic_write_text
+
+from .config import EXPLORATIONS, INITIALISATIONS
+from .grid import EXPLORATION_LABELS
+from .stats import SeedStat, seed_stat
+
+#: Table III quantities: key → (header, unit, digits).
+TABLE3_METRICS = {"JP": ("JP", "mean reward/step", 4), "AP": ("AP", "mean reward/step", 4),
+                  "TT": ("TT", "episodes", 3)}
+
+
+def markdown_table(headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    """A GitHub-flavoured markdown table (cells converted with str)."""
+    out = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+    out += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(out) + "\n"
+
+
+def write_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
+    """Write dict rows as CSV atomically (columns = keys of the first row)."""
+    if not rows:
+        raise ValueError(f"no rows to write to {path}")
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0].keys()), lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: _csv_value(v) for k, v in row.items()})
+    atomic_write_text(path, buf.getvalue())
+
+
+def _csv_value(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return ""
+    return v
+
+
+def _stat_fields(prefix: str, st: SeedStat) -> dict[str, Any]:
+    return {f"{prefix}_mean": st.mean, f"{prefix}_ci95": st.half_width, f"{prefix}_n": st.n}
+
+
+def load_paper_values(path: str | Path | None) -> dict[tuple[str, str], dict[str, float | None]]:
+    """Read the paper's published Table III values (null → None); missing file → all None.
+
+    Raises:
+        ConfigError: when the file names an unknown exploration, initialisation or metric.
+    """
+    out = {(e, i): {m: None for m in TABLE3_METRICS} for e in EXPLORATIONS for i in INITIALISATIONS}
+    if path is None or not Path(path).is_file():
+        return out
+    import yaml
+    data = (yaml.safe_load(Path(path).read_text()) or {}).get("values") or {}
+    for expl, inits in data.items():
+        if expl not in EXPLORATIONS:
+            raise ConfigError(f"{path}: unknown exploration {expl!r}; use one of {EXPLORATIONS}")
+        for init, metrics in (inits or {}).items():
+            if init not in INITIALISATIONS:
+                raise ConfigError(f"{path}: unknown initialisation {init!r} under {expl}; "
+                                  f"use one of {INITIALISATIONS}")
+            for m, v in (metrics or {}).items():
+                if m not in TABLE3_METRICS:
+                    raise ConfigError(f"{path}: unknown metric {m!r} under {expl}/{init}; "
+                                      f"use one of {list(TABLE3_METRICS)}")
+                out[(expl, init)][m] = None if v is None else float(v)
+    return out
+
+
+def _paper_cell(v: float | None) -> str:
+    return "n/a" if v is None else f"{v:g}"
+
+
+def table3(metrics: Mapping[tuple[str, str], Mapping[str, Sequence[float]]],
+           paper: Mapping[tuple[str, str], Mapping[str, float | None]]) -> tuple[list, str]:
+    """Build Table III.
+
+    Args:
+        metrics: (exploration, initialisation) → {"JP"|"AP"|"TT": per-seed values}, and
+            optionally "AUC" (area ratio vs TFS, Taylor & Stone 2009; no paper value).
+        paper: The published values (see :func:`load_paper_values`).
+
+    Returns:
+        (csv_rows, markdown).
+    """
+    rows, md_rows = [], []
+    with_auc = any("AUC" in v for v in metrics.values())
+    for expl in EXPLORATIONS:
+        for init in INITIALISATIONS:
+            if (expl, init) not in metrics:
+                continue
+            row: dict[str, Any] = {"exploration": expl, "initialisation": init}
+            md = [EXPLORATION_LABELS[expl], init]
+            for m, (_, _, digits) in TABLE3_METRICS.items():
+                st = seed_stat(metrics[(expl, init)][m])
+                pv = paper.get((expl, init), {}).get(m)
+                row.update(_stat_fields(m, st))
+                row[f"{m}_paper"] = pv
+                md += [st.format(digits), _paper_cell(pv)]
+            if with_auc:
+                st = seed_stat(metrics[(expl, init)].get("AUC", [math.nan]))
+                row.update(_stat_fields("AUC", st))
+                md.append("—" if init == "TFS" else st.format(3))
+            rows.append(row)
+            md_rows.append(md)
+    headers = ["target exploration", "initialisation"]
+    for m, (head, unit, _) in TABLE3_METRICS.items():
+        headers += [f"{head} ({unit})", f"{head} paper"]
+    if with_auc:
+        headers.append("AUC ratio vs TFS")
+    return rows, markdown_table(headers, md_rows)
+
+
+def fuel_rows(entries: Sequence[Mapping[str, Any]], group_keys: Sequence[str]) -> tuple[list, str]:
+    """Aggregate per-seed fuel evaluations into a table.
+
+    Args:
+        entries: One dict per evaluated policy × cycle with the ``group_keys`` plus
+            ``fuel_l_100km_corr`` (SoC-corrected L/100 km), ``soc_final`` and ``pct_of_dp``
+            (DP fuel economy as a percentage: 100 · DP L/100 km / policy L/100 km).
+        group_keys: Keys that identify a row (e.g. exploration, initialisation, cycle).
+
+    Returns:
+        (csv_rows, markdown); rows keep the first-seen order of their groups.
+    """
+    groups: dict[tuple, list] = {}
+    for e in entries:
+        groups.setdefault(tuple(e[k] for k in group_keys), []).append(e)
+    quantities = (("fuel_l_100km_corr", "L/100 km (SoC-corr.)", 4), ("soc_final", "final SoC", 3),
+                  ("pct_of_dp", "% of DP", 3))
+    rows, md_rows = [], []
+    for key, items in groups.items():
+        row: dict[str, Any] = dict(zip(group_keys, key))
+        md = [str(k) for k in key]
+        for q, _, digits in quantities:
+            st = seed_stat([float(i[q]) for i in items])
+            row.update(_stat_fields(q, st))
+            md.append(st.format(digits))
+        dp = items[0].get("dp_l_100km")
+        row["dp_l_100km"] = dp
+        md.append("n/a" if dp is None else f"{dp:.4g}")
+        rows.append(row)
+        md_rows.append(md)
+    headers = list(group_keys) + [h for _, h, _ in quantities] + ["DP L/100 km"]
+    return rows, markdown_table(headers, md_rows)
+
+
+def write_table(out_dir: Path, stem: str, rows: list, markdown: str, title: str,
+                note: str = "") -> Path:
+    """Write ``<stem>.csv`` and ``<stem>.md`` (with a title and note); returns the .md path."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_csv(out_dir / f"{stem}.csv", rows)
+    text = f"### {title}\n\n" + (f"{note}\n\n" if note else "") + markdown
+    atomic_write_text(out_dir / f"{stem}.md", text)
+    return out_dir / f"{stem}.md"

@@ -1,0 +1,287 @@
+"""BatchedTrainer: K independent DDPG agents trained at once in one process.
+
+Stacked weights (:mod:`hev_ems_agent.networks`), K replay buffers in one tensor, one vehicle per
+agent (:mod:`hev_ems_agent.envs`), and per-agent RNGs: agent k's weights come from
+``torch.Generator().manual_seed(seed)``; its action noise, parameter noise and replay sampling
+from three ``numpy`` Generators spawned from ``SeedSequence(seed)``. Every random draw of agent
+k is made by agent k's generators and only while agent k is active, and every tensor operation
+is per-agent, so agent k's trajectory does not depend on K or on its neighbours.
+
+Work proceeds in windows of ``checkpoint_every`` episodes per agent: each agent runs its window's
+episodes back to back, waits (not stepped, not updated) until all agents finished theirs, then
+every agent is checkpointed (see :mod:`hev_ems_agent.runio` for the files and resume semantics).
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import torch
+
+from hev_sim import configtools
+from hev_ems_agent import runio
+from hev_ems_agent.checkpoint import load_checkpoint, save_checkpoint
+from hev_ems_agent.config import AgentSpec, TrainerConfig
+from hev_ems_agent.ddpg import StackedDDPG
+from hev_ems_agent.envs import BatchEnv
+from hev_ems_agent.noise import make_action_noise
+from hev_ems_agent.param_noise import StackedParamNoise
+from hev_ems_agent.replay import StackedReplay
+from hev_ems_agent.transfer import apply_transfer
+
+
+def resolve_cycles(names: tuple, lookup: Callable[[str], Any]) -> list:
+    """Cycles for a tuple of names, where an entry may also be a set (source, target, all)."""
+    from hev_sim.cycles import cycle_set
+    out: list = []
+    for n in names:
+        out += list(cycle_set(n)) if n.lower() in ("source", "target", "all") else [lookup(n)]
+    return out
+
+
+def default_norm(cycle_names: tuple) -> dict[str, list[float]]:
+    """Observation normalisation fixed from a cycle set (``hev_sim.env.ObsNorm.from_cycles``)."""
+    from hev_sim.cycles import get_cycle
+    from hev_sim.env import ObsNorm
+    d = ObsNorm.from_cycles(resolve_cycles(tuple(cycle_names), get_cycle)).to_dict()
+    return {"mean": [float(x) for x in d["mean"]], "scale": [float(x) for x in d["scale"]]}
+
+
+@dataclass
+class _Agent:
+    """Mutable per-agent bookkeeping of the trainer."""
+
+    spec: AgentSpec
+    cycles: list
+    norm: dict
+    layer_norm: bool
+    rng_noise: np.random.Generator
+    rng_replay: np.random.Generator
+    rng_param: np.random.Generator
+    noise: Any = None
+    episode: int = 0
+    rows: list = field(default_factory=list)
+    acc: dict = field(default_factory=dict)
+    init_meta: dict | None = None
+
+
+class BatchedTrainer:
+    """Trains K agents (one :class:`AgentSpec` each) for one phase (:class:`TrainerConfig`)."""
+
+    def __init__(self, cfg: TrainerConfig, agents: list[AgentSpec], run_dir: str | Path,
+                 env: BatchEnv | None = None, norm: dict | None = None,
+                 cycle_lookup: Callable[[str], Any] | None = None, resume: bool = True) -> None:
+        """Args:
+            cfg: the phase's configuration.
+            agents: one spec per agent (unique names).
+            run_dir: output folder; each agent writes ``run_dir/<name>/``.
+            env: a :class:`BatchEnv` with ``n == len(agents)``; default the real Prius model.
+            norm: ``{"mean", "scale"}`` for agents without a checkpoint; default from
+                ``cfg.norm_cycles``.
+            cycle_lookup: name → Cycle (default ``hev_sim.cycles.get_cycle``).
+            resume: continue from ``run_dir`` when resume files exist.
+        """
+        names = [a.name for a in agents]
+        if not agents or len(set(names)) != len(names):
+            raise configtools.ConfigError(f"agents: names {names} must be non-empty and unique")
+        self.cfg, self.run_dir, self.k = cfg, Path(run_dir), len(agents)
+        if cfg.threads > 0:
+            torch.set_num_threads(cfg.threads)
+        # Adam's second moments of tiny gradients become subnormal floats, which are ~20x slower
+        # on x86; flushing them to zero changes nothing measurable in learning.
+        torch.set_flush_denormal(True)
+        self.device = torch.device(cfg.device)
+        if self.device.type == "cuda" and not torch.cuda.is_available():
+            raise configtools.ConfigError("config field 'device': cuda requested but "
+                                          "torch.cuda.is_available() is False; use --device cpu")
+        if cycle_lookup is None:
+            from hev_sim.cycles import get_cycle as cycle_lookup
+        self.agents = [self._make_agent(a, cycle_lookup, norm) for a in agents]
+        gens = [torch.Generator().manual_seed(a.seed) for a in agents]
+        self.ddpg = StackedDDPG(cfg.ddpg, gens, [a.layer_norm for a in self.agents], self.device)
+        for k, a in enumerate(self.agents):
+            if a.spec.init_checkpoint:
+                apply_transfer(self.ddpg, k, a.spec.init_checkpoint, a.spec.transfer_mode, a.spec.freeze)
+        self.replay = StackedReplay(self.k, cfg.ddpg.buffer_size, self.device)
+        self.pnoise = StackedParamNoise([a.noise for a in agents],
+                                        [a.rng_param for a in self.agents], self.ddpg.actor.flat_params())
+        if env is None:
+            from hev_ems_agent.envs import PowertrainBatchEnv
+            env = PowertrainBatchEnv(self.k)
+        if env.n != self.k:
+            raise ValueError(f"env.n = {env.n} but {self.k} agents were given; one vehicle per agent")
+        self.env = env
+        for k, a in enumerate(self.agents):
+            self._write_config(k)
+            if resume:
+                self._restore(k)
+
+    def _make_agent(self, spec: AgentSpec, lookup: Callable, norm: dict | None) -> _Agent:
+        ss = np.random.SeedSequence(spec.seed)
+        r_noise, r_replay, r_param = (np.random.default_rng(s) for s in ss.spawn(3))
+        names = spec.cycles or self.cfg.cycles
+        if not names:
+            raise configtools.ConfigError(f"agent '{spec.name}': no cycles; set AgentSpec.cycles "
+                                          "or TrainerConfig.cycles")
+        cycles = resolve_cycles(tuple(names), lookup)
+        meta, ln = None, self.cfg.ddpg.actor_layer_norm
+        if spec.init_checkpoint:
+            _, meta = load_checkpoint(spec.init_checkpoint)
+            agent_norm, layer_norm = meta["obs_norm"], bool(meta["architecture"]["actor_layer_norm"])
+        else:
+            agent_norm = norm if norm is not None else default_norm(tuple(self.cfg.norm_cycles))
+            layer_norm = spec.noise.uses_param_noise if ln == "auto" else ln == "on"
+        a = _Agent(spec, cycles, agent_norm, layer_norm, r_noise, r_replay, r_param, init_meta=meta)
+        a.noise = make_action_noise(spec.noise, r_noise)
+        return a
+
+    # ------------------------------------------------------------------ the loop
+    def train(self) -> dict[str, list[dict]]:
+        """Run every agent to ``cfg.episodes`` episodes; returns ``{name: metric rows}``."""
+        from tqdm.auto import tqdm
+        total = self.cfg.episodes * self.k
+        bar = tqdm(total=total, initial=sum(a.episode for a in self.agents),
+                   disable=not self.cfg.progress, desc="episodes", unit="ep")
+        while any(a.episode < self.cfg.episodes for a in self.agents):
+            targets = [min(a.episode + self.cfg.checkpoint_every, self.cfg.episodes)
+                       for a in self.agents]
+            ran = self._run_window(targets, bar)
+            for k in ran:
+                self._checkpoint(k)
+        bar.close()
+        return {a.spec.name: a.rows for a in self.agents}
+
+    def _begin_episode(self, k: int) -> None:
+        a = self.agents[k]
+        cycle = a.cycles[a.episode % len(a.cycles)]
+        self.env.begin(k, cycle, self.cfg.soc_init, np.asarray(a.norm["mean"]),
+                       np.asarray(a.norm["scale"]))
+        a.noise.reset()
+        self.pnoise.on_episode_start(k, self.ddpg.actor.flat_params())
+        a.acc = {"closs": 0.0, "aloss": 0.0, "n_upd": 0, "a_sum": 0.0, "a_sq": 0.0, "n": 0}
+
+    def _run_window(self, targets: list[int], bar) -> list[int]:
+        """Run each agent until its episode count reaches ``targets[k]``; returns who ran."""
+        active = np.array([a.episode < t for a, t in zip(self.agents, targets)])
+        ran = list(np.flatnonzero(active))
+        for k in ran:
+            self._begin_episode(k)
+        obs = self.env.observe()
+        dcfg = self.cfg.ddpg
+        while active.any():
+            obs_t = torch.as_tensor(obs, dtype=torch.float32, device=self.device).unsqueeze(1)
+            pre = self.pnoise.acting_output(self.ddpg.actor.flat_params(), obs_t, self.ddpg.ln_mask)
+            greedy = torch.sigmoid(pre).view(-1).cpu().numpy().astype(np.float64)
+            noise = np.array([self.agents[k].noise() if active[k] else 0.0 for k in range(self.k)])
+            action = np.clip(greedy + noise, 0.0, 1.0)
+            out = self.env.step(action, active)
+            idx = np.flatnonzero(active)
+            self.replay.add(idx, obs[idx], out.action_applied[idx],
+                            out.reward[idx], out.next_obs[idx],
+                            out.terminated[idx].astype(np.float64))
+            learners = active & (self.replay.size >= max(dcfg.learning_starts, 1))
+            for _ in range(dcfg.updates_per_step if learners.any() else 0):
+                self._update(learners)
+            for k in idx:
+                acc = self.agents[k].acc
+                acc["a_sum"] += out.action_applied[k]
+                acc["a_sq"] += out.action_applied[k] ** 2
+                acc["n"] += 1
+            obs = out.next_obs.copy()
+            for k in np.flatnonzero(out.episode_end):
+                self._end_episode(k)
+                bar.update(1)
+                if self.agents[k].episode < targets[k]:
+                    self._begin_episode(k)
+                    obs[k] = self.env.observe()[k]
+                else:
+                    active[k] = False
+        return ran
+
+    def _update(self, learners: np.ndarray) -> None:
+        rngs = [a.rng_replay for a in self.agents]
+        batch = self.replay.sample(self.cfg.ddpg.batch_size, rngs, learners)
+        mask = torch.as_tensor(learners, device=self.device)
+        closs, aloss = self.ddpg.update(batch, mask)
+        self.pnoise.adapt(self.ddpg.actor.flat_params(), batch.obs, self.ddpg.ln_mask, learners)
+        closs, aloss = closs.cpu().numpy(), aloss.cpu().numpy()
+        for k in np.flatnonzero(learners):
+            acc = self.agents[k].acc
+            acc["closs"] += float(closs[k])
+            acc["aloss"] += float(aloss[k])
+            acc["n_upd"] += 1
+
+    def _end_episode(self, k: int) -> None:
+        a = self.agents[k]
+        a.episode += 1
+        acc, n_upd = a.acc, max(a.acc["n_upd"], 1)
+        mean_a = acc["a_sum"] / max(acc["n"], 1)
+        row = {"episode": a.episode, **self.env.summary(k),
+               "critic_loss": acc["closs"] / n_upd if acc["n_upd"] else float("nan"),
+               "actor_loss": acc["aloss"] / n_upd if acc["n_upd"] else float("nan"),
+               "action_mean": mean_a,
+               "action_std": float(np.sqrt(max(acc["a_sq"] / max(acc["n"], 1) - mean_a ** 2, 0.0))),
+               "param_sigma": float(self.pnoise.sigma[k]),
+               "param_distance": float(self.pnoise.last_distance[k])}
+        a.rows.append(row)
+
+    # ------------------------------------------------------------------ files
+    def _write_config(self, k: int) -> None:
+        a = self.agents[k]
+        d = runio.agent_dir(self.run_dir, a.spec.name)
+        text = json.dumps({"trainer": configtools.to_dict(self.cfg),
+                           "agent": configtools.to_dict(a.spec), "obs_norm": a.norm,
+                           "actor_layer_norm": a.layer_norm}, indent=2)
+        configtools.atomic_write_text(d / "config.json", text)
+
+    def metadata(self, k: int) -> dict[str, Any]:
+        """Checkpoint metadata of agent k (see :mod:`hev_ems_agent.checkpoint`)."""
+        from hev_sim.reward import RewardConfig
+        a = self.agents[k]
+        reward = getattr(self.env, "reward_cfg", None) or RewardConfig()
+        return {"architecture": {"hidden_sizes": list(self.cfg.ddpg.hidden_sizes),
+                                 "actor_layer_norm": a.layer_norm, "state_dim": 3, "action_dim": 1},
+                "obs_norm": a.norm, "power_eng_max_w": float(self.env.power_max_w),
+                "reward": configtools.to_dict(reward), "noise": configtools.to_dict(a.spec.noise),
+                "ddpg": configtools.to_dict(self.cfg.ddpg), "agent": a.spec.name,
+                "cycles": [c.name for c in a.cycles], "seed": a.spec.seed, "episode": a.episode,
+                "init_checkpoint": a.spec.init_checkpoint, "transfer_mode": a.spec.transfer_mode,
+                "metrics": a.rows[-1] if a.rows else {}}
+
+    def _checkpoint(self, k: int) -> None:
+        a = self.agents[k]
+        d = runio.agent_dir(self.run_dir, a.spec.name)
+        weights, meta = self.ddpg.agent_weights(k), self.metadata(k)
+        runio.write_metrics(d / "metrics.csv", a.rows)
+        save_checkpoint(d / "checkpoints" / "latest", weights, meta)
+        if a.episode % self.cfg.keep_checkpoint_every == 0 or a.episode == self.cfg.episodes:
+            save_checkpoint(d / "checkpoints" / f"ep{a.episode:06d}", weights, meta)
+        tensors = {**runio.prefixed("w", weights),
+                   **runio.prefixed("oa", self.ddpg.actor_opt.agent_state(k)),
+                   **runio.prefixed("oc", self.ddpg.critic_opt.agent_state(k)),
+                   **runio.prefixed("rb", self.replay.agent_state(k))}
+        state = {"rng_noise": runio.rng_state(a.rng_noise), "rng_replay": runio.rng_state(a.rng_replay),
+                 "rng_param": runio.rng_state(a.rng_param), "action_noise": a.noise.get_state(),
+                 "param_noise": self.pnoise.agent_state(k), "n_rows": len(a.rows)}
+        runio.save_resume(d, a.episode, tensors, state)
+
+    def _restore(self, k: int) -> None:
+        a = self.agents[k]
+        d = runio.agent_dir(self.run_dir, a.spec.name)
+        found = runio.load_resume(d)
+        if found is None:
+            return
+        tensors, state = found
+        self.ddpg.load_agent_weights(k, runio.unprefixed("w", tensors))
+        self.ddpg.actor_opt.load_agent_state(k, runio.unprefixed("oa", tensors))
+        self.ddpg.critic_opt.load_agent_state(k, runio.unprefixed("oc", tensors))
+        self.replay.load_agent_state(k, runio.unprefixed("rb", tensors))
+        for name in ("rng_noise", "rng_replay", "rng_param"):
+            runio.set_rng_state(getattr(a, name), state[name])
+        a.noise.set_state(state["action_noise"])
+        self.pnoise.load_agent_state(k, state["param_noise"], self.ddpg.actor.flat_params())
+        a.episode = int(state["episode"])
+        a.rows = runio.read_metrics(d / "metrics.csv")[: int(state["n_rows"])]

@@ -1,0 +1,137 @@
+"""bag_recorder: record topics raw (CDR) into a rosbag2 MCAP bag, closed cleanly on SIGINT/SIGTERM.
+
+Run ``bag_recorder --bag-path bags/run1 --topics vehicle/speed,ems/engine_cmd`` (or
+``ros2 run hev_msgs_py bag_recorder --ros-args -p bag_path:=bags/run1``). Topics are subscribed
+as soon as a publisher appears, with a QoS compatible with every offered profile; the offered
+profiles are written into the bag. Record time is the node clock (sim time with
+``use_sim_time:=true``).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass, field
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from hev_msgs_py.bag import BagWriter
+from hev_msgs_py.errors import BagFormatError, HevMsgsError, ParamError
+from hev_msgs_py.nodes._common import (message_class, quiet_signals, spin_until_shutdown,
+                                       split_ros_args)
+from hev_msgs_py.params import add_cli_flags, cli_overrides, declare_from_specs, specs_of
+
+SKIPPED_TOPICS = frozenset({"/rosout", "/parameter_events"})
+"""Topics never recorded when recording 'all'."""
+
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    """Parameters of the bag_recorder node."""
+
+    bag_path: str = ""
+    """Bag directory to create (must not exist yet)."""
+    topics: tuple = ()
+    """Topics to record (relative names resolve in the node namespace); empty = all seen."""
+    discovery_period_s: float = field(default=0.1, metadata={"range": (0.01, 10.0)})
+    """How often to look for new publishers [s]."""
+    queue_depth: int = field(default=1000, metadata={"range": (1, 100000)})
+    """Subscription queue depth (keep-last) per topic."""
+
+
+SPECS = specs_of(RecorderConfig)
+
+
+class BagRecorder(Node):
+    """Subscribes raw to the configured topics and appends every message to a BagWriter."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("bag_recorder", **kwargs)
+        values = declare_from_specs(self, SPECS, read_only={s.name for s in SPECS})
+        if not values["bag_path"]:
+            raise HevMsgsError("parameter 'bag_path' is empty; give the bag directory to create")
+        self._wanted = [self.resolve_topic_name(t) for t in (values["topics"] or ())]
+        self._depth = values["queue_depth"]
+        self.writer = BagWriter(values["bag_path"],
+                                custom_data={"recorder": "hev_msgs_py bag_recorder"})
+        self.writer.open()
+        self._subs: dict[str, object] = {}
+        self.create_timer(values["discovery_period_s"], self._discover)
+        self.get_logger().info(f"recording to {self.writer.path} "
+                               f"(topics: {self._wanted or 'all'})")
+
+    def _candidates(self) -> list[str]:
+        if self._wanted:
+            return self._wanted
+        return [name for name, _ in self.get_topic_names_and_types()
+                if name not in SKIPPED_TOPICS]
+
+    def _discover(self) -> None:
+        for topic in self._candidates():
+            if topic in self._subs:
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue
+            try:
+                self._subscribe(topic, infos[0].topic_type, [i.qos_profile for i in infos])
+            except (BagFormatError, ValueError) as exc:     # unknown type: skip, keep recording
+                self._subs[topic] = None
+                self.get_logger().error(f"not recording {topic}: {exc}")
+
+    def _subscribe(self, topic: str, type_name: str, offered: list) -> None:
+        reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+        latched = all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self._depth,
+                         reliability=(ReliabilityPolicy.RELIABLE if reliable
+                                      else ReliabilityPolicy.BEST_EFFORT),
+                         durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                                     else DurabilityPolicy.VOLATILE))
+        msg_class = message_class(type_name)
+        self.writer.add_topic(topic, type_name, qos=offered)
+        clock, write = self.get_clock(), self.writer.write
+        self._subs[topic] = self.create_subscription(
+            msg_class, topic,
+            lambda data, t=topic: write(t, clock.now().nanoseconds, data), qos, raw=True)
+        self.get_logger().info(f"recording {topic} [{type_name}]")
+
+    def close(self) -> None:
+        """Close the bag (summary + metadata.yaml) and log the count."""
+        self.writer.close()
+        # print, not the ROS logger: the context is usually shut down by now (SIGINT/SIGTERM)
+        print(f"bag_recorder: bag closed: {self.writer.message_count} messages in "
+              f"{self.writer.path}", flush=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point: ``bag_recorder [flags] [--ros-args …]``."""
+    own, ros_args = split_ros_args(argv)
+    parser = argparse.ArgumentParser(prog="bag_recorder", description=__doc__.split("\n")[0])
+    add_cli_flags(parser, SPECS)
+    try:
+        overrides = cli_overrides(parser.parse_args(own), SPECS)
+    except ParamError as exc:
+        parser.error(str(exc))                      # exit code 2, before ROS starts
+    quiet_signals()
+    rclpy.init(args=[sys.argv[0], *ros_args])
+    node = None
+    try:
+        node = BagRecorder(parameter_overrides=overrides)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        spin_until_shutdown(executor, executor.context)
+        return 0
+    except HevMsgsError as exc:
+        print(f"bag_recorder: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

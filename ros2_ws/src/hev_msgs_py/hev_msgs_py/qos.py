@@ -1,0 +1,66 @@
+"""QoS profiles of the hev-ems graph, built once and shared by every publisher and subscriber.
+
+Silent QoS mismatches are the most common ROS 2 failure, so nodes never build their own
+profiles: they import these.
+
+| profile | reliability | durability | history | used by |
+|---|---|---|---|---|
+| ``STATE_QOS`` | reliable | volatile | keep last ``STATE_DEPTH`` | per-step topics |
+| ``COMMAND_QOS`` | reliable | volatile | keep last ``COMMAND_DEPTH`` | ``ems/engine_cmd`` |
+| ``EVENTS_QOS`` | reliable | transient local | keep last ``EVENTS_DEPTH`` | ``episode/events`` |
+| ``CLOCK_QOS`` | reliable | volatile | keep last 1 | ``/clock`` publisher |
+
+Reliable + volatile is what lock-step needs (no lost step, no replay of stale steps to a late
+joiner). Episode events are transient-local so a node that starts late still learns which
+episode is running. ``CLOCK_QOS`` is reliable; rclpy's own ``/clock`` subscriber is
+best-effort, which a reliable publisher serves.
+"""
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+__all__ = ["STATE_DEPTH", "COMMAND_DEPTH", "EVENTS_DEPTH", "STATE_QOS", "COMMAND_QOS",
+           "EVENTS_QOS", "CLOCK_QOS", "PROFILES", "profile"]
+
+STATE_DEPTH = 10
+"""Queue depth of per-step topics: lock-step keeps at most one step in flight, 10 is slack."""
+COMMAND_DEPTH = 10
+"""Queue depth of the engine command topic (same reasoning as ``STATE_DEPTH``)."""
+EVENTS_DEPTH = 20
+"""Episode events kept for late joiners (start + end of the last 10 episodes)."""
+
+STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=STATE_DEPTH,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+"""Per-step state topics (cycle/speed_ref, vehicle/*)."""
+
+COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=COMMAND_DEPTH,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+"""The engine power command."""
+
+EVENTS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=EVENTS_DEPTH,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""Episode start/end events (latched for late joiners)."""
+
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.VOLATILE)
+"""The ``/clock`` publisher (compatible with rclpy's best-effort time-source subscriber)."""
+
+PROFILES: dict[str, QoSProfile] = {"state": STATE_QOS, "command": COMMAND_QOS,
+                                   "events": EVENTS_QOS, "clock": CLOCK_QOS}
+"""Profiles by the short name used in :mod:`hev_msgs_py.topics`."""
+
+
+def profile(name: str) -> QoSProfile:
+    """Return the shared profile called ``name`` (one of :data:`PROFILES`).
+
+    Raises:
+        KeyError: naming the known profiles.
+    """
+    try:
+        return PROFILES[name]
+    except KeyError:
+        raise KeyError(f"unknown QoS profile {name!r}; known: {sorted(PROFILES)}") from None

@@ -1,0 +1,78 @@
+"""Header helpers shared by the conversions: sim-time stamps, the step index, value checks.
+
+``header.stamp`` holds the sim time ``t_s`` (int nanoseconds on the wire); ``header.frame_id``
+holds the step index in decimal (see :mod:`hev_msgs_py.topics`). Pure functions, no ROS context.
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable
+
+from .errors import ConversionError
+
+__all__ = ["NS_PER_S", "ns_from_t_s", "t_s_from_ns", "set_header", "step_of", "t_s_of",
+           "stamp_ns_of", "check_finite", "check_step"]
+
+NS_PER_S = 1_000_000_000
+"""Nanoseconds per second."""
+
+
+def ns_from_t_s(t_s: float, field_name: str = "t_s") -> int:
+    """Sim time [s] → int nanoseconds (rounded); rejects NaN/inf and negative times."""
+    if not math.isfinite(t_s) or t_s < 0.0:
+        raise ConversionError(f"{field_name} = {t_s!r}; sim time must be finite and ≥ 0 s")
+    return round(t_s * NS_PER_S)
+
+
+def t_s_from_ns(t_ns: int) -> float:
+    """Int nanoseconds → seconds."""
+    return t_ns / NS_PER_S
+
+
+def set_header(header: Any, step: int, t_s: float) -> None:
+    """Write sim time ``t_s`` [s] and the step index into a ``std_msgs/Header``."""
+    sec, nsec = divmod(ns_from_t_s(t_s), NS_PER_S)
+    header.stamp.sec, header.stamp.nanosec = sec, nsec
+    header.frame_id = str(step)
+
+
+def stamp_ns_of(header: Any) -> int:
+    """The header stamp as int nanoseconds."""
+    return header.stamp.sec * NS_PER_S + header.stamp.nanosec
+
+
+def t_s_of(header: Any) -> float:
+    """The header stamp in seconds."""
+    return header.stamp.sec + header.stamp.nanosec / NS_PER_S
+
+
+def step_of(header: Any) -> int:
+    """The step index carried in ``header.frame_id``.
+
+    Raises:
+        ConversionError: when the frame id is not a decimal integer ≥ 0.
+    """
+    text = header.frame_id
+    if not text.isdigit():
+        raise ConversionError(f"header.frame_id = {text!r}; hev topics carry the step index "
+                              "there as a decimal integer ≥ 0")
+    return int(text)
+
+
+def check_step(step: Any) -> None:
+    """Reject a step index that is not an int ≥ 0."""
+    if isinstance(step, bool) or not isinstance(step, int) or step < 0:
+        raise ConversionError(f"step = {step!r}; give an int ≥ 0")
+
+
+def check_finite(obj: Any, names: Iterable[str]) -> None:
+    """Reject NaN/inf (or non-numbers) in the named attributes of ``obj``."""
+    for name in names:
+        value = getattr(obj, name)
+        try:
+            ok = math.isfinite(value)
+        except TypeError:
+            ok = False
+        if not ok:
+            raise ConversionError(f"{type(obj).__name__}.{name} = {value!r} is not a finite "
+                                  "number; drop or clamp the value before publishing")

@@ -1,0 +1,140 @@
+"""The topic contract of the hev-ems graph: names, message types, QoS, frames and units.
+
+Every name is relative (no leading ``/``) so ``--ros-args -r __ns:=/car2`` moves a whole
+vehicle; only ``/clock`` is global. Message types come from common_interfaces only.
+
+Conventions shared by every per-step message (``STEP_TOPICS``):
+
+* ``header.stamp`` = the graph's sim time of the step, in seconds (``t_s`` in the dataclasses of
+  :mod:`hev_msgs_py.conversions`); all messages of one step carry the same stamp.
+* ``header.frame_id`` = the step index in decimal (``"0"``, ``"1"``, …). ROS 2 dropped
+  ``Header.seq`` and these 1-D longitudinal quantities have no spatial frame, so the frame id is
+  the lock-step join key; :func:`hev_msgs_py.conversions.step_of` parses it.
+* Battery current and power follow the project convention (positive when discharging) in the
+  dataclasses; on ``sensor_msgs/BatteryState`` the current has the ROS sign (negative when
+  discharging), converted in one place.
+
+Why ``ems/engine_cmd`` is a ``diagnostic_msgs/DiagnosticArray``: no common_interfaces type is a
+stamped scalar power; the alternatives (``Vector3Stamped.x``, ``JointState.effort``,
+``Float64MultiArray``) either mislabel the quantity or drop the header. A DiagnosticArray is
+stamped, names its value (``power_eng_w``) so ``ros2 topic echo`` is self-explanatory, and uses
+the same code path as ``vehicle/energy``. Its cost (~30 µs to build and serialise on these
+machines) fits the 2000 steps/s budget.
+
+Why ``vehicle/step`` exists next to the standard-typed state topics: an agent in lock-step needs
+SoC, speed, acceleration and the previous step's energy together. Four messages per step cost
+four executor wake-ups (the Python executor, not DDS, is the ceiling: ~3k callbacks/s), so the
+sim also publishes them as one record; generic consumers keep the standard types.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["TopicSpec", "CYCLE_SPEED_REF", "CYCLE_ACCEL_REF", "VEHICLE_SPEED", "VEHICLE_ACCEL",
+           "VEHICLE_BATTERY", "VEHICLE_ENERGY", "VEHICLE_STEP", "EMS_ENGINE_CMD", "EPISODE_EVENTS",
+           "CLOCK",
+           "TOPICS", "STEP_TOPICS", "topic", "markdown_table"]
+
+CYCLE_SPEED_REF = "cycle/speed_ref"
+"""Reference speed of the drive cycle at a step (TwistStamped, twist.linear.x in m/s)."""
+CYCLE_ACCEL_REF = "cycle/accel_ref"
+"""Acceleration the cycle defines for a step (AccelStamped, accel.linear.x in m/s²)."""
+VEHICLE_SPEED = "vehicle/speed"
+"""Vehicle speed at the start of a step (TwistStamped, twist.linear.x in m/s)."""
+VEHICLE_ACCEL = "vehicle/accel"
+"""Vehicle acceleration during a step (AccelStamped, accel.linear.x in m/s²)."""
+VEHICLE_BATTERY = "vehicle/battery"
+"""Battery at the start of a step (BatteryState: percentage = SoC 0–1, voltage V, current A)."""
+VEHICLE_ENERGY = "vehicle/energy"
+"""Outcome of a step (DiagnosticArray key/values: fuel, powers, SoC after the step, limits)."""
+VEHICLE_STEP = "vehicle/step"
+"""Lock-step record: state of step k + outcome of step k−1 in one DiagnosticArray."""
+EMS_ENGINE_CMD = "ems/engine_cmd"
+"""Engine power command for a step (DiagnosticArray, key ``power_eng_w`` in W)."""
+EPISODE_EVENTS = "episode/events"
+"""Episode start/end events (std_msgs/String holding one JSON object)."""
+CLOCK = "/clock"
+"""Sim time (rosgraph_msgs/Clock), global, published by vehicle_sim or bag_player."""
+
+
+@dataclass(frozen=True)
+class TopicSpec:
+    """One row of the topic contract."""
+
+    name: str
+    """Topic name (relative unless global)."""
+    type_name: str
+    """ROS interface name, ``pkg/msg/Type``."""
+    qos: str
+    """Short name of the shared QoS profile in :mod:`hev_msgs_py.qos`."""
+    publisher: str
+    """Node that publishes it."""
+    content: str
+    """Fields used, with units."""
+
+    @property
+    def msg_type(self) -> type:
+        """The rclpy message class (imported on first use)."""
+        import importlib
+        pkg, _, cls = self.type_name.split("/")
+        return getattr(importlib.import_module(f"{pkg}.msg"), cls)
+
+
+_ENERGY_KEYS = ("fuel_rate_g_s, fuel_g, power_batt_w (+ discharging), power_eng_w (applied), "
+                "soc (after the step), limit_flags (hev_sim Limit bits), episode, done, extras")
+
+TOPICS: tuple[TopicSpec, ...] = (
+    TopicSpec(CYCLE_SPEED_REF, "geometry_msgs/msg/TwistStamped", "state", "cycle_player",
+              "twist.linear.x = reference speed [m/s]"),
+    TopicSpec(CYCLE_ACCEL_REF, "geometry_msgs/msg/AccelStamped", "state", "cycle_player",
+              "accel.linear.x = cycle acceleration of the step [m/s²]"),
+    TopicSpec(VEHICLE_SPEED, "geometry_msgs/msg/TwistStamped", "state", "vehicle_sim",
+              "twist.linear.x = vehicle speed [m/s]"),
+    TopicSpec(VEHICLE_ACCEL, "geometry_msgs/msg/AccelStamped", "state", "vehicle_sim",
+              "accel.linear.x = acceleration [m/s²]"),
+    TopicSpec(VEHICLE_BATTERY, "sensor_msgs/msg/BatteryState", "state", "vehicle_sim",
+              "percentage = SoC [0–1], voltage [V], current [A, ROS sign: − discharging], "
+              "power_supply_status CHARGING/DISCHARGING"),
+    TopicSpec(VEHICLE_ENERGY, "diagnostic_msgs/msg/DiagnosticArray", "state", "vehicle_sim",
+              "status[0] key/values: " + _ENERGY_KEYS + "; level WARN when a limit bound"),
+    TopicSpec(VEHICLE_STEP, "diagnostic_msgs/msg/DiagnosticArray", "state", "vehicle_sim",
+              "status 'hev/state' = VehicleState of step k (speed_mps, accel_mps2, soc, "
+              "voltage_v, current_a + discharging); status 'hev/energy' = EnergyReport of the "
+              "step before (absent at k = 0); header = step k"),
+    TopicSpec(EMS_ENGINE_CMD, "diagnostic_msgs/msg/DiagnosticArray", "command", "ems_agent",
+              "status[0] key/values: power_eng_w = engine power command [W]"),
+    TopicSpec(EPISODE_EVENTS, "std_msgs/msg/String", "events", "cycle_player / vehicle_sim",
+              'data = JSON {"kind": "start" or "end", "episode", "cycle", "n_steps", "t_s", '
+              '"info"}'),
+    TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "clock", "vehicle_sim / bag_player",
+              "clock = sim time (use_sim_time:=true on the other nodes)"),
+)
+"""The authoritative topic table (also rendered into docs/topics.md)."""
+
+STEP_TOPICS = frozenset({CYCLE_SPEED_REF, CYCLE_ACCEL_REF, VEHICLE_SPEED, VEHICLE_ACCEL,
+                         VEHICLE_BATTERY, VEHICLE_ENERGY, VEHICLE_STEP,
+                         EMS_ENGINE_CMD})
+"""Topics whose header carries sim time and the step index (see module docstring)."""
+
+_BY_NAME = {t.name: t for t in TOPICS}
+
+
+def topic(name: str) -> TopicSpec:
+    """Return the contract row of topic ``name``.
+
+    Raises:
+        KeyError: naming the known topics.
+    """
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise KeyError(f"unknown topic {name!r}; known: {sorted(_BY_NAME)}") from None
+
+
+def markdown_table() -> str:
+    """The topic table as Markdown (the body of docs/topics.md and the README section)."""
+    rows = ["| topic | type | QoS | publisher | content |", "|---|---|---|---|---|"]
+    for t in TOPICS:
+        rows.append(f"| `{t.name}` | `{t.type_name}` | `{t.qos.upper()}_QOS` | {t.publisher} "
+                    f"| {t.content} |")
+    return "\n".join(rows) + "\n"

@@ -1,0 +1,118 @@
+"""``hev-baselines``: DP, adaptive ECMS and rule-based EMS on standard cycles → table + figures.
+
+Example::
+
+    hev-baselines --cycles NEDC,UDDS --out-dir runs/baselines
+    hev-baselines --config my_baselines.yaml --dp.soc-step 0.002
+
+Writes ``<out_dir>/baselines.csv``, ``baselines.md``, ``<cycle>.png`` per cycle and the resolved
+config ``baselines_config.yaml``; DP solutions are cached under ``cache_dir``.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hev_sim import configtools
+from hev_sim.baselines.dp import DPConfig
+from hev_sim.baselines.ecms import EcmsConfig
+from hev_sim.baselines.rule import RuleConfig
+
+DEFAULT_CYCLES = ("NEDC", "UDDS", "FTP75", "HWFET", "US06", "WLTC3b")
+"""The issue-3 table's cycles."""
+
+
+@dataclass(frozen=True)
+class BaselinesConfig:
+    """What ``hev-baselines`` runs and where it writes."""
+
+    cycles: tuple = DEFAULT_CYCLES
+    """Cycle names (hev_sim.cycles.get_cycle), comma-separated on the CLI."""
+    soc0: float = field(default=0.6, metadata={"range": (0.0, 1.0)})
+    """Initial SoC of every run (DP's terminal target too)."""
+    out_dir: str = "runs/baselines"
+    """Folder for the CSV, markdown table, figures and the resolved config."""
+    cache_dir: str = "runs/dp_cache"
+    """Folder of cached DP solutions ('' disables the cache)."""
+    plots: bool = True
+    """Write one PNG per cycle."""
+    dp: DPConfig = DPConfig()
+    """Dynamic-programming grid and cost."""
+    ecms: EcmsConfig = EcmsConfig()
+    """Adaptive-ECMS parameters."""
+    rule: RuleConfig = RuleConfig()
+    """Rule-based thresholds."""
+
+
+def run(cfg: BaselinesConfig, vehicle=None, log=print) -> tuple[list[dict], dict]:
+    """Evaluate the three baselines on every cycle; write tables/figures; return (rows, results)."""
+    from hev_sim.baselines import dp, report
+    from hev_sim.baselines.ecms import EcmsPolicy
+    from hev_sim.baselines.rule import RuleBasedPolicy
+    from hev_sim.cycles import get_cycle
+    from hev_sim.evaluate import evaluate
+    from hev_sim.powertrain import Powertrain
+
+    vehicle = vehicle or Powertrain()
+    out = Path(cfg.out_dir)
+    results, dp_times = {}, {}
+    for name in cfg.cycles:
+        cycle = get_cycle(name)
+        t0 = time.perf_counter()
+        if cfg.cache_dir:
+            sol = dp.solve_cached(cycle, vehicle, cfg.soc0, cfg.dp, cache_dir=cfg.cache_dir)
+        else:
+            sol = dp.solve(cycle, vehicle, cfg.soc0, cfg.dp)
+        dp_times[cycle.name] = sol.solve_time_s
+        if not sol.feasible:
+            log(f"warning: DP on {cycle.name} did not meet the terminal SoC constraint "
+                f"(final SoC {sol.soc[-1]:.4f}, target {cfg.soc0} ± {cfg.dp.terminal_tol})")
+        by_policy = {
+            "DP": evaluate(sol.policy(), cycle, vehicle, cfg.soc0, name="DP"),
+            "ECMS": evaluate(EcmsPolicy(vehicle, cfg.ecms, cycle.dt_s), cycle, vehicle, cfg.soc0,
+                             name="ECMS"),
+            "rule": evaluate(RuleBasedPolicy(vehicle, cfg.rule, cycle.dt_s), cycle, vehicle,
+                             cfg.soc0, name="rule"),
+        }
+        results[cycle.name] = by_policy
+        log(f"{cycle.name}: DP solve {sol.solve_time_s:.1f} s, total {time.perf_counter() - t0:.1f} s")
+        if cfg.plots:
+            report.plot_cycle(cycle.name, by_policy, out / f"{cycle.name}.png")
+    rows = report.table_rows(results)
+    extra = {"DP solve time per cycle (s)": ", ".join(f"{k} {v:.1f}" for k, v in dp_times.items()),
+             "DP grid": f"ΔSoC {cfg.dp.soc_step}, engine power step {cfg.dp.power_step_w:.0f} W, "
+                        f"terminal tolerance ±{cfg.dp.terminal_tol}, cost {cfg.dp.cost}"}
+    report.write_tables(rows, out, extra)
+    configtools.save_yaml(cfg, out / "baselines_config.yaml")
+    return rows, results
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser: ``--config`` YAML plus one flag per config field."""
+    p = argparse.ArgumentParser(prog="hev-baselines", description=__doc__.split("\n")[0])
+    p.add_argument("--config", default=None, help="YAML file with BaselinesConfig fields")
+    configtools.add_arguments(p, BaselinesConfig)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point; returns the process exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        base = configtools.load_yaml(BaselinesConfig, args.config) if args.config else None
+        cfg = configtools.from_namespace(BaselinesConfig, args, base=base)
+    except configtools.ConfigError as exc:
+        print(f"hev-baselines: {exc}", file=sys.stderr)
+        return 2
+    from hev_sim.baselines.report import to_markdown
+    rows, _ = run(cfg)
+    print(to_markdown(rows))
+    print(f"written to {cfg.out_dir}/ (baselines.csv, baselines.md, <cycle>.png)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,100 @@
+"""The project's own default Prius maps, built from documented loss models (no copied data).
+
+Engine — a Willans-line model (Guzzella & Sciarretta, *Vehicle Propulsion Systems*, 3rd ed., §4.2):
+fuel power = (brake power + friction power) / indicated efficiency,
+
+    P_fuel(ω, T) = (T + T_f(ω))·ω / e(ω),   T_f(ω) = T_f0 + c_f·ω²,
+    e(ω) = e_max·(1 − k_e·((ω − ω_best)/ω_best)²),
+
+and fuel rate = P_fuel / LHV. e_max is **calibrated**: chosen so the best BSFC over the map equals
+the published figure (≈ 224 g/kWh for the Prius 1NZ-FXE Atkinson engine, ≈ 37 % brake efficiency).
+
+Electric machines — copper, iron, mechanical and inverter losses (Guzzella & Sciarretta §4.3;
+Hendershot & Miller, *Design of Brushless PM Motors*):
+
+    L(ω, T) = s·P_rated·(a_cu·(T/T_max)² + a_fe·(ω/ω_max)^1.5 + a_m·(ω/ω_max) + a_0 + a_fw·φ²),
+
+with φ = (|ω| − ω_b)/(ω_max − ω_b) above base speed ω_b = P_max/T_max (field weakening), else 0;
+
+efficiency η = P/(P + L) on the motoring quadrant (mirrored for generating, the usual quarter-map
+convention). The scale s is **calibrated** so the map's peak efficiency equals the published figure
+(MG2 ≈ 0.94, MG1 ≈ 0.90). Battery tables are built in :mod:`hev_sim.battery`.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from hev_sim.maps import Map2D
+
+_BISECT_STEPS = 80
+"""Bisection iterations for the calibrations (converges to float precision)."""
+_W_PER_KW = 1000.0
+_S_PER_H = 3600.0
+
+
+def engine_fuel_power_shape(speed_rad_s, torque_nm, p) -> np.ndarray:
+    """Willans fuel power with e_max = 1 (to be divided by the calibrated e_max), W.
+
+    Args:
+        speed_rad_s: engine speed grid, rad/s.
+        torque_nm: brake torque grid, Nm (≥ 0).
+        p: :class:`hev_sim.engine.EngineParams`.
+    """
+    w = np.asarray(speed_rad_s, float)
+    t_f = p.friction_torque_0_nm + p.friction_torque_quad_nm_s2 * w * w
+    rel = (w - p.speed_best_rad_s) / p.speed_best_rad_s
+    e_rel = np.maximum(1.0 - p.indicated_eff_speed_curv * rel * rel, p.indicated_eff_floor_rel)
+    return (np.asarray(torque_nm, float) + t_f) * w / e_rel
+
+
+def engine_fuel_map(p, torque_max_fn) -> Map2D:
+    """Default engine fuel-rate map (g/s) over speed × torque, calibrated to the best BSFC.
+
+    Args:
+        p: :class:`hev_sim.engine.EngineParams`.
+        torque_max_fn: callable ω (rad/s, array) → maximum brake torque (Nm, array).
+    """
+    w = np.linspace(0.0, p.speed_max_rad_s, p.map_speed_points)
+    t = np.linspace(0.0, p.torque_max_nm * p.map_torque_headroom, p.map_torque_points)
+    W, T = np.meshgrid(w, t, indexing="ij")
+    shape = engine_fuel_power_shape(W, T, p)
+    valid = (W >= p.speed_idle_rad_s) & (T > 0) & (T <= torque_max_fn(W) + 1e-9)
+    # bsfc (g/kWh) = fuel_power/(LHV·e_max)·3.6e6/P; min over valid points = target → solve e_max
+    ratio = shape[valid] / (W[valid] * T[valid])            # fuel power per brake power at e_max=1
+    e_max = ratio.min() * _S_PER_H * _W_PER_KW / (p.bsfc_best_g_kwh * p.fuel_lhv_j_g)
+    fuel_g_s = shape / (e_max * p.fuel_lhv_j_g)
+    return Map2D.from_grid("engine fuel (loss model)", w, t, fuel_g_s)
+
+
+def machine_loss_shape(speed_rad_s, torque_nm, p) -> np.ndarray:
+    """Machine loss with scale s = 1, W (see module docstring)."""
+    tr = np.abs(torque_nm) / p.torque_max_nm
+    wr = np.abs(speed_rad_s) / p.speed_max_rad_s
+    w_base = p.power_max_w / p.torque_max_nm
+    fw = np.maximum(np.abs(speed_rad_s) - w_base, 0.0) / max(p.speed_max_rad_s - w_base, 1e-9)
+    return p.power_max_w * (p.loss_copper_frac * tr * tr + p.loss_iron_frac * wr ** 1.5
+                            + p.loss_mech_frac * wr + p.loss_const_frac
+                            + p.loss_field_weakening_frac * fw * fw)
+
+
+def machine_eff_map(p, torque_max_fn) -> Map2D:
+    """Default quarter efficiency map of an electric machine, calibrated to its peak efficiency.
+
+    Args:
+        p: :class:`hev_sim.motor_generator.MotorGeneratorParams`.
+        torque_max_fn: callable ω (rad/s, array ≥ 0) → torque limit (Nm, array).
+    """
+    w = np.linspace(0.0, p.speed_max_rad_s, p.map_speed_points)
+    t = np.linspace(0.0, p.torque_max_nm, p.map_torque_points)
+    W, T = np.meshgrid(w, t, indexing="ij")
+    mech = W * T
+    shape = machine_loss_shape(W, T, p)
+    inside = (mech > 0) & (T <= torque_max_fn(W) + 1e-9)
+    lo, hi = 1e-6, 1e3                          # bracket of the loss scale s
+    for _ in range(_BISECT_STEPS):
+        s = np.sqrt(lo * hi)
+        peak = np.max(mech[inside] / (mech[inside] + s * shape[inside]))
+        lo, hi = (s, hi) if peak > p.eff_peak else (lo, s)
+    s = np.sqrt(lo * hi)
+    eff = np.where(mech > 0, mech / np.maximum(mech + s * shape, 1e-300), 0.0)
+    return Map2D.from_grid("machine efficiency (loss model)", w, t, np.maximum(eff, p.eff_floor))

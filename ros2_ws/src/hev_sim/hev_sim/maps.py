@@ -1,0 +1,387 @@
+"""Grid maps on uniform axes, the array namespaces the physics is written over, and the CSV map format.
+
+One implementation of the physics serves both a single vehicle and N vehicles: every component
+function takes an *ops* namespace first — :data:`NUMPY_OPS` (numpy arrays of any broadcast shape)
+or :data:`SCALAR_OPS` (plain Python floats, ≈ 8× faster than a length-1 array) — and uses only the
+operations listed on :class:`_NumpyOps`.
+
+Maps are stored on **uniform** axes so a lookup is index arithmetic (no search). A grid read from a
+CSV file with non-uniform spacing is resampled onto a uniform grid of its smallest spacing
+(bilinear; exact at the original nodes on uniform sub-grids). Lookups clamp to the grid edges.
+
+CSV map format (documented in docs/model.md):
+
+* 2-D "matrix" map: optional ``#`` comment lines, then a header row whose first cell is
+  ``<row-axis>_<unit>\\<column-axis>_<unit>`` (e.g. ``speed_rpm\\torque_nm``) followed by the column
+  axis values, then one row per row-axis value: the axis value, then the map values.
+  Row-axis units: ``rpm`` or ``rad_s`` (also ``radps``); column-axis unit ``nm``.
+* 1-D "table": optional ``#`` comment lines, a header of column names (case-insensitive), one row
+  per point; the caller names the x and y columns it needs.
+"""
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+RPM_TO_RAD_S = math.pi / 30.0
+"""Conversion factor rpm → rad/s (2π/60)."""
+
+_UNIFORM_RTOL = 1e-6
+"""Relative tolerance on axis spacing below which an axis counts as uniform."""
+
+
+class MapError(ValueError):
+    """A map file or grid is malformed; the message names the file/field and the fix."""
+
+
+class _NumpyOps:
+    """Array namespace over numpy (any broadcast shape)."""
+
+    where = staticmethod(np.where)
+    minimum = staticmethod(np.minimum)
+    maximum = staticmethod(np.maximum)
+    abs = staticmethod(np.abs)
+    sqrt = staticmethod(np.sqrt)
+    is_scalar = False
+
+    @staticmethod
+    def clip(x, lo, hi):
+        """Clamp x to [lo, hi] elementwise."""
+        return np.minimum(np.maximum(x, lo), hi)
+
+    @staticmethod
+    def logical_not(b):
+        """Elementwise boolean negation."""
+        return np.logical_not(b)
+
+    @staticmethod
+    def interp1(m: "Map1D", x):
+        """Linear interpolation of a :class:`Map1D` (clamped at the ends)."""
+        f = np.asarray((x - m.x0) * m.inv_dx)
+        np.maximum(f, 0.0, out=f)
+        np.minimum(f, m.top, out=f)
+        i = f.astype(np.intp)
+        np.minimum(i, m.n_cells - 1, out=i)
+        f -= i
+        return m.cell_cols[0].take(i) + m.cell_cols[1].take(i) * f
+
+    @staticmethod
+    def interp2(m: "Map2D", x, y):
+        """Bilinear interpolation of a :class:`Map2D` (clamped, mirrored if a quarter map)."""
+        if m.mirror:
+            x, y = np.abs(x), np.abs(y)
+        fx = np.asarray((x - m.x0) * m.inv_dx)
+        fy = np.asarray((y - m.y0) * m.inv_dy)
+        if not m.nonneg:                          # a mirrored map at the origin needs no lower clamp
+            np.maximum(fx, 0.0, out=fx)
+            np.maximum(fy, 0.0, out=fy)
+        np.minimum(fx, m.x_top, out=fx)
+        np.minimum(fy, m.y_top, out=fy)
+        ix = fx.astype(np.intp)
+        iy = fy.astype(np.intp)
+        np.minimum(ix, m.nx - 2, out=ix)
+        np.minimum(iy, m.ny - 2, out=iy)
+        fx -= ix
+        fy -= iy
+        ix *= m.ny - 1
+        ix += iy
+        c0, c1, c2, c3 = m.cell_cols
+        return c0.take(ix) + c1.take(ix) * fy + (c2.take(ix) + c3.take(ix) * fy) * fx
+
+    @staticmethod
+    def any(b):
+        """True if any element is true."""
+        return bool(np.any(b))
+
+    @staticmethod
+    def select(values: dict, mask):
+        """The entries of a dict of equal-length 1-D arrays where mask holds, and the indices."""
+        idx = np.flatnonzero(mask)
+        return {k: v[idx] for k, v in values.items()}, idx
+
+    @staticmethod
+    def merge(values: dict, subset: dict, idx) -> dict:
+        """Write a :meth:`select`-ed subset back into copies of the full arrays."""
+        out = {}
+        for k, v in values.items():
+            full = np.array(v, dtype=np.result_type(v, subset[k]))
+            full[idx] = subset[k]
+            out[k] = full
+        return out
+
+
+class _ScalarOps:
+    """Scalar namespace over Python floats (one vehicle, no numpy overhead)."""
+
+    minimum = staticmethod(min)
+    maximum = staticmethod(max)
+    abs = staticmethod(abs)
+    sqrt = staticmethod(math.sqrt)
+    any = staticmethod(bool)
+    is_scalar = True
+
+    @staticmethod
+    def where(c, a, b):
+        """a if c else b."""
+        return a if c else b
+
+    @staticmethod
+    def clip(x, lo, hi):
+        """Clamp x to [lo, hi]."""
+        return lo if x < lo else (hi if x > hi else x)
+
+    @staticmethod
+    def logical_not(b):
+        """Boolean negation."""
+        return not b
+
+    @staticmethod
+    def select(values: dict, mask):
+        """One vehicle: the subset is the whole (the caller only asks when mask holds)."""
+        return values, None
+
+    @staticmethod
+    def merge(values: dict, subset: dict, idx) -> dict:
+        """One vehicle: the subset replaces the whole."""
+        return subset
+
+    @staticmethod
+    def interp1(m: "Map1D", x):
+        """Linear interpolation of a :class:`Map1D` at a float (clamped)."""
+        f = (x - m.x0) * m.inv_dx
+        f = 0.0 if f < 0.0 else (m.top if f > m.top else f)
+        i = int(f)
+        if i >= m.n_cells:
+            i = m.n_cells - 1
+        c0, c1 = m.cells_list[i]
+        return c0 + c1 * (f - i)
+
+    @staticmethod
+    def interp2(m: "Map2D", x, y):
+        """Bilinear interpolation of a :class:`Map2D` at floats (clamped, mirrored if quarter)."""
+        if m.mirror:
+            x, y = abs(x), abs(y)
+        fx = (x - m.x0) * m.inv_dx
+        fy = (y - m.y0) * m.inv_dy
+        fx = 0.0 if fx < 0.0 else (m.x_top if fx > m.x_top else fx)
+        fy = 0.0 if fy < 0.0 else (m.y_top if fy > m.y_top else fy)
+        ix, iy = int(fx), int(fy)
+        if ix > m.nx - 2:
+            ix = m.nx - 2
+        if iy > m.ny - 2:
+            iy = m.ny - 2
+        fy -= iy
+        c0, c1, c2, c3 = m.cells_list[ix * (m.ny - 1) + iy]
+        return c0 + c1 * fy + (c2 + c3 * fy) * (fx - ix)
+
+
+NUMPY_OPS = _NumpyOps()
+"""Array namespace for N vehicles."""
+SCALAR_OPS = _ScalarOps()
+"""Scalar namespace for one vehicle."""
+
+
+def _uniform_axis(name: str, axis: np.ndarray) -> tuple[float, float, int, bool]:
+    """Return (start, step, n, was_uniform) of an axis, validating it."""
+    axis = np.asarray(axis, dtype=float)
+    if axis.ndim != 1 or axis.size < 2:
+        raise MapError(f"map axis '{name}' needs at least 2 points; got shape {axis.shape}")
+    if not np.all(np.isfinite(axis)):
+        raise MapError(f"map axis '{name}' has non-finite values; give finite numbers")
+    steps = np.diff(axis)
+    if np.any(steps <= 0):
+        raise MapError(f"map axis '{name}' must be strictly increasing (check the order of rows/columns)")
+    uniform = bool(np.ptp(steps) <= _UNIFORM_RTOL * steps.max())
+    step = float(steps.mean()) if uniform else float(steps.min())
+    n = axis.size if uniform else int(round((axis[-1] - axis[0]) / step)) + 1
+    return float(axis[0]), step, n, uniform
+
+
+@dataclass(frozen=True, eq=False)
+class Map1D:
+    """y(x) on a uniform x axis, linear interpolation, clamped at the ends."""
+
+    x0: float
+    """First x value."""
+    dx: float
+    """Axis step (> 0)."""
+    values: np.ndarray
+    """y values, shape (n,)."""
+
+    def __post_init__(self):
+        v = np.ascontiguousarray(self.values, dtype=float)
+        cells = np.stack([v[:-1], np.diff(v)], axis=1)          # value and step per cell
+        for name, val in (("values", v), ("cells", cells), ("cells_list", cells.tolist()),
+                          ("cell_cols", tuple(np.ascontiguousarray(col) for col in cells.T)),
+                          ("inv_dx", 1.0 / self.dx), ("top", float(v.size - 1)),
+                          ("axis", self.x0 + self.dx * np.arange(v.size)),
+                          ("n_cells", v.size - 1)):
+            object.__setattr__(self, name, val)
+
+    @classmethod
+    def from_points(cls, name: str, x, y) -> "Map1D":
+        """Build from (possibly non-uniform) points; resamples onto a uniform axis if needed."""
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        if y.shape != x.shape:
+            raise MapError(f"map '{name}': {y.size} values for {x.size} axis points")
+        if not np.all(np.isfinite(y)):
+            raise MapError(f"map '{name}' has non-finite values; fill the gaps")
+        x0, dx, n, uniform = _uniform_axis(name, x)
+        if not uniform:
+            y = np.interp(x0 + dx * np.arange(n), x, y)
+        return cls(x0, dx, y)
+
+    def __call__(self, o, x):
+        """Interpolate at x using array namespace o."""
+        return o.interp1(self, x)
+
+    @property
+    def x_max(self) -> float:
+        """Last x value."""
+        return self.x0 + self.dx * self.top
+
+
+@dataclass(frozen=True, eq=False)
+class Map2D:
+    """z(x, y) on a uniform grid, bilinear, clamped; ``mirror`` reads |x|, |y| (a quarter map)."""
+
+    x0: float
+    """First x value."""
+    dx: float
+    """x step (> 0)."""
+    y0: float
+    """First y value."""
+    dy: float
+    """y step (> 0)."""
+    values: np.ndarray
+    """z values, shape (nx, ny)."""
+    mirror: bool = False
+    """True: the map covers x ≥ 0, y ≥ 0 and other quadrants are its mirror image."""
+
+    def __post_init__(self):
+        v = np.ascontiguousarray(self.values, dtype=float)
+        a, b = v[:-1, :-1], v[:-1, 1:]                   # corners (i, j), (i, j+1)
+        c, d = v[1:, :-1], v[1:, 1:]                     # corners (i+1, j), (i+1, j+1)
+        cells = np.stack([a, b - a, c - a, d - c - b + a], axis=-1).reshape(-1, 4)
+        for name, val in (("values", v), ("cells", cells), ("cells_list", cells.tolist()),
+                          ("cell_cols", tuple(np.ascontiguousarray(col) for col in cells.T)),
+                          ("nx", v.shape[0]), ("ny", v.shape[1]), ("inv_dx", 1.0 / self.dx),
+                          ("inv_dy", 1.0 / self.dy), ("x_top", float(v.shape[0] - 1)),
+                          ("y_top", float(v.shape[1] - 1)),
+                          ("nonneg", bool(self.mirror and self.x0 == 0.0 and self.y0 == 0.0))):
+            object.__setattr__(self, name, val)
+
+    @classmethod
+    def from_grid(cls, name: str, x, y, z) -> "Map2D":
+        """Build from axes and a (len(x), len(y)) value grid; quarter map if both axes start at 0."""
+        z = np.asarray(z, dtype=float)
+        if z.shape != (np.size(x), np.size(y)):
+            raise MapError(f"map '{name}': values have shape {z.shape}, axes need "
+                           f"({np.size(x)}, {np.size(y)}); one row per row-axis value")
+        if not np.all(np.isfinite(z)):
+            raise MapError(f"map '{name}' has non-finite values; fill the gaps")
+        x0, dx, nx, ux = _uniform_axis(f"{name} rows", x)
+        y0, dy, ny, uy = _uniform_axis(f"{name} columns", y)
+        if not (ux and uy):
+            z = _resample(np.asarray(x, float), np.asarray(y, float), z,
+                          x0 + dx * np.arange(nx), y0 + dy * np.arange(ny))
+        mirror = x0 >= 0.0 and y0 >= 0.0
+        return cls(x0, dx, y0, dy, z, mirror)
+
+    def __call__(self, o, x, y):
+        """Interpolate at (x, y) using array namespace o."""
+        return o.interp2(self, x, y)
+
+    def axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """The (x, y) axis values."""
+        return (self.x0 + self.dx * np.arange(self.nx), self.y0 + self.dy * np.arange(self.ny))
+
+
+def _resample(x, y, z, xn, yn) -> np.ndarray:
+    """Bilinear resampling of z(x, y) onto the axes xn, yn."""
+    rows = np.array([np.interp(yn, y, row) for row in z])
+    return np.array([np.interp(xn, x, col) for col in rows.T]).T
+
+
+def _read_rows(path: Path) -> list[list[str]]:
+    """Non-comment, non-empty CSV rows of a file, with a clear error if it is missing."""
+    try:
+        text = Path(path).read_text()
+    except FileNotFoundError:
+        raise MapError(f"map file {path} does not exist; check the path") from None
+    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    return [[c.strip() for c in row] for row in csv.reader(lines)]
+
+
+def _floats(path, where: str, cells) -> np.ndarray:
+    try:
+        return np.array([float(c) for c in cells])
+    except ValueError:
+        raise MapError(f"map file {path}: {where} has a non-numeric cell {cells!r}") from None
+
+
+def _axis_scale(path, label: str, kind: str) -> float:
+    """Factor converting an axis label's unit to SI, e.g. 'speed_rpm' → π/30."""
+    unit = label.strip().lower().rsplit("_", 1)[-1] if "_" in label else ""
+    if kind == "speed":
+        if label.lower().endswith(("rad_s", "radps")):
+            return 1.0
+        if unit == "rpm":
+            return RPM_TO_RAD_S
+    elif kind == "torque" and unit == "nm":
+        return 1.0
+    raise MapError(f"map file {path}: axis label '{label}' must name a {kind} with unit "
+                   f"({'speed_rpm or speed_rad_s' if kind == 'speed' else 'torque_nm'})")
+
+
+def load_matrix_csv(path, name: str | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Read a 2-D CSV map: returns (speed_rad_s axis, torque_nm axis, values (n_speed, n_torque)).
+
+    Raises:
+        MapError: missing file, bad header, ragged rows, non-numeric cells, unknown units.
+    """
+    rows = _read_rows(path)
+    if len(rows) < 3 or "\\" not in rows[0][0]:
+        raise MapError(f"map file {path}: first row must be 'speed_<unit>\\torque_nm,<torques…>' "
+                       f"followed by at least 2 data rows")
+    row_label, col_label = rows[0][0].split("\\", 1)
+    sx, sy = _axis_scale(path, row_label, "speed"), _axis_scale(path, col_label, "torque")
+    y = _floats(path, "header", rows[0][1:]) * sy
+    for i, r in enumerate(rows[1:], start=2):
+        if len(r) != len(rows[0]):
+            raise MapError(f"map file {path}: data row {i} has {len(r)} cells, header has "
+                           f"{len(rows[0])}; every row needs one value per column")
+    body = np.array([_floats(path, f"row {i}", r) for i, r in enumerate(rows[1:], 2)])
+    return body[:, 0] * sx, y, body[:, 1:]
+
+
+def load_table_csv(path, columns: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """Read named columns (case-insensitive) from a 1-D CSV table.
+
+    Raises:
+        MapError: missing file, missing column (lists those present), non-numeric cell.
+    """
+    rows = _read_rows(path)
+    header = [h.lower() for h in rows[0]] if rows else []
+    out = {}
+    for col in columns:
+        if col.lower() not in header:
+            raise MapError(f"map file {path}: column '{col}' missing; columns present: {header}")
+        j = header.index(col.lower())
+        out[col] = _floats(path, f"column '{col}'", [r[j] for r in rows[1:]])
+    return out
+
+
+def speed_column(path) -> np.ndarray:
+    """Speed column of a 1-D table in rad/s, accepting speed_rad_s, speed_radps or speed_rpm."""
+    for name, scale in (("speed_rad_s", 1.0), ("speed_radps", 1.0), ("speed_rpm", RPM_TO_RAD_S)):
+        try:
+            return load_table_csv(path, (name,))[name] * scale
+        except MapError:  # try the next spelling
+            continue
+    raise MapError(f"{path}: needs a speed column named speed_rad_s, speed_radps or speed_rpm")

@@ -1,0 +1,154 @@
+"""cycle_player node: streams a drive cycle's per-step reference to the vehicle sim.
+
+Plays a built-in cycle (``cycle:=NEDC``), a CSV file, or the speed topic of an MCAP bag
+(``cycle:=bags/nedc_infer``), ``loops`` times (0 = forever). Publishes ``cycle/speed_ref`` and
+``cycle/accel_ref`` (stamp = sim time, frame_id = step) and announces every episode on
+``episode/events`` (``kind: start``, ``info.source: cycle_player``, ``info.dt_s``); it starts the
+next loop when the sim reports the episode's end, and exits after the last one.
+
+lockstep: the references stream ahead of the sim's last published step (``vehicle/speed``) by at
+most ``window`` steps, so only the sim ⇄ agent exchange is a per-step round trip.
+realtime: one reference every dt/rate wall seconds. Run ``cycle_player --help`` for parameters.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import rclpy
+from rclpy.node import Node
+
+from hev_msgs_py import conversions as cv
+from hev_msgs_py import qos, topics
+from hev_msgs_py.errors import ConversionError
+from hev_sim.node_core import (CyclePlayerConfig, ReferenceLoadError, cli_overrides, event_source,
+                               load_reference, take_all)
+from hev_sim.nodes.vehicle_sim import REF_QOS, _unused, declare_config, run_node
+
+NODE_NAME = "cycle_player"
+"""Default node name."""
+LINGER_S = 0.5
+"""Wall seconds the node keeps spinning after its last event so late readers receive it."""
+
+
+class CyclePlayer(Node):
+    """Streams a :class:`hev_sim.node_core.Reference`, one episode per loop."""
+
+    def __init__(self, overrides: dict | None = None) -> None:
+        super().__init__(NODE_NAME)
+        self.cfg: CyclePlayerConfig = declare_config(self, CyclePlayerConfig, overrides)
+        self.ref = load_reference(self.cfg.cycle, self.cfg.bag_topic, self.cfg.bag_accel_topic)
+        st, ev = qos.STATE_QOS, qos.EVENTS_QOS
+        self.pub_speed = self.create_publisher(topics.topic(topics.CYCLE_SPEED_REF).msg_type,
+                                               topics.CYCLE_SPEED_REF, REF_QOS)
+        self.pub_accel = self.create_publisher(topics.topic(topics.CYCLE_ACCEL_REF).msg_type,
+                                               topics.CYCLE_ACCEL_REF, REF_QOS)
+        self.pub_events = self.create_publisher(topics.topic(topics.EPISODE_EVENTS).msg_type,
+                                                topics.EPISODE_EVENTS, ev)
+        # per-step entities: the sim's progress is taken (drained in poll), never spun
+        self.io = Node(NODE_NAME + "_io", start_parameter_services=False)
+        self.taken = Node(NODE_NAME + "_take", start_parameter_services=False)
+        self.sub_progress = self.taken.create_subscription(
+            topics.topic(topics.VEHICLE_SPEED).msg_type, topics.VEHICLE_SPEED, _unused, st)
+        self.create_subscription(topics.topic(topics.EPISODE_EVENTS).msg_type,
+                                 topics.EPISODE_EVENTS, self._on_event, ev)
+        self.episode, self.next_k, self.sim_k, self.t0_s = -1, 0, -1, 0.0
+        self.started_wall, self.finished_wall = time.monotonic(), None
+        self.timer = None
+        if self.cfg.mode == "realtime":
+            self.timer = self.io.create_timer(self.ref.dt_s / self.cfg.rate, self._on_tick)
+        self.get_logger().info(f"cycle_player: {self.ref.name}, {self.ref.n_steps} steps of "
+                               f"{self.ref.dt_s} s, loops={self.cfg.loops}, {self.cfg.mode}")
+
+    @property
+    def finished(self) -> bool:
+        """True once the last loop ended and the linger time passed."""
+        return (self.finished_wall is not None
+                and time.monotonic() - self.finished_wall > LINGER_S)
+
+    def poll(self) -> None:
+        """Start the first episode once a sim subscribes; then follow the sim's progress."""
+        if self.episode >= 0:
+            msgs = take_all(self.sub_progress)
+            steps = [int(m.header.frame_id) for m in msgs if m.header.frame_id.isdigit()]
+            if steps:
+                self.sim_k = max(self.sim_k, max(steps))
+                self._pump()
+            return
+        waited = time.monotonic() - self.started_wall
+        if (self.pub_speed.get_subscription_count() < self.cfg.min_subscribers
+                and waited < self.cfg.start_timeout_s):
+            return
+        self._start_episode(0)
+
+    def _start_episode(self, episode: int) -> None:
+        if self.episode >= 0:
+            self.t0_s += self.ref.n_steps * self.ref.dt_s
+        self.episode, self.next_k, self.sim_k = episode, 0, -1
+        event = cv.EpisodeEvent("start", episode, self.ref.name, self.ref.n_steps, self.t0_s,
+                                {"source": NODE_NAME, "dt_s": self.ref.dt_s})
+        self.pub_events.publish(cv.episode_event_to_msg(event))
+        self._pump()
+
+    def _publish_ref(self, k: int) -> None:
+        ref = cv.CycleRef(k, self.t0_s + k * self.ref.dt_s, float(self.ref.speed_mps[k]),
+                          float(self.ref.accel_mps2[k]))
+        speed, accel = cv.cycle_ref_to_msgs(ref)
+        self.pub_accel.publish(accel)
+        self.pub_speed.publish(speed)
+
+    def _pump(self) -> None:
+        """Lock-step: keep the references up to ``window`` steps ahead of the sim."""
+        if self.cfg.mode != "lockstep":
+            return
+        limit = min(self.ref.n_steps, self.sim_k + 1 + self.cfg.window)
+        while self.next_k < limit:
+            self._publish_ref(self.next_k)
+            self.next_k += 1
+
+    def _on_tick(self) -> None:
+        """Real-time: one reference per dt/rate."""
+        if self.episode >= 0 and self.next_k < self.ref.n_steps:
+            self._publish_ref(self.next_k)
+            self.next_k += 1
+
+    def _on_event(self, msg) -> None:
+        try:
+            event = cv.episode_event_from_msg(msg)
+        except ConversionError as exc:
+            self.get_logger().warn(f"ignored episode event: {exc}")
+            return
+        if (event_source(event) != "vehicle_sim" or event.kind != "end"
+                or event.episode != self.episode or self.finished_wall is not None):
+            return
+        if self.cfg.loops == 0 or self.episode + 1 < self.cfg.loops:
+            self._start_episode(self.episode + 1)
+            return
+        done = cv.EpisodeEvent("end", self.episode, self.ref.name, self.ref.n_steps,
+                               self.t0_s + self.ref.n_steps * self.ref.dt_s,
+                               {"source": NODE_NAME, "all_done": True})
+        self.pub_events.publish(cv.episode_event_to_msg(done))
+        self.get_logger().info(f"played {self.episode + 1} episode(s) of {self.ref.name}; done")
+        self.finished_wall = time.monotonic()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point: ``cycle_player [--flags] [--ros-args ...]``; returns 0 when done."""
+    argv = list(sys.argv if argv is None else argv)
+    overrides, ros_argv = cli_overrides(argv, CyclePlayerConfig, NODE_NAME, __doc__)
+    rclpy.init(args=ros_argv)
+    try:
+        node = CyclePlayer(overrides)
+        run_node(node, fast_timeout_s=0.01, should_stop=lambda: node.finished)
+    except ReferenceLoadError as exc:
+        print(f"cycle_player: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        pass
+    finally:
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

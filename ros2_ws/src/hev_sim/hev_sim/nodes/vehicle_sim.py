@@ -1,0 +1,256 @@
+"""vehicle_sim node: the Prius model stepped by the cycle reference and the EMS's engine command.
+
+Subscribes ``cycle/speed_ref`` + ``cycle/accel_ref`` (the player streams them ahead),
+``ems/engine_cmd`` and ``episode/events``; publishes ``vehicle/speed|accel|battery`` (state at the
+start of step k), ``vehicle/energy`` (outcome of step k), ``episode/events`` and ``/clock``.
+Lock-step: step k advances when the command stamped k arrives, or after ``cmd_timeout_s`` with
+the fallback command (logged). Real-time: a timer at dt/rate applies the latest command (ZOH).
+All logic is in :class:`hev_sim.node_core.SimCore`; run ``vehicle_sim --help`` for parameters.
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import sys
+import time
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from hev_msgs_py import conversions as cv
+from hev_msgs_py import qos, topics
+from hev_msgs_py.errors import ConversionError
+from hev_msgs_py.params import add_validator, declare_from_specs
+from hev_sim import configtools
+from hev_sim.node_core import (SimCore, VehicleSimConfig, cli_overrides, event_source, spin_loop,
+                               take_all)
+
+NODE_NAME = "vehicle_sim"
+"""Default node name."""
+REF_STREAM_DEPTH = 4096
+"""History depth of the streamed cycle references (cycle_player → vehicle_sim): the player runs
+up to ``window`` steps ahead, so the queue must hold that many (STATE_QOS keeps only 10)."""
+REF_QOS = copy.copy(qos.STATE_QOS)
+"""STATE_QOS (reliable, volatile, keep-last) with :data:`REF_STREAM_DEPTH`; QoS-compatible with
+every STATE_QOS endpoint (depth is not part of the compatibility check)."""
+REF_QOS.depth = REF_STREAM_DEPTH
+
+
+def _unused(_msg) -> None:
+    """Callback of subscriptions read with take_all (never spun)."""
+
+
+def run_node(node: Node, fast_timeout_s: float, should_stop=None) -> None:
+    """Spin ``node`` (slow executor) and ``node.io`` (fast) in one thread until shutdown."""
+    fast, slow = SingleThreadedExecutor(), SingleThreadedExecutor()
+    fast.add_node(node.io)
+    slow.add_node(node)
+    spin_loop(fast, slow, node.poll, fast_timeout_s, should_stop=should_stop)
+
+
+def declare_config(node: Node, cls: type, overrides: dict | None = None, checks=None):
+    """Declare ``cls``'s fields as parameters (CLI flags as defaults), validate, build ``cls``.
+
+    Shared by the hev nodes: ranges/choices go into the descriptors, runtime sets are validated
+    (``checks``: extra per-name checks returning a reason), and the config is rebuilt through
+    ``configtools.from_dict`` so a bad value raises ``ConfigError`` naming the field.
+    """
+    overrides = overrides or {}
+    specs = [dataclasses.replace(s, default=overrides.get(s.name, s.default))
+             for s in configtools.parameter_specs(cls)]
+    values = declare_from_specs(node, specs)
+    add_validator(node, specs, checks)
+    return configtools.from_dict(cls, {k: v for k, v in values.items() if v is not None})
+
+
+class VehicleSim(Node):
+    """ROS wrapper of :class:`SimCore` (one vehicle, one episode at a time)."""
+
+    def __init__(self, overrides: dict | None = None) -> None:
+        super().__init__(NODE_NAME)
+        self.cfg: VehicleSimConfig = declare_config(self, VehicleSimConfig, overrides)
+        self.core = SimCore(self.cfg)
+        st, ev = qos.STATE_QOS, qos.EVENTS_QOS
+        self.pub_speed = self.create_publisher(topics.topic(topics.VEHICLE_SPEED).msg_type,
+                                               topics.VEHICLE_SPEED, st)
+        self.pub_accel = self.create_publisher(topics.topic(topics.VEHICLE_ACCEL).msg_type,
+                                               topics.VEHICLE_ACCEL, st)
+        self.pub_batt = self.create_publisher(topics.topic(topics.VEHICLE_BATTERY).msg_type,
+                                              topics.VEHICLE_BATTERY, st)
+        self.pub_energy = self.create_publisher(topics.topic(topics.VEHICLE_ENERGY).msg_type,
+                                                topics.VEHICLE_ENERGY, st)
+        self.pub_events = self.create_publisher(topics.topic(topics.EPISODE_EVENTS).msg_type,
+                                                topics.EPISODE_EVENTS, ev)
+        self.pub_clock = self.create_publisher(topics.topic(topics.CLOCK).msg_type,
+                                               topics.CLOCK, qos.CLOCK_QOS)
+        # per-step entities: the command wakes the fast executor; references are taken
+        self.io = Node(NODE_NAME + "_io", start_parameter_services=False)
+        self.refs = Node(NODE_NAME + "_refs", start_parameter_services=False)
+        self.io.create_subscription(topics.topic(topics.EMS_ENGINE_CMD).msg_type,
+                                    topics.EMS_ENGINE_CMD, self._on_cmd, qos.COMMAND_QOS)
+        self.sub_speed_ref = self.refs.create_subscription(
+            topics.topic(topics.CYCLE_SPEED_REF).msg_type, topics.CYCLE_SPEED_REF, _unused, REF_QOS)
+        self.sub_accel_ref = self.refs.create_subscription(
+            topics.topic(topics.CYCLE_ACCEL_REF).msg_type, topics.CYCLE_ACCEL_REF, _unused, REF_QOS)
+        self.create_subscription(topics.topic(topics.EPISODE_EVENTS).msg_type,
+                                 topics.EPISODE_EVENTS, self._on_event, ev)
+        self.queued: list[cv.EpisodeEvent] = []
+        self.published_k = -1            # step whose state is out, awaiting its command
+        self.sent_wall = 0.0             # wall time that state went out
+        self.episode_wall = 0.0          # wall time the episode began (agent wait)
+        self.latest_cmd_w: float | None = None
+        self.wall = {"agent_s": 0.0, "sim_s": 0.0}
+        self.voltage_v, self.current_a = 0.0, 0.0
+        self.timer = None
+        if self.cfg.mode == "realtime":
+            self.timer = self.io.create_timer(1.0 / self.cfg.rate, self._on_tick)
+        self.get_logger().info(f"vehicle_sim ready ({self.cfg.mode}, SoC0={self.cfg.soc_init})")
+
+    # -- inputs ---------------------------------------------------------------------------
+    def _on_event(self, msg) -> None:
+        try:
+            event = cv.episode_event_from_msg(msg)
+        except ConversionError as exc:
+            self.get_logger().warn(f"ignored episode event: {exc}")
+            return
+        if event_source(event) == "cycle_player" and event.kind == "start":
+            self.queued.append(event)
+            self._maybe_begin()
+
+    def _maybe_begin(self) -> None:
+        if self.core.active or not self.queued:
+            return
+        event = self.queued.pop(0)
+        dt_s = float(event.info.get("dt_s", 1.0))
+        self.core.begin(event.episode, event.cycle, event.n_steps, dt_s)
+        if self.timer is not None:
+            self.timer.timer_period_ns = int(1e9 * dt_s / self.cfg.rate)
+        self.published_k, self.episode_wall = -1, time.monotonic()
+        self.wall = {"agent_s": 0.0, "sim_s": 0.0}   # wall time waiting for / computing steps
+        self._event("start", {"soc_init": self.cfg.soc_init})
+        self._maybe_publish_state()
+
+    def drain_refs(self) -> None:
+        """Take every waiting cycle reference (speed, then accel) into the core."""
+        for sub, key, get in ((self.sub_speed_ref, "speed_mps", lambda m: m.twist.linear.x),
+                              (self.sub_accel_ref, "accel_mps2", lambda m: m.accel.linear.x)):
+            for msg in take_all(sub):
+                try:
+                    step = cv.step_of(msg.header)
+                except ConversionError as exc:
+                    self.get_logger().warn(f"ignored reference: {exc}")
+                    continue
+                if self.core.add_ref(step, **{key: get(msg)}) != "ok":
+                    self.get_logger().warn(f"reference step {step} {key} sanitised "
+                                           "(NaN/inf/negative)")
+
+    def _on_cmd(self, msg) -> None:
+        try:
+            step = cv.step_of(msg.header)
+            power_w = cv.engine_command_from_msg(msg).power_eng_w
+        except ConversionError as exc:
+            self.get_logger().warn(f"engine command rejected ({exc}); using the fallback")
+            power_w = float("nan")
+            step = self.published_k if msg.header.frame_id.isdigit() else -1
+        if self.cfg.mode == "realtime":
+            self.latest_cmd_w = power_w if power_w == power_w else None
+        elif step == self.published_k and step == self.core.k:
+            self._advance(power_w)
+
+    # -- stepping -------------------------------------------------------------------------
+    def _agent_present(self) -> bool:
+        return (self.count_publishers(topics.EMS_ENGINE_CMD) > 0
+                and self.pub_batt.get_subscription_count() > 0
+                and self.pub_accel.get_subscription_count() > 0)
+
+    def _maybe_publish_state(self) -> None:
+        core = self.core
+        if core.active and not core.ready:
+            self.drain_refs()
+        if not core.ready or self.published_k == core.k:
+            return
+        if (self.cfg.mode == "lockstep" and core.k == 0 and not self._agent_present()
+                and time.monotonic() - self.episode_wall < self.cfg.agent_wait_s):
+            return                       # poll() retries until the agent shows up
+        st = core.state()
+        state = cv.VehicleState(st.step, st.t_s, st.speed_mps, st.accel_mps2,
+                                min(max(st.soc, 0.0), 1.0), self.voltage_v, self.current_a)
+        if self.cfg.publish_clock:
+            self.pub_clock.publish(cv.clock_msg(st.t_s))
+        speed, accel, batt = cv.vehicle_state_to_msgs(state)
+        self.pub_speed.publish(speed)
+        self.pub_accel.publish(accel)
+        self.pub_batt.publish(batt)
+        self.published_k, self.sent_wall = core.k, time.monotonic()
+
+    def _advance(self, power_w: float | None) -> None:
+        t_cmd = time.monotonic()
+        self.wall["agent_s"] += t_cmd - self.sent_wall
+        rec = self.core.apply(power_w)
+        if rec["cmd_status"] != "ok":
+            self.get_logger().warn(f"step {rec['step']}: command {power_w} → "
+                                   f"{rec['cmd_status']}, applied {rec['power_eng_cmd_w']:.0f} W",
+                                   throttle_duration_sec=1.0)
+        self.voltage_v, self.current_a = rec["voltage_batt_v"], rec["current_batt_a"]
+        extras = {"power_eng_cmd_w": rec["power_eng_cmd_w"], "current_batt_a": self.current_a,
+                  "voltage_batt_v": self.voltage_v,
+                  "cmd_fallback": float(rec["cmd_status"] in ("fallback", "rejected"))}
+        report = cv.EnergyReport(rec["step"], rec["t_s"], rec["fuel_rate_g_s"], rec["fuel_g"],
+                                 rec["power_batt_w"], rec["power_eng_w"], rec["soc"],
+                                 rec["limit_flags"], rec["episode"], rec["done"], extras)
+        self.pub_energy.publish(cv.energy_to_msg(report))
+        self.wall["sim_s"] += time.monotonic() - t_cmd
+        if rec["done"]:
+            self._event("end", {**self.core.summary(), "wall": dict(self.wall)})
+            self.get_logger().info(f"episode {rec['episode']} done: {self.core.summary()}, "
+                                   f"wall {self.wall}")
+            self._maybe_begin()
+        else:
+            self._maybe_publish_state()
+
+    def _on_tick(self) -> None:
+        """Real-time mode: apply the latest command (ZOH) to the published step, then the next."""
+        if self.published_k == self.core.k and self.core.active:
+            self._advance(self.latest_cmd_w)
+        else:
+            self._maybe_publish_state()
+
+    def poll(self) -> None:
+        """Lock-step housekeeping between callbacks: command timeout, late agent start."""
+        if not self.core.active:
+            return
+        if self.cfg.mode != "lockstep":
+            self.drain_refs()
+            return
+        if self.published_k != self.core.k:
+            self._maybe_publish_state()
+        elif time.monotonic() - self.sent_wall > self.cfg.cmd_timeout_s:
+            self.get_logger().warn(f"no command for step {self.core.k} within "
+                                   f"{self.cfg.cmd_timeout_s} s; fallback",
+                                   throttle_duration_sec=1.0)
+            self._advance(None)
+
+    def _event(self, kind: str, info: dict) -> None:
+        event = cv.EpisodeEvent(kind, max(self.core.episode, 0), self.core.cycle_name,
+                                self.core.n_steps, self.core.t_s,
+                                {"source": NODE_NAME, **info})
+        self.pub_events.publish(cv.episode_event_to_msg(event))
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point: ``vehicle_sim [--flags] [--ros-args ...]`` (``--help`` needs no ROS)."""
+    argv = list(sys.argv if argv is None else argv)
+    overrides, ros_argv = cli_overrides(argv, VehicleSimConfig, NODE_NAME, __doc__)
+    rclpy.init(args=ros_argv)
+    try:
+        node = VehicleSim(overrides)
+        run_node(node, fast_timeout_s=min(0.005, node.cfg.cmd_timeout_s / 4))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

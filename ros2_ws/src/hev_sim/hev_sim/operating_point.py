@@ -1,0 +1,208 @@
+"""Operating point of the power split for an engine command, and its projection onto the limits.
+
+The functions take an array namespace ``o`` (:data:`hev_sim.maps.NUMPY_OPS` or
+:data:`hev_sim.maps.SCALAR_OPS`) and a bundle of component instances ``parts`` (see
+:class:`hev_sim.powertrain.Powertrain`) and pass the operating point around as a dict of arrays
+(speeds rad/s, torques Nm, powers W). The projection order and the flags are described in
+:mod:`hev_sim.powertrain`; :class:`Limit` names the bits.
+"""
+from __future__ import annotations
+
+import enum
+
+
+class Limit(enum.IntFlag):
+    """Bits of ``StepResult.limit_flags``: which bound changed the command this step."""
+
+    NONE = 0
+    ENGINE_POWER = 1
+    MG1_SPEED = 2
+    MG1_TORQUE = 4
+    MG2_TORQUE = 8
+    MG2_POWER = 16
+    BATT_POWER = 32
+    BATT_CURRENT = 64
+    SOC_LOW = 128
+    SOC_HIGH = 256
+
+
+_EPS_SPEED = 1e-6
+"""Ring speeds below this (rad/s) count as standstill (no MG2 power path), rad/s."""
+_ENGINE_TOL_REL = 0.01
+"""Engine corrections stop once the bus power is within this fraction of its bound (+ _ENGINE_TOL_W);
+the remainder is absorbed exactly by MG2 / the brake (or the engine torque at standstill)."""
+_ENGINE_TOL_W = 50.0
+"""Absolute part of the engine-correction tolerance, W."""
+_RING_KEYS = ("w_ring", "t_ring", "w_lo", "w_hi", "t2_cap", "plateau")
+"""Operating-point entries fixed by the cycle (unchanged by engine corrections)."""
+_BATT_KIND_MAX = (Limit.BATT_POWER, Limit.BATT_CURRENT, Limit.SOC_LOW, Limit.BATT_POWER)
+"""Flag per ``kind_max`` of Battery.power_limits: power, current, SoC window, Voc²/4R."""
+_BATT_KIND_MIN = (Limit.BATT_POWER, Limit.BATT_CURRENT, Limit.SOC_HIGH)
+"""Flag per ``kind_min`` of Battery.power_limits: power, current, SoC window."""
+
+
+def drive(o, parts, p_req, on, ring):
+    """Engine point, gear, MG1 and MG2 for an engine power request (no battery limits).
+
+    Args:
+        ring: dict of the ring-side quantities fixed by the cycle (w_ring, t_ring, the engine
+            speed band w_lo/w_hi allowed by MG1, MG2's torque cap t2_cap and plateau flag).
+
+    Returns:
+        dict of the operating point (speeds rad/s, torques Nm, powers W, flags); includes ring.
+    """
+    eng, gear, mg1, mg2 = parts.engine, parts.gear, parts.mg1, parts.mg2
+    w_ring, t_ring, t2_cap = ring["w_ring"], ring["t_ring"], ring["t2_cap"]
+    w_target = o.where(on, eng.optimal_speed(o, p_req), 0.0)
+    w_e = o.clip(w_target, ring["w_lo"], ring["w_hi"])
+    flags = o.where(w_e != w_target, int(Limit.MG1_SPEED), 0)
+    w_s = gear.sun_speed(w_e, w_ring)
+    t_eng_max = eng.torque_max(o, w_e)
+    t_mg1_cap = gear.carrier_torque_max_for_sun(mg1.torque_max(o, w_s))
+    t_req = o.where(on, p_req / o.maximum(w_e, _EPS_SPEED), 0.0)
+    flags = flags | o.where(t_req > t_eng_max, int(Limit.ENGINE_POWER), 0)
+    flags = flags | o.where(t_req > t_mg1_cap, int(Limit.MG1_TORQUE), 0)
+    t_e = o.minimum(t_req, o.minimum(t_eng_max, t_mg1_cap))
+    t_s = gear.sun_torque(t_e)
+    p1_mech = t_s * w_s
+    eta1 = mg1.efficiency(o, w_s, t_s)
+    t2_req = t_ring - gear.ring_torque(t_e)
+    t2 = o.clip(t2_req, -t2_cap, t2_cap)
+    mg2_bit = o.where(ring["plateau"], int(Limit.MG2_TORQUE), int(Limit.MG2_POWER))
+    flags = flags | o.where(t2 != t2_req, mg2_bit, 0)
+    eta2 = mg2.efficiency(o, w_ring, t2)
+    p1_elec = mg1.electrical_power(o, p1_mech, eta1)
+    p2_mech = t2 * w_ring
+    p2_elec = mg2.electrical_power(o, p2_mech, eta2)
+    d = dict(ring, w_e=w_e, t_e=t_e, on=on, w_s=w_s, t_s=t_s, eta1=eta1, p1_mech=p1_mech,
+             p1_elec=p1_elec, t2=t2, eta2=eta2, p2_mech=p2_mech, p2_elec=p2_elec, flags=flags,
+             p_req=p_req)
+    return _finish(o, parts, d)
+
+
+def _finish(o, parts, d):
+    """Engine power, bus power, brake and unmet power of an operating point (in place)."""
+    w_ring, t_e = d["w_ring"], d["t_e"]
+    d["power_eng_w"] = t_e * d["w_e"]
+    d["power_bus_w"] = d["p1_elec"] + d["p2_elec"]
+    excess = d["t2"] + parts.gear.ring_torque(t_e) - d["t_ring"]
+    d["power_brake_w"] = o.maximum(excess, 0.0) * w_ring
+    d["power_unmet_w"] = o.maximum(-excess, 0.0) * w_ring
+    return d
+
+
+def _engine_correction(o, parts, d, p_lo, p_hi, prev, outside):
+    """One secant step of the engine power towards the violated battery bound.
+
+    The first step assumes each engine watt displaces one MG2 shaft watt (slope dP_bus/dP_eng =
+    −1/η2 motoring, −η2 generating); later steps use the secant through the previous point.
+    Only ``outside`` vehicles move.
+    """
+    ep = parts.engine.params
+    p_e = d["power_eng_w"]
+    resid = d["power_bus_w"] - o.clip(d["power_bus_w"], p_lo, p_hi)
+    eta2 = d["eta2"]
+    slope = o.where(d["p2_mech"] > 0.0, -1.0 / eta2, -eta2)
+    if prev is not None:
+        dp = p_e - prev[0]
+        moved = o.abs(dp) > _ENGINE_TOL_W
+        secant = (d["power_bus_w"] - prev[1]) / o.where(moved, dp, 1.0)
+        slope = o.where(moved, o.clip(secant, -2.0, -0.3), slope)
+    p_new = o.clip(p_e - resid / slope, 0.0, ep.power_max_w)
+    raising = resid > 0.0
+    p_new = o.where(p_new < ep.power_on_min_w, o.where(raising, ep.power_on_min_w, 0.0), p_new)
+    p_new = o.where(d["allowed"] & outside, p_new, d["p_req"])
+    return p_new, p_new >= ep.power_on_min_w
+
+
+def project_battery(o, parts, d, soc, dt_s, tables=None):
+    """Bring the DC-bus power within the battery limits (see module docstring, step 5)."""
+    p_lo, p_hi, k_lo, k_hi = parts.battery.power_limits(o, soc, dt_s, tables)
+    over0, under0 = d["power_bus_w"] > p_hi, d["power_bus_w"] < p_lo
+    viol = over0 | under0
+    if o.any(viol):
+        sub, idx = o.select({**d, "p_lo": p_lo, "p_hi": p_hi}, viol)
+        sub = _project_subset(o, parts, sub)
+        d = o.merge(d, {k: sub[k] for k in d}, idx)
+    hi_bits = _kind_bits(o, k_hi, _BATT_KIND_MAX)
+    lo_bits = _kind_bits(o, k_lo, _BATT_KIND_MIN)
+    d["flags"] = d["flags"] | o.where(over0, hi_bits, 0) | o.where(under0, lo_bits, 0)
+    return d
+
+
+def _project_subset(o, parts, d):
+    """Engine corrections, then the exact residual step, for vehicles violating a battery bound."""
+    p_lo, p_hi, prev = d["p_lo"], d["p_hi"], None
+    tol_hi = p_hi + _ENGINE_TOL_REL * o.abs(p_hi) + _ENGINE_TOL_W
+    tol_lo = p_lo - _ENGINE_TOL_REL * o.abs(p_lo) - _ENGINE_TOL_W
+    for _ in range(parts.params.projection_iterations):
+        outside = (d["power_bus_w"] > tol_hi) | (d["power_bus_w"] < tol_lo)
+        if not o.any(outside):
+            break
+        p_new, on_new = _engine_correction(o, parts, d, p_lo, p_hi, prev, outside)
+        if not o.any(p_new != d["p_req"]):
+            break                                   # the engine cannot help any further
+        prev = (d["power_eng_w"], d["power_bus_w"])
+        keep = {k: d[k] for k in ("allowed", "p_wheel", "p_in", "p_road", "p_lo", "p_hi", "limit_flags")}
+        flags = d["flags"]
+        d = drive(o, parts, p_new, on_new, {k: d[k] for k in _RING_KEYS})
+        d.update(keep, flags=flags | d["flags"])
+    target = o.clip(d["power_bus_w"], p_lo, p_hi)
+    if o.any(target != d["power_bus_w"]):
+        d = _absorb_residual(o, parts, d, target)
+    return d
+
+
+def _kind_bits(o, kind, table):
+    """Map a limit-kind code (0, 1, …) to its Limit bit via ``table``."""
+    out = int(table[0])
+    for i, bit in enumerate(table[1:], start=1):
+        out = o.where(kind == i, int(bit), out)
+    return out
+
+
+def _absorb_residual(o, parts, d, target):
+    """Exact last step: MG2 gives up traction/regeneration; at standstill the engine torque drops."""
+    viol = target != d["power_bus_w"]
+    moving = d["w_ring"] > _EPS_SPEED
+    mg2_path = viol & moving
+    p2_elec = o.where(mg2_path, target - d["p1_elec"], d["p2_elec"])
+    p2_mech = parts.mg2.mechanical_power(o, p2_elec, d["eta2"])
+    w_safe = o.where(moving, d["w_ring"], 1.0)
+    t2_cap = d["t2_cap"]
+    d["t2"] = o.where(mg2_path, o.clip(p2_mech / w_safe, -t2_cap, t2_cap), d["t2"])
+    d["p2_mech"] = d["t2"] * d["w_ring"]
+    d["p2_elec"] = o.where(mg2_path, p2_elec, d["p2_elec"])
+    still = viol & o.logical_not(moving) & (d["w_e"] > 0.0)
+    p1_mech = parts.mg1.mechanical_power(o, target - d["p2_elec"], d["eta1"])
+    t_e = o.maximum(-p1_mech / o.maximum(d["w_e"], _EPS_SPEED), 0.0)
+    d["t_e"] = o.where(still, t_e, d["t_e"])
+    d["t_s"] = parts.gear.sun_torque(d["t_e"])
+    d["p1_mech"] = d["t_s"] * d["w_s"]
+    d["p1_elec"] = o.where(still, target - d["p2_elec"], d["p1_elec"])
+    return _finish(o, parts, d)
+
+
+def drive_from_command(o, parts, speed_mps, accel_mps2, power_eng_cmd_w, grade_rad):
+    """Wheel demand + command clipping + drive evaluation (no battery); returns a dict."""
+    t_w, w_w, p_in, p_road = parts.body.wheel_demand(o, speed_mps, accel_mps2, grade_rad)
+    k = parts.gear.params.final_drive_ratio
+    w_ring, t_ring = w_w * k, t_w / k
+    ep = parts.engine.params
+    flags = o.where((power_eng_cmd_w > ep.power_max_w) | (power_eng_cmd_w < 0.0), int(Limit.ENGINE_POWER), 0)
+    p_cmd = o.clip(power_eng_cmd_w, 0.0, ep.power_max_w)
+    allowed = o.logical_not(t_ring < 0.0) if parts.params.engine_off_when_braking else (t_ring == t_ring)
+    on = (p_cmd >= ep.power_on_min_w) & allowed
+    w_lo, w_hi = parts.gear.carrier_speed_bounds(o, w_ring, parts.mg1.params.speed_max_rad_s)
+    t2_cap = parts.mg2.torque_max(o, w_ring)
+    plateau = t2_cap >= parts.mg2.params.torque_max_nm * (1.0 - 1e-9)
+    ring = dict(w_ring=w_ring, t_ring=t_ring, w_lo=w_lo, w_hi=w_hi, t2_cap=t2_cap, plateau=plateau)
+    d = drive(o, parts, o.where(on, p_cmd, 0.0), on, ring)
+    d.update(flags=d["flags"] | flags, allowed=allowed, p_wheel=p_in + p_road, p_in=p_in, p_road=p_road)
+    d["limit_flags"] = d["flags"]
+    return d
+
+
+def fuel_rate(o, parts, d):
+    """Fuel mass flow of an operating point, g/s (0 when the engine is not fuelled)."""
+    return o.where(d["on"], parts.engine.fuel_rate(o, d["w_e"], d["t_e"]), 0.0)

@@ -1,0 +1,121 @@
+#!/usr/bin/env python3
+"""Benchmark: lock-step steps/s of the ROS graph (infer and train) next to the in-process rates.
+
+    .venv/bin/python scripts/bench_graph.py --cycle NEDC --loops 3 --checkpoint ck.pt
+
+For each mode it starts ems_agent, vehicle_sim and cycle_player as separate processes (private
+domain, localhost discovery), times every episode from the sim's ``start`` to its ``end`` event
+(wall clock, seen by a probe node) and reports the median episode rate, the missed/fallback
+steps, and the in-process rate of the same work: the sim core stepped with the checkpoint's
+actor (infer), and the same core + :class:`hev_ems_agent.online.OnlineDDPG` act/observe
+(train). Goals (issue 5): graph infer ≥ 2000 steps/s; graph train ≥ 85 % of in-process train.
+Figures depend heavily on machine load; print them with the load average.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+STARTUP_TIMEOUT_S = 60.0
+"""Longest wait for the graph's first episode, s."""
+
+
+def inprocess_rate(cycle: str, ckpt: str, mode: str, episodes: int, seed: int) -> float:
+    """Steps/s of the node's own cores (SimCore + AgentCore) in one process, no ROS."""
+    from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig
+    from hev_sim.node_core import SimCore, VehicleSimConfig, load_reference
+    ref = load_reference(cycle)
+    sim = SimCore(VehicleSimConfig())
+    agent = AgentCore(EmsAgentConfig(mode=mode, policy_path=ckpt if mode == "infer" else "",
+                                     seed=seed))
+    t0, steps = time.perf_counter(), 0
+    for ep in range(episodes):
+        sim.begin(ep, ref.name, ref.n_steps, ref.dt_s)
+        for k in range(ref.n_steps):
+            sim.add_ref(k, float(ref.speed_mps[k]), float(ref.accel_mps2[k]))
+        while sim.active:
+            st = sim.state()
+            cmd = agent.act(st.step, st.soc, st.speed_mps, st.accel_mps2)
+            if agent.learner is not None:
+                agent.learn()
+            rec = sim.apply(cmd)
+            agent.on_energy(rec["step"], rec["fuel_g"], rec["power_batt_w"], rec["soc"],
+                            rec["power_eng_w"], rec["done"])
+            steps += 1
+        agent.learn() if agent.learner is not None else None
+    return steps / (time.perf_counter() - t0)
+
+
+def graph_rate(args: argparse.Namespace, mode: str) -> dict:
+    """Run the graph in ``mode`` for ``args.loops`` episodes; per-episode wall rates."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from ros_helpers import RosDomain
+    from hev_msgs_py import conversions as cv, qos, topics
+    from std_msgs.msg import String
+    work = Path(tempfile.mkdtemp(prefix=f"hev_bench_{mode}_"))
+    with RosDomain(work) as dom:
+        probe = dom.node("bench_probe")
+        got = dom.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
+        agent = ["-m", "hev_ems_agent.nodes.ems_agent", "--mode", mode, "--seed", str(args.seed)]
+        agent += ["--policy-path", args.checkpoint] if mode == "infer" else []
+        dom.start(agent, name="ems_agent")
+        dom.start(["-m", "hev_sim.nodes.vehicle_sim"], name="vehicle_sim")
+        dom.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", args.cycle,
+                   "--loops", str(args.loops)], name="cycle_player")
+
+        def ends():
+            return [e for e in map(cv.episode_event_from_msg, got.msgs)
+                    if e.kind == "end" and e.info.get("source") == "vehicle_sim"]
+        dom.spin_until(lambda: len(ends()) >= args.loops, STARTUP_TIMEOUT_S + 60 * args.loops,
+                       f"{args.loops} episodes")
+        events = [(cv.episode_event_from_msg(m), t) for m, t in zip(got.msgs, got.recv_ns)]
+        starts = {e.episode: t for e, t in events
+                  if e.kind == "start" and e.info.get("source") == "vehicle_sim"}
+        rates, fallbacks = [], 0
+        for e, t in events:
+            if e.kind == "end" and e.info.get("source") == "vehicle_sim":
+                rates.append(e.n_steps / ((t - starts[e.episode]) * 1e-9))
+                fallbacks += sum(v for k, v in e.info["commands"].items() if k != "ok")
+    return {"rates": rates, "median": statistics.median(rates), "fallback_steps": fallbacks}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the benchmark table (and JSON with --json)."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--cycle", default="NEDC")
+    p.add_argument("--loops", type=int, default=3, help="episodes per graph run")
+    p.add_argument("--checkpoint", default="", help="infer checkpoint (default: a random one)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--modes", default="infer,train")
+    p.add_argument("--json", default="", help="also write the figures to this file")
+    args = p.parse_args(argv)
+    if not args.checkpoint:
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+        from test_graph_helpers import write_checkpoint
+        args.checkpoint = str(write_checkpoint(Path(tempfile.mkdtemp()) / "bench.pt", seed=1))
+    out = {"load_avg": os.getloadavg(), "cycle": args.cycle, "cpus": os.cpu_count()}
+    for mode in args.modes.split(","):
+        inproc = inprocess_rate(args.cycle, args.checkpoint, mode, 1, args.seed)
+        graph = graph_rate(args, mode)
+        out[mode] = {"graph_steps_per_s": graph["median"], "graph_episode_rates": graph["rates"],
+                     "inprocess_steps_per_s": inproc, "ratio": graph["median"] / inproc,
+                     "fallback_steps": graph["fallback_steps"]}
+        print(f"{mode:5s}: graph {graph['median']:8.0f} steps/s (episodes "
+              f"{[round(r) for r in graph['rates']]}, fallback steps {graph['fallback_steps']}) | "
+              f"in-process {inproc:8.0f} steps/s | graph/in-process {out[mode]['ratio']:.2f}",
+              flush=True)
+    print(f"load average {out['load_avg']}, {out['cpus']} CPUs (shared machine: figures vary)")
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,213 @@
+#!/usr/bin/env python3
+"""Benchmark: agent-steps/s of the batched DDPG trainer vs a plain PyTorch loop vs SB3 DDPG.
+
+Every figure is one full DDPG training step per agent on the real Prius env: act, env step,
+store, one update (paper networks 3→200→100→50→1 / (4)→200→100→50→1, batch 64). Each case runs
+in its own subprocess (own peak RSS, same thread count). Printed per case: agent-steps/s, the
+speed-up over the plain loop and SB3, the achieved GFLOP/s (analytic FLOPs of the update, see
+``update_flops``) and peak RSS. A plain GEMM and a batched GEMM give the machine's reference.
+
+    .venv/bin/python scripts/bench_trainer.py            # K = 1, 8, 25, 50, 2 threads
+    .venv/bin/python scripts/bench_trainer.py --ks 1,8 --steps 200
+
+Note: on a shared machine the absolute numbers move with the load; compare ratios in one run.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+
+HIDDEN = (200, 100, 50)
+"""Paper Table II hidden widths."""
+BATCH = 64
+"""Paper minibatch size."""
+
+
+def update_flops(hidden=HIDDEN, batch=BATCH) -> float:
+    """FLOPs of one DDPG update + one acting forward, for one agent.
+
+    With F_a, F_c the forward FLOPs of actor and critic per sample (2 per multiply-add) and a
+    backward pass costed at 2× its forward: target (F_a + F_c) + critic train 3·F_c + actor
+    train 3·(F_a + F_c), per minibatch sample, plus F_a for acting.
+    """
+    from hev_ems_agent.networks import actor_spec, critic_spec
+    fa, fc = actor_spec(hidden).flops_per_sample(), critic_spec(hidden).flops_per_sample()
+    return batch * (fa + fc + 3 * fc + 3 * (fa + fc)) + fa
+
+
+def short_cycle(steps: int):
+    """The first ``steps`` seconds of US06 as a Cycle (repeated if needed)."""
+    import numpy as np
+    from hev_sim.cycles import cycle_from_samples, get_cycle
+    c = get_cycle("US06")
+    v = np.resize(c.speed_mps, steps + 1)
+    return cycle_from_samples("US06_cut", np.arange(steps + 1, dtype=float), v)
+
+
+def run_batched(k: int, steps: int, warm: int) -> float:
+    """Agent-steps/s of BatchedTrainer with K agents (measured after ``warm`` steps)."""
+    from hev_ems_agent.config import AgentSpec, DDPGConfig, TrainerConfig
+    from hev_ems_agent.trainer import BatchedTrainer
+    import tempfile
+    cyc = short_cycle(warm + steps)
+    cfg = TrainerConfig(ddpg=DDPGConfig(learning_starts=BATCH), episodes=1, cycles=("cut",),
+                        progress=False)
+    with tempfile.TemporaryDirectory() as tmp:
+        tr = BatchedTrainer(cfg, [AgentSpec(f"a{i}", seed=i) for i in range(k)], tmp,
+                            cycle_lookup=lambda _n: cyc, resume=False)
+        times: list[float] = []
+        orig = tr.env.step
+
+        def timed_step(*a, **kw):
+            times.append(time.perf_counter())
+            return orig(*a, **kw)
+        tr.env.step = timed_step
+        tr.train()
+    return k * (len(times) - 1 - warm) / (times[-1] - times[warm])
+
+
+def run_plain(steps: int, warm: int) -> float:
+    """A textbook single-agent DDPG loop: nn.Sequential, torch.optim.Adam, numpy replay."""
+    import numpy as np
+    import torch
+    from hev_ems_agent.envs import PowertrainBatchEnv
+    from hev_ems_agent.trainer import default_norm
+    torch.manual_seed(0)
+    mlp = lambda i: torch.nn.Sequential(torch.nn.Linear(i, 200), torch.nn.ReLU(), torch.nn.Linear(200, 100),
+                                        torch.nn.ReLU(), torch.nn.Linear(100, 50), torch.nn.ReLU(),
+                                        torch.nn.Linear(50, 1))
+    actor, critic = mlp(3), mlp(4)
+    actor_t, critic_t = mlp(3), mlp(4)
+    actor_t.load_state_dict(actor.state_dict()), critic_t.load_state_dict(critic.state_dict())
+    oa, oc = torch.optim.Adam(actor.parameters(), 1e-3), torch.optim.Adam(critic.parameters(), 1e-2)
+    env, norm = PowertrainBatchEnv(1), default_norm(("source",))
+    env.begin(0, short_cycle(warm + steps + 1), 0.6, np.array(norm["mean"]), np.array(norm["scale"]))
+    buf = np.zeros((warm + steps + 1, 9), np.float32)
+    rng, obs, t0 = np.random.default_rng(0), env.observe(), 0.0
+    for i in range(warm + steps):
+        if i == warm:
+            t0 = time.perf_counter()
+        with torch.no_grad():
+            a = torch.sigmoid(actor(torch.as_tensor(obs))).item() + 0.2 * rng.standard_normal()
+        out = env.step(np.array([np.clip(a, 0, 1)]), np.array([True]))
+        buf[i] = np.r_[obs[0], out.action_applied[0], out.reward[0], out.next_obs[0], 0.0]
+        obs = out.next_obs
+        if i + 1 < BATCH:
+            continue
+        b = torch.as_tensor(buf[rng.integers(0, i + 1, BATCH)])
+        s, act, r, s2 = b[:, :3], b[:, 3:4], b[:, 4:5], b[:, 5:8]
+        with torch.no_grad():
+            y = r + 0.9 * critic_t(torch.cat([s2, torch.sigmoid(actor_t(s2))], 1))
+        lc = ((critic(torch.cat([s, act], 1)) - y) ** 2).mean()
+        oc.zero_grad(), lc.backward(), oc.step()
+        la = -critic(torch.cat([s, torch.sigmoid(actor(s))], 1)).mean()
+        oa.zero_grad(), la.backward(), oa.step()
+        with torch.no_grad():
+            for n, tn in ((actor, actor_t), (critic, critic_t)):
+                for p, tp in zip(n.parameters(), tn.parameters()):
+                    tp.lerp_(p, 0.01)
+    return steps / (time.perf_counter() - t0)
+
+
+def run_sb3(steps: int, warm: int) -> float | None:
+    """SB3 DDPG on hev_sim.env.HevEnv with the paper's networks; None if SB3 is not installed."""
+    try:
+        from stable_baselines3 import DDPG
+        from stable_baselines3.common.callbacks import BaseCallback
+    except ImportError:
+        return None
+    from hev_sim.env import HevEnv
+    env = HevEnv(cycles=[short_cycle(warm + steps + 10)])
+    stamps: list[float] = []
+
+    class Clock(BaseCallback):
+        def _on_step(self) -> bool:
+            stamps.append(time.perf_counter())
+            return True
+    model = DDPG("MlpPolicy", env, learning_rate=1e-3, buffer_size=50_000, learning_starts=BATCH,
+                 batch_size=BATCH, tau=0.01, gamma=0.9, train_freq=1, gradient_steps=1, seed=0,
+                 policy_kwargs={"net_arch": {"pi": list(HIDDEN), "qf": list(HIDDEN)}}, device="cpu")
+    model.learn(total_timesteps=warm + steps, callback=Clock())
+    return (len(stamps) - 1 - warm) / (stamps[-1] - stamps[warm])
+
+
+def gemm_gflops(threads: int) -> dict[str, float]:
+    """GFLOP/s of a plain 1024² GEMM and of a bmm with the trainer's largest layer shape."""
+    import torch
+    torch.set_num_threads(threads)
+    out = {}
+    for name, f, flops in (("gemm_1024", lambda a, b: a @ b, 2 * 1024 ** 3),
+                           ("bmm_50x64x200x100", torch.bmm, 2 * 50 * 64 * 200 * 100)):
+        a, b = ((torch.randn(1024, 1024), torch.randn(1024, 1024)) if name.startswith("gemm")
+                else (torch.randn(50, 64, 200), torch.randn(50, 200, 100)))
+        f(a, b)
+        n, t = 0, time.perf_counter()
+        while time.perf_counter() - t < 1.0:
+            f(a, b)
+            n += 1
+        out[name] = flops * n / (time.perf_counter() - t) / 1e9
+    return out
+
+
+def one(case: str, threads: int, steps: int, warm: int) -> None:
+    """Run one case in this process and print a JSON line."""
+    import torch
+    torch.set_num_threads(threads)
+    torch.set_flush_denormal(True)
+    if case.startswith("k"):
+        sps = run_batched(int(case[1:]), steps, warm)
+    elif case == "plain":
+        sps = run_plain(steps, warm)
+    elif case == "sb3":
+        sps = run_sb3(steps, warm)
+    else:
+        sps = None
+        print(json.dumps({"case": case, **gemm_gflops(threads)}))
+        return
+    rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(json.dumps({"case": case, "steps_per_s": sps, "rss_mb": rss_mb}))
+
+
+def main() -> int:
+    """Run every case in a subprocess and print the table."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--ks", default="1,8,25,50", help="comma-separated K values")
+    p.add_argument("--threads", type=int, default=2, help="torch threads per case")
+    p.add_argument("--steps", type=int, default=300, help="timed steps per case")
+    p.add_argument("--warm", type=int, default=80, help="untimed warm-up steps (≥ batch 64)")
+    p.add_argument("--one", default=None, help=argparse.SUPPRESS)
+    a = p.parse_args()
+    if a.one:
+        one(a.one, a.threads, a.steps, a.warm)
+        return 0
+    res = {}
+    for case in ["gemm", "plain", "sb3"] + [f"k{k}" for k in a.ks.split(",")]:
+        cmd = [sys.executable, __file__, "--one", case, "--threads", str(a.threads),
+               "--steps", str(a.steps), "--warm", str(a.warm)]
+        line = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1]
+        res[case] = json.loads(line)
+        print(f"  done {case}: {line}", file=sys.stderr)
+    fl = update_flops()
+    plain, sb3 = res["plain"]["steps_per_s"], res["sb3"]["steps_per_s"]
+    print(f"threads {a.threads}; plain GEMM {res['gemm']['gemm_1024']:.1f} GFLOP/s, "
+          f"bmm(50×64×200×100) {res['gemm']['bmm_50x64x200x100']:.1f} GFLOP/s; "
+          f"{fl / 1e6:.2f} MFLOP per agent-step")
+    print("SB3: " + (f"stable-baselines3 DDPG {sb3:.1f} steps/s" if sb3 else
+                     "NOT INSTALLED — pip install stable-baselines3==2.9.2 to compare"))
+    print(f"{'case':>8} {'agent-steps/s':>14} {'× plain':>8} {'× SB3':>8} {'GFLOP/s':>8} {'RSS MB':>8}")
+    for case in ["plain", "sb3"] + [f"k{k}" for k in a.ks.split(",")]:
+        sps = res[case]["steps_per_s"]
+        if sps is None:
+            print(f"{case:>8} {'n/a':>14}")
+            continue
+        print(f"{case:>8} {sps:14.1f} {sps / plain:8.2f} {(sps / sb3) if sb3 else float('nan'):8.2f} "
+              f"{sps * fl / 1e9:8.2f} {res[case]['rss_mb']:8.0f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,164 @@
+"""BatchedTrainer: K-independence, determinism, exact resume, transfer init (on a toy env)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+import torch
+
+from hev_sim import configtools
+from hev_ems_agent.config import AgentSpec, DDPGConfig, NoiseConfig, TrainerConfig
+from hev_ems_agent.envs import StepOut
+from hev_ems_agent.trainer import BatchedTrainer
+
+SMALL = DDPGConfig(hidden_sizes=(16, 8), buffer_size=500, batch_size=8, learning_starts=10)
+NORM = {"mean": [0.6, 5.0, 0.0], "scale": [0.2, 5.0, 1.0]}
+
+
+@dataclass(frozen=True)
+class ToyCycle:
+    """A short synthetic cycle with the Cycle attributes the trainer's env uses."""
+
+    name: str
+    speed_mps: np.ndarray
+    accel_mps2: np.ndarray
+
+    @property
+    def n_steps(self) -> int:
+        return len(self.speed_mps)
+
+    @property
+    def trace_speed_mps(self) -> np.ndarray:
+        return self.speed_mps
+
+
+def toy_cycle(name: str) -> ToyCycle:
+    n = {"A": 12, "B": 17}[name]
+    v = 5.0 + 4.0 * np.sin(np.arange(n) / 3.0)
+    return ToyCycle(name, v, np.gradient(v))
+
+
+class ToyBatchEnv:
+    """Stand-in BatchEnv: SoC drifts with (action − demand); reward penalises action and SoC error.
+
+    The applied action is the command projected onto [0, 0.8] (a stand-in feasibility limit).
+    """
+
+    power_max_w = 56e3
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.cyc = [None] * n
+        self.t = np.zeros(n, dtype=int)
+        self.soc = np.full(n, 0.6)
+        self.ret = np.zeros(n)
+        self.mean = np.zeros((n, 3))
+        self.scale = np.ones((n, 3))
+
+    def begin(self, k, cycle, soc_init, mean, scale):
+        self.cyc[k], self.t[k], self.soc[k], self.ret[k] = cycle, 0, soc_init, 0.0
+        self.mean[k], self.scale[k] = mean, scale
+
+    def _obs(self):
+        v = np.array([c.speed_mps[min(t, c.n_steps - 1)] if c else 0.0 for c, t in zip(self.cyc, self.t)])
+        a = np.array([c.accel_mps2[min(t, c.n_steps - 1)] if c else 0.0 for c, t in zip(self.cyc, self.t)])
+        return ((np.stack([self.soc, v, a], 1) - self.mean) / self.scale).astype(np.float32)
+
+    def observe(self):
+        return self._obs()
+
+    def step(self, action, active):
+        applied = np.minimum(action, 0.8)
+        v = np.array([c.speed_mps[min(t, c.n_steps - 1)] if c else 0.0 for c, t in zip(self.cyc, self.t)])
+        soc = self.soc + 0.01 * (applied - v / 10.0)
+        reward = -(applied + 50.0 * (soc - 0.6) ** 2)
+        self.soc = np.where(active, soc, self.soc)
+        self.ret += np.where(active, reward, 0.0)
+        self.t += active
+        end = active & (self.t >= np.array([c.n_steps if c else 1 for c in self.cyc]))
+        return StepOut(self._obs(), reward, np.zeros(self.n, bool), end, applied)
+
+    def summary(self, k):
+        return {"cycle": self.cyc[k].name, "steps": int(self.t[k]), "return": float(self.ret[k]),
+                "mean_reward": float(self.ret[k]) / self.t[k], "fuel_g": 0.0, "fuel_l_100km": 0.0,
+                "fuel_corr_l_100km": 0.0, "soc_final": float(self.soc[k])}
+
+
+def make(specs, tmp, episodes=4, every=2, ddpg=SMALL, resume=True):
+    cfg = TrainerConfig(ddpg=ddpg, episodes=episodes, cycles=("A", "B"), checkpoint_every=every,
+                        keep_checkpoint_every=2, progress=False)
+    return BatchedTrainer(cfg, specs, tmp, env=ToyBatchEnv(len(specs)), norm=NORM,
+                          cycle_lookup=toy_cycle, resume=resume)
+
+
+MIX = NoiseConfig(action="ou", action_variance=0.09, param="adaptive", param_initial_variance=0.03,
+                  param_adapt_every=5)
+SPECS = [AgentSpec("a0", seed=3, noise=MIX),
+         AgentSpec("a1", seed=4, noise=NoiseConfig(action="gaussian", action_variance=0.02)),
+         AgentSpec("a2", seed=5, noise=NoiseConfig(action="none", param="legacy"), cycles=("B",)),
+         AgentSpec("a3", seed=6, noise=NoiseConfig(action="gaussian", action_variance=0.06,
+                                                   param="adaptive"))]
+
+
+def _cols(rows):
+    keys = ("episode", "steps", "return", "critic_loss", "actor_loss", "soc_final", "param_sigma")
+    return [[r[k] for k in keys] for r in rows]
+
+
+def test_agent_results_do_not_depend_on_k(tmp_path):
+    torch.set_num_threads(1)
+    solo = make(SPECS[:1], tmp_path / "k1").train()["a0"]
+    many_tr = make(SPECS, tmp_path / "k4")
+    many = many_tr.train()
+    np.testing.assert_allclose(np.array(_cols(solo), float), np.array(_cols(many["a0"]), float),
+                               rtol=1e-5, atol=1e-6)
+    assert many["a2"][0]["cycle"] == "B" and many["a1"][1]["cycle"] == "B"
+    # different seeds/noises really give different results
+    assert _cols(many["a0"]) != _cols(many["a3"])
+
+
+def test_same_seed_same_metrics(tmp_path):
+    r1 = make(SPECS[:2], tmp_path / "r1").train()
+    r2 = make(SPECS[:2], tmp_path / "r2").train()
+    assert _cols(r1["a0"]) == _cols(r2["a0"]) and _cols(r1["a1"]) == _cols(r2["a1"])
+
+
+def test_resume_after_kill_gives_identical_run(tmp_path):
+    full = make(SPECS[:2], tmp_path / "full", episodes=6).train()
+    make(SPECS[:2], tmp_path / "cut", episodes=4).train()          # "killed" after episode 4
+    resumed_tr = make(SPECS[:2], tmp_path / "cut", episodes=6)
+    assert [a.episode for a in resumed_tr.agents] == [4, 4]
+    resumed = resumed_tr.train()
+    for name in ("a0", "a1"):
+        assert len(resumed[name]) == 6
+        assert _cols(resumed[name]) == _cols(full[name])
+    from hev_ems_agent.runio import read_metrics
+    assert [r["episode"] for r in read_metrics(tmp_path / "cut" / "a0" / "metrics.csv")] == list(range(1, 7))
+
+
+def test_checkpoint_files_and_transfer_init(tmp_path):
+    src = make(SPECS[:1], tmp_path / "src", episodes=2)
+    src.train()
+    ckpt = tmp_path / "src" / "a0" / "checkpoints" / "latest.pt"
+    assert ckpt.exists() and ckpt.with_suffix(".json").exists()
+    assert (tmp_path / "src" / "a0" / "checkpoints" / "ep000002.pt").exists()
+    spec = AgentSpec("t0", seed=9, init_checkpoint=str(ckpt), freeze=True,
+                     noise=NoiseConfig(action="gaussian"))
+    tgt = make([spec], tmp_path / "tgt", episodes=2)
+    src_w, tgt_w = src.ddpg.agent_weights(0), tgt.ddpg.agent_weights(0)
+    for net in ("actor", "critic"):
+        assert torch.equal(src_w[f"{net}.fc1.weight"], tgt_w[f"{net}.fc1.weight"])
+        assert not torch.equal(src_w[f"{net}.out.weight"], tgt_w[f"{net}.out.weight"])
+        assert torch.equal(tgt_w[f"target_{net}.out.weight"], tgt_w[f"{net}.out.weight"])
+    assert tgt.agents[0].layer_norm is True          # inherited with the weights
+    assert tgt.agents[0].norm == NORM
+    tgt.train()
+    after = tgt.ddpg.agent_weights(0)
+    assert torch.equal(after["actor.fc2.weight"], src_w["actor.fc2.weight"])      # frozen
+    assert not torch.equal(after["actor.out.weight"], tgt_w["actor.out.weight"])  # trained
+
+
+def test_bad_agent_list_is_rejected(tmp_path):
+    with pytest.raises(configtools.ConfigError, match="unique"):
+        make([AgentSpec("x"), AgentSpec("x")], tmp_path)

@@ -1,0 +1,54 @@
+"""Shared helpers of the graph tests (checkpoints, the in-process reference run) + their tests."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+"""Repository root."""
+LAUNCHER = REPO / "scripts" / "launch_graph.py"
+"""The one-command graph launcher."""
+
+
+def write_checkpoint(path: Path, seed: int, hidden: tuple = (200, 100, 50)) -> Path:
+    """A randomly initialised (seeded) DDPG agent saved in the project's checkpoint format."""
+    import torch
+    from hev_ems_agent.checkpoint import save_checkpoint
+    from hev_ems_agent.config import DDPGConfig
+    from hev_ems_agent.ddpg import StackedDDPG
+    from hev_sim.env import ObsNorm
+    from hev_sim.params import prius
+    ddpg = StackedDDPG(DDPGConfig(hidden_sizes=hidden), [torch.Generator().manual_seed(seed)],
+                       [False])
+    meta = {"architecture": {"hidden_sizes": list(hidden), "actor_layer_norm": False,
+                             "state_dim": 3, "action_dim": 1},
+            "obs_norm": ObsNorm.default().to_dict(),
+            "power_eng_max_w": float(prius().engine.power_max_w), "seed": seed}
+    return save_checkpoint(path, ddpg.agent_weights(0), meta)
+
+
+def actor_command_w(ckpt: Path, soc: float, speed_mps: float, accel_mps2: float) -> float:
+    """The engine power (W) the checkpoint's actor commands for one state."""
+    from hev_ems_agent.checkpoint import load_actor
+    from hev_sim.env import ObsNorm
+    actor, meta = load_actor(ckpt)
+    obs = ObsNorm.from_dict(meta["obs_norm"]).normalise(soc, speed_mps, accel_mps2)
+    return float(actor(obs[None, :])[0]) * float(meta["power_eng_max_w"])
+
+
+def launcher_cmd(*args: str) -> list[str]:
+    """argv running the launcher with this interpreter."""
+    return [sys.executable, str(LAUNCHER), *args]
+
+
+def test_checkpoints_differ_by_seed(tmp_path):
+    a = write_checkpoint(tmp_path / "a.pt", seed=1)
+    b = write_checkpoint(tmp_path / "b.pt", seed=2)
+    ca, cb = (actor_command_w(p, 0.6, 10.0, 0.5) for p in (a, b))
+    assert 0.0 <= ca <= 56e3 and 0.0 <= cb <= 56e3
+    assert ca != pytest.approx(cb, rel=1e-3)
+    assert actor_command_w(a, 0.6, 10.0, 0.5) == ca          # deterministic
+    assert np.isfinite(ca)

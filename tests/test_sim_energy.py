@@ -1,0 +1,98 @@
+"""Whole-cycle energy balance of the Prius model (issue 2): the books close within 0.5 %."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hev_sim.cycles import get_cycle
+from hev_sim.maps import NUMPY_OPS
+from hev_sim.powertrain import Powertrain
+
+SOC_START = 0.6
+"""Initial state of charge of the runs, –."""
+
+
+def thermostat_rule(power_wheel_w, soc, power_max_w):
+    """A simple charge-sustaining rule: wheel power plus a SoC-error correction, engine off at low load."""
+    cmd = power_wheel_w + 60e3 * (SOC_START - soc)
+    return np.where(cmd < 6e3, 0.0, np.clip(cmd, 0.0, power_max_w))
+
+
+def run_cycle(pt: Powertrain, speed_mps, accel_mps2, dt_s=1.0):
+    """Simulate a trace with :func:`thermostat_rule`; returns summed energies (J) and the SoC path."""
+    soc = SOC_START
+    sums: dict[str, float] = {}
+    socs = [soc]
+    for v, a in zip(speed_mps, accel_mps2):
+        demand = pt.step(v, a, 0.0, soc, dt_s).power_wheel_w
+        r = pt.step(v, a, thermostat_rule(demand, soc, pt.params.engine.power_max_w), soc, dt_s)
+        for k in ("power_fuel_w", "power_batt_chem_w", "power_loss_eng_w", "power_loss_mg1_w",
+                  "power_loss_mg2_w", "power_loss_batt_w", "power_brake_w", "power_road_load_w",
+                  "power_inertia_w", "power_unmet_w", "power_wheel_w"):
+            sums[k] = sums.get(k, 0.0) + float(getattr(r, k)) * dt_s
+        soc = float(r.soc_next)
+        socs.append(soc)
+    return sums, np.array(socs)
+
+
+@pytest.fixture(scope="module")
+def udds_run():
+    pt = Powertrain()
+    c = get_cycle("UDDS")
+    return pt, c, run_cycle(pt, c.speed_mps, c.accel_mps2, c.dt_s)
+
+
+def test_energy_balance_closes_over_udds(udds_run):
+    _, _, (e, _) = udds_run
+    supplied = e["power_fuel_w"] + e["power_batt_chem_w"]
+    used = (e["power_loss_eng_w"] + e["power_loss_mg1_w"] + e["power_loss_mg2_w"]
+            + e["power_loss_batt_w"] + e["power_brake_w"] + e["power_road_load_w"]
+            + e["power_inertia_w"] - e["power_unmet_w"])
+    assert e["power_fuel_w"] > 1e6                     # the engine really ran
+    assert abs(supplied - used) <= 0.005 * e["power_fuel_w"]
+
+
+def test_road_load_and_kinetic_energy_match_independent_formulas(udds_run):
+    pt, c, (e, _) = udds_run
+    b = pt.params.body
+    v = c.speed_mps
+    road = np.sum((b.mass_kg * b.gravity_mps2 * b.rolling_coeff * (v > 0)
+                   + 0.5 * b.air_density_kg_m3 * b.drag_coeff * b.frontal_area_m2 * v ** 2) * v) * c.dt_s
+    tr = c.trace_speed_mps
+    kinetic = 0.5 * b.mass_kg * (tr[-1] ** 2 - tr[0] ** 2)
+    assert e["power_road_load_w"] == pytest.approx(road, rel=1e-9)
+    assert e["power_inertia_w"] == pytest.approx(kinetic, abs=1e-6 * b.mass_kg * tr.max() ** 2)
+    assert e["power_unmet_w"] == pytest.approx(0.0, abs=1.0)   # UDDS is within the Prius' reach
+
+
+def test_losses_brake_nonnegative_and_soc_sustained(udds_run):
+    pt, _, (e, socs) = udds_run
+    for k in ("power_loss_mg1_w", "power_loss_mg2_w", "power_loss_batt_w", "power_brake_w", "power_loss_eng_w"):
+        assert e[k] >= 0.0, k
+    bp = pt.params.battery
+    assert socs.min() >= bp.soc_min - 1e-9 and socs.max() <= bp.soc_max + 1e-9
+    assert abs(socs[-1] - SOC_START) < 0.1
+
+
+def test_stored_energy_follows_the_soc_path(udds_run):
+    pt, c, (e, socs) = udds_run
+    voc = pt.battery.voc_map(NUMPY_OPS, socs[:-1])
+    stored = np.sum(voc * (socs[:-1] - socs[1:])) * pt.params.battery.capacity_c
+    assert e["power_batt_chem_w"] == pytest.approx(stored, rel=1e-6, abs=1.0)
+
+
+def test_array_run_matches_scalar_run_over_a_synthetic_trace():
+    pt = Powertrain()
+    rng = np.random.default_rng(7)
+    trace = np.clip(np.cumsum(rng.normal(0.0, 0.8, 301)), 0.0, 30.0)
+    v, a = 0.5 * (trace[1:] + trace[:-1]), np.diff(trace)
+    e_scalar, soc_scalar = run_cycle(pt, v, a)
+    soc = np.full(3, SOC_START)
+    fuel = np.zeros(3)
+    for vk, ak in zip(v, a):
+        demand = pt.step(np.full(3, vk), ak, 0.0, soc).power_wheel_w
+        r = pt.step(np.full(3, vk), ak, thermostat_rule(demand, soc, pt.params.engine.power_max_w), soc)
+        fuel += r.power_fuel_w
+        soc = r.soc_next
+    np.testing.assert_allclose(fuel, e_scalar["power_fuel_w"], rtol=1e-9)
+    np.testing.assert_allclose(soc, soc_scalar[-1], rtol=1e-12)

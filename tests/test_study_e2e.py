@@ -1,0 +1,138 @@
+"""End to end: the tiny profile through the CLI produces every artefact, and resumes."""
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from hev_sim.configtools import ConfigError
+from hev_ems_agent.study import cli
+from hev_ems_agent.study.config import profile
+from hev_ems_agent.study.runner import run_study
+
+pytestmark = pytest.mark.timeout(600)
+
+TABLES = ("table3", "fuel_target", "fuel_source", "generalisation")
+FIGURES = ("source_curves", "target_curves", "target_trajectories", "cell_heatmaps")
+
+
+@pytest.fixture(scope="module")
+def tiny_study(tmp_path_factory):
+    runs = tmp_path_factory.mktemp("runs")
+    extra = runs / "my_cycle.csv"
+    extra.write_text("time_s,speed_kmh\n0,0\n10,30\n40,30\n55,0\n60,0\n")
+    rc = cli.main(["--profile", "tiny", "--runs-dir", str(runs),
+                   "--extra-cycles", f"EUDC,{extra}"])
+    assert rc == 0
+    return runs / "tiny"
+
+
+def _rows(path: Path) -> list[dict]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_every_table_exists_and_parses(tiny_study):
+    for stem in TABLES:
+        assert (tiny_study / "tables" / f"{stem}.md").read_text().startswith("### ")
+    t3 = _rows(tiny_study / "tables" / "table3.csv")
+    assert len(t3) == 25
+    assert {r["initialisation"] for r in t3} == {"TFS", "Gaussian_AS", "OU_AS", "Gaussian_PS", "APS"}
+    for r in t3:
+        assert float(r["JP_mean"]) < 0 and int(r["JP_n"]) == 2 and float(r["AP_ci95"]) >= 0
+        assert r["JP_paper"] == ""                      # not available offline → blank / n/a
+    fuel = _rows(tiny_study / "tables" / "fuel_target.csv")
+    assert len(fuel) == 25
+    assert all(0 < float(r["pct_of_dp_mean"]) <= 100.5 for r in fuel), "DP must be the optimum"
+    assert all(0.0 < float(r["soc_final_mean"]) < 1.0 for r in fuel)
+    src = _rows(tiny_study / "tables" / "fuel_source.csv")
+    assert len(src) == 15 and {r["cycle"] for r in src} == {"ECE15"}
+    gen = _rows(tiny_study / "tables" / "generalisation.csv")
+    assert {r["cycle"] for r in gen} == {"EUDC", "my_cycle"} and len(gen) == 50
+
+
+def test_figures_are_pngs(tiny_study):
+    import matplotlib.image as mpimg
+    for stem in FIGURES:
+        img = mpimg.imread(tiny_study / "figures" / f"{stem}.png")
+        assert img.shape[0] > 200 and img.shape[1] > 400
+
+
+def test_report_ties_it_together(tiny_study):
+    text = (tiny_study / "REPORT.md").read_text()
+    for heading in ("## Protocol", "## Source selection", "## Tables", "## Figures",
+                    "## Conclusions", "## Deviations from the paper", "## Bags"):
+        assert heading in text
+    assert "not available offline" in text and "n/a" in text
+    assert "parameter-noise" in text and "agent-steps/s" in text
+    for stem in FIGURES:
+        assert f"figures/{stem}.png" in text
+    sel = json.loads((tiny_study / "selection.json").read_text())
+    assert set(sel) == {"Gaussian_AS", "OU_AS", "Gaussian_PS", "APS"}
+    assert sel["APS"]["name"].startswith("mix_")
+
+
+def test_bags_hold_the_graph_topics(tiny_study):
+    from hev_msgs_py.bag import bag_info
+    from hev_sim.cycles import get_cycle
+    bags = sorted(p for p in (tiny_study / "bags").iterdir() if not p.name.startswith("."))
+    assert len(bags) == 26                                   # 25 cells (seed 0) + DP
+    info = bag_info(tiny_study / "bags" / "dp_optimum")
+    n = get_cycle("ECE15").n_steps
+    assert info.topics["/vehicle/speed"].count == n
+    assert info.topics["/ems/engine_cmd"].msgtype == "diagnostic_msgs/msg/DiagnosticArray"
+    assert info.topics["/vehicle/battery"].msgtype == "sensor_msgs/msg/BatteryState"
+    assert info.topics["/episode/events"].count == 2
+
+
+def test_rerun_resumes_without_retraining(tiny_study, capsys):
+    before = (tiny_study / "tables" / "table3.csv").read_text()
+    (tiny_study / "target" / "DONE.json").unlink()           # as if killed after the last checkpoint
+    cfg = profile("tiny", runs_dir=str(tiny_study.parent),
+                  extra_cycles=("EUDC", str(tiny_study.parent / "my_cycle.csv")))
+    run_study(cfg)
+    out = capsys.readouterr().out
+    assert "[source] already done" in out
+    assert "[target] done: 0 agent-steps" in out             # every agent was already finished
+    assert (tiny_study / "tables" / "table3.csv").read_text() == before
+    changed = profile("tiny", runs_dir=str(tiny_study.parent), target_ou_variance=0.2)
+    (tiny_study / "target" / "DONE.json").unlink()
+    with pytest.raises(ConfigError, match="different protocol"):
+        run_study(changed)
+
+
+def test_stacked_evaluation_matches_one_policy_at_a_time(tiny_study):
+    from hev_ems_agent.actor_policy import ActorPolicy
+    from hev_ems_agent.study.evaluation import evaluate_checkpoints
+    from hev_sim.cycles import get_cycle
+    from hev_sim.evaluate import evaluate
+    ckpts = [tiny_study / "target" / name / "checkpoints" / "latest.pt"
+             for name in ("ps__APS__s0", "none__TFS__s1")]
+    cycle = get_cycle("ECE15")
+    stacked = evaluate_checkpoints(ckpts, cycle, 0.6)
+    for ck, res in zip(ckpts, stacked):
+        alone = evaluate(ActorPolicy.from_checkpoint(ck), cycle, soc0=0.6)
+        assert res.fuel_g == pytest.approx(alone.fuel_g, rel=1e-9)
+        assert res.soc_final == pytest.approx(alone.soc_final, abs=1e-12)
+
+
+def test_bag_replays_the_evaluated_episode(tiny_study):
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+    from hev_msgs_py.bag import read_bag
+    from hev_msgs_py.conversions import energy_from_msg
+    ev = json.loads((tiny_study / "eval" / "evaluations.json").read_text())
+    entry = next(e for e in ev["target"] if e["run"] == "as_ps__Gaussian_PS__s0")
+    fuel, soc_last = 0.0, None
+    for m in read_bag(tiny_study / "bags" / "as_ps__Gaussian_PS__s0"):
+        if m.topic == "/vehicle/energy":
+            rep = energy_from_msg(deserialize_message(m.data, DiagnosticArray))
+            fuel += rep.fuel_g
+            soc_last = rep.soc
+    from hev_sim.accounting import fuel_l_per_100km
+    from hev_sim.cycles import get_cycle
+    assert soc_last == pytest.approx(entry["soc_final"], abs=1e-6)
+    l100 = float(fuel_l_per_100km(fuel, get_cycle("ECE15").distance_m))
+    assert l100 == pytest.approx(entry["fuel_l_100km_raw"], rel=1e-6)

@@ -1,0 +1,199 @@
+"""Unit tests of the study's protocol, grid, selection, statistics, tables and conclusions."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from scipy import stats as sp_stats
+
+from hev_sim import configtools
+from hev_sim.configtools import ConfigError
+from hev_ems_agent.study import config as scfg
+from hev_ems_agent.study import conclusions, grid, selection, stats, tables
+
+
+def test_profiles_and_yaml_files_agree():
+    cfg_dir = scfg.package_config_dir()
+    for name in ("quick", "paper"):
+        shipped = scfg.load_study_config(cfg_dir / f"study_{name}.yaml", scfg.profile("paper"))
+        assert shipped == scfg.profile(name), f"config/study_{name}.yaml drifted from the code"
+    assert scfg.profile("paper").source_episodes == 1000
+    assert scfg.profile("paper").target_episodes == 300
+
+
+def test_bad_config_names_the_field(tmp_path):
+    with pytest.raises(ConfigError, match="target_seeds"):
+        scfg.profile("quick", target_seeds=0)
+    with pytest.raises(ConfigError, match="mix_ou_ps"):
+        scfg.profile("quick", mix_ou_ps=(0.09,))
+    with pytest.raises(ConfigError, match="unknown study profile"):
+        scfg.profile("huge")
+    bad = tmp_path / "s.yaml"
+    bad.write_text("source_episodes: many\n")
+    with pytest.raises(ConfigError, match="source_episodes"):
+        scfg.load_study_config(bad, scfg.profile("quick"))
+
+
+def test_source_grid_matches_the_paper():
+    runs = grid.source_runs(scfg.profile("paper"))
+    fam = [r.family for r in runs]
+    assert fam.count("gaussian") == 5 and fam.count("ou") == 5 and fam.count("param") == 2
+    assert fam.count("mixture") == 2 and fam.count("none") == 1
+    gauss = sorted(r.noise.action_variance for r in runs if r.family == "gaussian")
+    assert gauss == [0.02, 0.03, 0.04, 0.05, 0.06]
+    assert sorted(r.noise.action_variance for r in runs if r.family == "ou") == \
+        [0.08, 0.09, 0.10, 0.11, 0.13]
+    mix = [r.noise for r in runs if r.family == "mixture"]
+    assert {(n.action, n.action_variance, n.param_initial_variance) for n in mix} == \
+        {("gaussian", 0.06, 0.03), ("ou", 0.09, 0.03)}
+    assert all(n.uses_param_noise for n in mix)
+    assert len({r.name for r in runs}) == len(runs) and len({r.seed for r in runs}) == len(runs)
+
+
+def test_target_grid_is_25_cells_with_common_seeds():
+    cfg = scfg.profile("paper")
+    runs = grid.target_runs(cfg)
+    assert len(runs) == 25 * 3
+    assert len({r.cell for r in runs}) == 25
+    assert len({r.name for r in runs}) == len(runs)
+    seeds = {(r.cell, r.seed_index): r.seed for r in runs}
+    for s in range(3):
+        assert len({v for (c, i), v in seeds.items() if i == s}) == 1
+    ckpts = {k: f"/x/{k}.pt" for k in grid.INIT_FAMILY}
+    spec = next(r for r in runs if r.init == "APS").spec(ckpts)
+    assert spec.init_checkpoint == "/x/APS.pt" and spec.transfer_mode == "all-but-output"
+    assert next(r for r in runs if r.init == "TFS").spec({}).init_checkpoint == ""
+    with pytest.raises(KeyError, match="OU_AS"):
+        next(r for r in runs if r.init == "OU_AS").spec({})
+
+
+def test_seed_stat_uses_student_t():
+    vals = [1.0, 2.0, 4.0]
+    st = stats.seed_stat(vals)
+    expect = sp_stats.t.ppf(0.975, 2) * np.std(vals, ddof=1) / math.sqrt(3)
+    assert st.mean == pytest.approx(7 / 3) and st.half_width == pytest.approx(expect)
+    one = stats.seed_stat([5.0, float("nan")])
+    assert one.n == 1 and one.n_missing == 1 and math.isnan(one.half_width)
+    assert one.format() == "5 (1 n/r)"
+    assert stats.seed_stat([]).format() == "n/a"
+
+
+def test_curve_band_and_moving_average():
+    mean, hw = stats.curve_band([[0, 1, 2], [2, 3, 4, 9]])
+    assert np.allclose(mean, [1, 2, 3]) and np.all(hw > 0)
+    assert np.allclose(stats.moving_average([1, 3, 5, 7], 2), [1, 2, 4, 6])
+
+
+def _synthetic(rng, final, noise, n=40):
+    ramp = np.linspace(-3.0, final, n // 2)
+    return np.concatenate([ramp, final + noise * rng.standard_normal(n - n // 2)])
+
+
+def test_selection_prefers_the_stable_converged_run():
+    rng = np.random.default_rng(0)
+    cfg = scfg.profile("paper")
+    runs = grid.source_runs(cfg)
+    curves = {r.name: _synthetic(rng, -1.0, 0.3) for r in runs}
+    curves["gaussian_v0.04"] = _synthetic(rng, -1.0, 0.01)          # the stable one
+    curves["gaussian_v0.02"] = np.linspace(-3.0, -1.0, 40)          # never levels off
+    ch = selection.select_sources(runs, curves, window=10, tol=0.05)
+    assert set(ch) == set(grid.INIT_FAMILY)
+    assert ch["Gaussian_AS"].name == "gaussian_v0.04" and ch["Gaussian_AS"].converged
+    drifting = selection.stability("d", "gaussian", np.linspace(-3, -1, 40), 10, 0.05)
+    assert not drifting.converged
+    back = selection.choices_from_json(selection.choices_to_json(ch))
+    assert back["Gaussian_AS"].name == "gaussian_v0.04"
+    with pytest.raises(KeyError, match="without a learning curve"):
+        selection.select_sources(runs, {}, 10, 0.05)
+
+
+def _cells(rng, better="Gaussian_PS"):
+    out = {}
+    for e in scfg.EXPLORATIONS:
+        for i in scfg.INITIALISATIONS:
+            base = -1.0 + (0.5 if i == better else 0.0)
+            out[(e, i)] = {"JP": base + 0.01 * rng.standard_normal(3),
+                           "AP": base + 0.01 * rng.standard_normal(3),
+                           "TT": np.array([10.0, 12.0, float("nan")])}
+    return out
+
+
+def test_table3_and_paper_values(tmp_path):
+    cells = _cells(np.random.default_rng(1))
+    paper = tables.load_paper_values(scfg.package_config_dir() / "study_paper_table3.yaml")
+    assert all(v is None for m in paper.values() for v in m.values())
+    filled = tmp_path / "p.yaml"
+    filled.write_text(yaml.safe_dump({"values": {"ps": {"APS": {"JP": -0.5}}}}))
+    paper = tables.load_paper_values(filled)
+    rows, md = tables.table3(cells, paper)
+    assert len(rows) == 25 and md.count("\n") == 27
+    aps = next(r for r in rows if r["exploration"] == "ps" and r["initialisation"] == "APS")
+    assert aps["JP_paper"] == -0.5 and aps["TT_n"] == 2
+    assert "n/a" in md and "-0.5" in md
+    for (e, i), d in cells.items():
+        d["AUC"] = np.full(3, np.nan if i == "TFS" else 0.1)
+    rows, md = tables.table3(cells, paper)
+    assert "AUC ratio vs TFS" in md and rows[1]["AUC_mean"] == pytest.approx(0.1)
+    assert md.splitlines()[2].endswith("| — |")          # TFS row: no ratio against itself
+    bad = tmp_path / "b.yaml"
+    bad.write_text(yaml.safe_dump({"values": {"ps": {"XYZ": {"JP": 1}}}}))
+    with pytest.raises(ConfigError, match="XYZ"):
+        tables.load_paper_values(bad)
+    md_path = tables.write_table(tmp_path, "t3", rows, md, "Table III")
+    assert md_path.read_text().startswith("### Table III")
+    assert (tmp_path / "t3.csv").read_text().splitlines()[0].startswith("exploration,")
+
+
+def test_fuel_rows_aggregate_over_seeds():
+    entries = [{"cell": "a", "fuel_l_100km_corr": 4.0 + s, "soc_final": 0.6, "pct_of_dp": 90.0,
+                "dp_l_100km": 3.6} for s in range(3)]
+    rows, md = tables.fuel_rows(entries, ["cell"])
+    assert rows[0]["fuel_l_100km_corr_mean"] == pytest.approx(5.0)
+    assert rows[0]["fuel_l_100km_corr_n"] == 3 and "3.6" in md
+
+
+def test_conclusions_follow_the_data():
+    rng = np.random.default_rng(2)
+    lines = "\n".join(conclusions.conclusions(_cells(rng, "Gaussian_PS"), {}, 3))
+    assert "Gaussian_PS in 5 of 5" in lines and "this run supports it" in lines
+    lines = "\n".join(conclusions.conclusions(_cells(rng, "OU_AS"), {}, 3))
+    assert "OU_AS in 5 of 5" in lines and "does not support" in lines
+    one = conclusions.conclusions(_cells(rng, "OU_AS"), {}, 1)
+    assert any("anecdotal" in s for s in one)
+
+
+def test_cli_flags_layer_over_profile_and_yaml(tmp_path):
+    import argparse
+    from hev_ems_agent.study import cli
+    parser = argparse.ArgumentParser()
+    cli.add_arguments(parser)
+    over = tmp_path / "o.yaml"
+    over.write_text("target_seeds: 4\nsource_episodes: 7\n")
+    args = parser.parse_args(["--profile", "quick", "--config", str(over), "--source-episodes",
+                              "9", "--gaussian-variances", "0.01,0.02", "--extra-cycles",
+                              "US06, a.csv"])
+    cfg = cli.resolve_config(args)
+    assert cfg.name == "quick" and cfg.target_seeds == 4 and cfg.source_episodes == 9
+    assert cfg.gaussian_variances == (0.01, 0.02) and cfg.extra_cycles == ("US06", "a.csv")
+    bad = parser.parse_args(["--ou-variances", "0.1,x"])
+    with pytest.raises(ConfigError, match="ou_variances"):
+        cli.resolve_config(bad)
+    assert cli.run(bad) == 2
+
+
+def test_projection_scales_with_throughput():
+    from hev_ems_agent.study.runner import projection
+    paper = scfg.profile("paper")
+    fast = projection(paper, {"source": {"agent_steps_per_s": 2000.0},
+                              "target": {"agent_steps_per_s": 2000.0}})
+    slow = projection(paper, {"source": {"agent_steps_per_s": 1000.0},
+                              "target": {"agent_steps_per_s": 1000.0}})
+    assert slow["hours"] == pytest.approx(2 * fast["hours"])
+    assert fast["hours_per_seed"] < fast["hours"]
+    # 15 source runs × 1000 episodes cycling the 5 source cycles, 25 × 3 target runs × 300 NEDC
+    assert fast["agent_steps"] > 15 * 1000 * 600 + 75 * 300 * 1100
+    assert projection(paper, {"source": {"agent_steps_per_s": float("nan")},
+                              "target": {"agent_steps_per_s": 1.0}}) is None
