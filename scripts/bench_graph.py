@@ -102,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         args.checkpoint = str(write_checkpoint(Path(tempfile.mkdtemp()) / "bench.pt", seed=1))
     out = {"load_avg": os.getloadavg(), "cycle": args.cycle, "cpus": os.cpu_count()}
     for mode in args.modes.split(","):
-        inproc = inprocess_rate(args.cycle, args.checkpoint, mode, 1, args.seed)
+        inproc = inprocess_rate(args.cycle, args.checkpoint, mode, args.loops, args.seed)
         graph = graph_rate(args, mode)
         out[mode] = {"graph_steps_per_s": graph["median"], "graph_episode_rates": graph["rates"],
                      "inprocess_steps_per_s": inproc, "ratio": graph["median"] / inproc,

@@ -16,10 +16,12 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -29,6 +31,31 @@ POLL_S = 0.1
 """How often the launcher checks its children, s."""
 RECORDER_MODULE = "hev_msgs_py.nodes.bag_recorder"
 """Module of the bag recorder node (hev_msgs_py)."""
+RECORDER_READY_TIMEOUT_S = 60.0
+"""Longest wait for the recorder to subscribe to the sim's and agent's topics, s."""
+RECORDED_BEFORE_PLAY = ("vehicle/speed", "vehicle/accel", "vehicle/battery", "vehicle/energy",
+                        "episode/events")
+"""Topics the recorder must have subscribed before the player starts (+ ems/engine_cmd)."""
+
+
+class RecorderWatch:
+    """Forwards the recorder's output and notes the topics it reports recording."""
+
+    def __init__(self, proc: subprocess.Popen) -> None:
+        self.proc, self.topics = proc, set()
+        threading.Thread(target=self._pump, daemon=True).start()
+
+    def _pump(self) -> None:
+        for line in self.proc.stdout:
+            sys.stdout.write(line)
+            match = re.search(r"recording (\S+) \[", line)
+            if match:
+                self.topics.add(match.group(1).strip("/"))
+
+    def ready(self, namespace: str, wanted: tuple[str, ...]) -> bool:
+        """True when every wanted (relative) topic is recorded in ``namespace``."""
+        ns = namespace.strip("/")
+        return all(f"{ns}/{t}".strip("/") in self.topics for t in wanted)
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -123,10 +150,22 @@ def run(args: argparse.Namespace) -> int:
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     started = time.monotonic()
     try:
+        watch = None
         for name, cmd in node_commands(args):
+            if name == "cycle_player" and watch is not None:
+                wanted = RECORDED_BEFORE_PLAY + (() if args.no_agent else ("ems/engine_cmd",))
+                deadline = time.monotonic() + RECORDER_READY_TIMEOUT_S
+                while (not watch.ready(args.namespace, wanted) and time.monotonic() < deadline
+                       and stop["signal"] is None):
+                    time.sleep(POLL_S)
             print(f"[launch_graph] starting {name}: {' '.join(cmd)}", flush=True)
             # own process group: a terminal Ctrl-C reaches the launcher only, which forwards it
-            procs.append((name, subprocess.Popen(cmd, env=env, start_new_session=True)))
+            piped = {"stdout": subprocess.PIPE, "stderr": subprocess.STDOUT, "text": True}
+            proc = subprocess.Popen(cmd, env=env, start_new_session=True,
+                                    **(piped if name == "bag_recorder" else {}))
+            procs.append((name, proc))
+            if name == "bag_recorder":
+                watch = RecorderWatch(proc)
         player = procs[-1][1]
         reason = "player finished"
         while player.poll() is None:

@@ -8,18 +8,19 @@ waited for. Example::
 
     import pytest
     from std_msgs.msg import String
+    from hev_msgs_py.qos import EVENTS_QOS
     from ros_helpers import ros_domain  # noqa: F401  (the pytest fixture)
 
     @pytest.mark.ros
-    def test_echo(ros_domain):
-        proc = ros_domain.start(["bag_player", "--bag", str(bag)])   # console script or
-        # ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim", "--ros-args", "-p", "x:=1"])
-        node = ros_domain.node("probe")
+    def test_events(ros_domain, tmp_path):
+        node = ros_domain.node("probe")              # in-test node, same private domain
         got = ros_domain.collect(node, String, "episode/events", EVENTS_QOS)
+        proc = ros_domain.start(["bag_player", "--bag-path", str(tmp_path / "run")])
+        # or ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim", "--ros-args", "-p", "x:=1"])
         ros_domain.wait_for_publishers(node, "episode/events", 1, timeout_s=10)
-        ros_domain.spin_until(lambda: len(got) >= 3, timeout_s=10, what="3 events")
-        assert proc.stop() == 0                                       # SIGINT → clean exit
-        assert [m.data for m in got.msgs][:1] == ["..."]
+        ros_domain.spin_until(lambda: len(got) >= 2, timeout_s=10, what="2 events")
+        assert proc.stop() == 0                      # SIGINT → clean exit (then TERM, KILL)
+        assert got.msgs[0].data.startswith("{")      # got.received_ns: DDS receive times
 
 Outside pytest use ``with RosDomain(tmp_dir) as dom: ...``. Only a SingleThreadedExecutor with
 ``spin_once`` is used (MultiThreadedExecutor is slow/unsafe with these wheels).
@@ -195,7 +196,8 @@ class RosDomain:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
         self.log_dir.mkdir(parents=True, exist_ok=True)
-        os.environ.setdefault("ROS_LOG_DIR", str(self.log_dir))
+        # rclpy sets up logging once per process: keep this process's log out of ~/.ros/log
+        os.environ.setdefault("ROS_LOG_DIR", str(Path(tempfile.gettempdir()) / "hev_ros_test_logs"))
         self.context = Context()
         # No rclpy signal handlers in the test process: Ctrl-C must still stop pytest.
         rclpy.init(context=self.context, domain_id=self.domain_id,

@@ -8,6 +8,15 @@ from hev_ems_agent.ddpg import StackedAdam, StackedDDPG
 from hev_ems_agent.replay import Batch, StackedReplay
 
 
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """Tiny networks gain nothing from threads; one thread keeps timings stable on a busy box."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 def gens(k, base=0):
     return [torch.Generator().manual_seed(base + i) for i in range(k)]
 
@@ -30,7 +39,7 @@ def test_stacked_adam_matches_torch_adam():
     w0 = torch.randn(1, 5, 3)
     mine = w0.clone()
     ref = torch.nn.Parameter(w0[0].clone())
-    opt = torch.optim.Adam([ref], lr=1e-2, eps=1e-8)
+    opt = torch.optim.Adam([ref], lr=1e-2, eps=1e-8, foreach=False)
     sa = StackedAdam([mine], lr=1e-2, eps=1e-8)
     for i in range(20):
         g = torch.sin(torch.arange(15.0).view(5, 3) + i)

@@ -11,6 +11,15 @@ from hev_ems_agent.noise import (GaussianActionNoise, NoActionNoise, OUActionNoi
 from hev_ems_agent.param_noise import StackedParamNoise
 
 
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """Tiny networks gain nothing from threads; one thread keeps timings stable on a busy box."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
 @pytest.mark.parametrize("var", [0.02, 0.06])
 def test_gaussian_variance_matches_config(var):
     n = make_action_noise(NoiseConfig(action="gaussian", action_variance=var), np.random.default_rng(1))

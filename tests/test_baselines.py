@@ -63,10 +63,20 @@ def test_dp_replay_reproduces_the_dp_trajectory_step_by_step(pt, short_cycle, dp
     assert r.trajectory.soc.min() >= lo - 1e-9 and r.trajectory.soc.max() <= hi + 1e-9
 
 
-def test_dp_never_worse_than_ecms_or_rule(results):
-    best = results["DP"].fuel_g_corrected
+def test_dp_never_worse_than_ecms_or_rule(pt, short_cycle, results):
+    # On the SoC-corrected fuel of the charge-sustaining runs ...
     for name in ("ECMS", "rule"):
-        assert best <= results[name].fuel_g_corrected * (1 + 1e-6), name
+        assert results["DP"].fuel_g_corrected <= results[name].fuel_g_corrected, name
+    # ... and like for like: DP steered to the other policy's final SoC burns no more fuel
+    # (its own small terminal miss, ≤ terminal_tol, is corrected through hev_sim.accounting).
+    from hev_sim import accounting
+    for name in ("ECMS", "rule"):
+        other = results[name]
+        sol = dp.solve(short_cycle, pt, SOC0, COARSE, soc_end=other.soc_final)
+        assert sol.feasible and sol.soc_end == other.soc_final
+        fuel = accounting.soc_corrected_fuel_g(sol.fuel_g, other.soc_final, sol.soc[-1],
+                                               pt.params.battery)
+        assert fuel <= other.fuel_g, name
 
 
 def test_ecms_and_rule_are_charge_sustaining_on_the_short_cycle(results):

@@ -23,6 +23,9 @@ class ToyStages:
         self.power_grid_w = np.asarray(power_grid_w, float)
         self.soc_per_w, self.idle_g, self.g_per_w, self.quad = soc_per_w, idle_g, g_per_w, quad
 
+    def commands(self, k):
+        return self.power_grid_w
+
     def fuel(self, p):
         return np.where(p > 0, self.idle_g + self.g_per_w * p + self.quad * p * p, 0.0)
 

@@ -26,7 +26,7 @@ def test_split_stage_equals_full_step_everywhere(pt, projected):
     rng = np.random.default_rng(0)
     steps = np.concatenate([rng.choice(cycle.n_steps, 40, replace=False),
                             [int(np.argmax(cycle.accel_mps2)), int(np.argmin(cycle.accel_mps2))]])
-    n_adm = 0
+    n_adm = n_all = 0
     for k in steps:
         a, b = fast.outcomes(int(k), soc), slow.outcomes(int(k), soc)
         np.testing.assert_array_equal(a["admissible"], b["admissible"], err_msg=f"step {k}")
@@ -36,9 +36,11 @@ def test_split_stage_equals_full_step_everywhere(pt, projected):
             np.testing.assert_allclose(a[name][ok], b[name][ok], rtol=1e-9, atol=1e-9,
                                        err_msg=f"{name} at step {k}")
         n_adm += int(ok.sum())
+        n_all += ok.size
+        np.testing.assert_array_equal(fast.commands(int(k)), slow.commands(int(k)))
     assert fast.fast and not slow.fast
     if projected:
-        assert n_adm == steps.size * grid_p.size * soc.size
+        assert n_adm == n_all
 
 
 def test_reward_cost_is_the_negated_paper_reward(pt):
@@ -56,3 +58,21 @@ def test_reward_cost_is_the_negated_paper_reward(pt):
     assert np.isinf(cost[~ok]).all()
     with pytest.raises(ValueError, match="cost"):
         PowertrainStages(cycle, pt, grid_p, cost="money")
+
+
+def test_charge_neutral_command_zeroes_the_bus_power(pt):
+    cycle = get_cycle("HWFET")
+    grid_p = dp.power_grid(pt.params.engine.power_max_w, 1000.0)
+    model = PowertrainStages(cycle, pt, grid_p)
+    added = 0
+    for k in range(100, 700, 50):
+        cmds = model.commands(k)
+        assert cmds.size in (grid_p.size, grid_p.size + 1)
+        np.testing.assert_array_equal(cmds[: grid_p.size], grid_p)
+        if cmds.size > grid_p.size:
+            added += 1
+            bus = pt.electrical_demand(cycle.speed_mps[k], cycle.accel_mps2[k], cmds[-1:])
+            assert abs(float(bus["power_bus_w"][0])) < 50.0
+    assert added >= 6   # cruising: the engine alone can carry the load at most steps
+    plain = PowertrainStages(cycle, pt, grid_p, charge_neutral=False)
+    np.testing.assert_array_equal(plain.commands(300), grid_p)

@@ -51,3 +51,20 @@ def test_errors_name_the_field():
         ct.from_dict(Outer, {"episods": 3})
     with pytest.raises(ct.ConfigError, match="episodes"):
         ct.from_dict(Outer, {"episodes": "many"})
+
+
+@dataclass(frozen=True)
+class WithOptional:
+    """Optional fields in both spellings."""
+
+    path: str | None = None
+    """A path, or None."""
+    scale: float | None = None
+    """A number, or None."""
+
+
+def test_optional_union_fields():
+    specs = {s.name: s for s in ct.parameter_specs(WithOptional)}
+    assert specs["path"].type is str and specs["scale"].type is float
+    assert ct.from_dict(WithOptional, {"scale": "2.5"}).scale == 2.5
+    assert ct.from_dict(WithOptional, {"path": None}).path is None

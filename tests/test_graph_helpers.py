@@ -1,6 +1,7 @@
 """Shared helpers of the graph tests (checkpoints, the in-process reference run) + their tests."""
 from __future__ import annotations
 
+import functools
 import sys
 from pathlib import Path
 
@@ -30,12 +31,18 @@ def write_checkpoint(path: Path, seed: int, hidden: tuple = (200, 100, 50)) -> P
     return save_checkpoint(path, ddpg.agent_weights(0), meta)
 
 
-def actor_command_w(ckpt: Path, soc: float, speed_mps: float, accel_mps2: float) -> float:
-    """The engine power (W) the checkpoint's actor commands for one state."""
+@functools.lru_cache(maxsize=16)
+def _actor(ckpt: str):
     from hev_ems_agent.checkpoint import load_actor
     from hev_sim.env import ObsNorm
     actor, meta = load_actor(ckpt)
-    obs = ObsNorm.from_dict(meta["obs_norm"]).normalise(soc, speed_mps, accel_mps2)
+    return actor, meta, ObsNorm.from_dict(meta["obs_norm"])
+
+
+def actor_command_w(ckpt: Path, soc: float, speed_mps: float, accel_mps2: float) -> float:
+    """The engine power (W) the checkpoint's actor commands for one state."""
+    actor, meta, norm = _actor(str(ckpt))
+    obs = norm.normalise(soc, speed_mps, accel_mps2)
     return float(actor(obs[None, :])[0]) * float(meta["power_eng_max_w"])
 
 

@@ -12,7 +12,7 @@ from hev_ems_agent.study import cli
 from hev_ems_agent.study.config import profile
 from hev_ems_agent.study.runner import run_study
 
-pytestmark = pytest.mark.timeout(600)
+pytestmark = pytest.mark.timeout(900)  # a guard for a loaded machine, not a speed goal
 
 TABLES = ("table3", "fuel_target", "fuel_source", "generalisation")
 FIGURES = ("source_curves", "target_curves", "target_trajectories", "cell_heatmaps")
@@ -41,7 +41,7 @@ def test_every_table_exists_and_parses(tiny_study):
     assert len(t3) == 25
     assert {r["initialisation"] for r in t3} == {"TFS", "Gaussian_AS", "OU_AS", "Gaussian_PS", "APS"}
     for r in t3:
-        assert float(r["JP_mean"]) < 0 and int(r["JP_n"]) == 2 and float(r["AP_ci95"]) >= 0
+        assert float(r["JP_mean"]) < 0 and int(r["JP_n"]) == 1 and r["AP_ci95"] == ""  # 1 seed
         assert r["JP_paper"] == ""                      # not available offline → blank / n/a
     fuel = _rows(tiny_study / "tables" / "fuel_target.csv")
     assert len(fuel) == 25
@@ -50,7 +50,7 @@ def test_every_table_exists_and_parses(tiny_study):
     src = _rows(tiny_study / "tables" / "fuel_source.csv")
     assert len(src) == 15 and {r["cycle"] for r in src} == {"ECE15"}
     gen = _rows(tiny_study / "tables" / "generalisation.csv")
-    assert {r["cycle"] for r in gen} == {"EUDC", "my_cycle"} and len(gen) == 50
+    assert {r["cycle"] for r in gen} == {"EUDC", "my_cycle"} and len(gen) == 50  # 2 cycles × 25 cells
 
 
 def test_figures_are_pngs(tiny_study):
@@ -109,7 +109,7 @@ def test_stacked_evaluation_matches_one_policy_at_a_time(tiny_study):
     from hev_sim.cycles import get_cycle
     from hev_sim.evaluate import evaluate
     ckpts = [tiny_study / "target" / name / "checkpoints" / "latest.pt"
-             for name in ("ps__APS__s0", "none__TFS__s1")]
+             for name in ("ps__APS__s0", "none__TFS__s0")]
     cycle = get_cycle("ECE15")
     stacked = evaluate_checkpoints(ckpts, cycle, 0.6)
     for ck, res in zip(ckpts, stacked):

@@ -159,6 +159,9 @@ def test_conclusions_follow_the_data():
     rng = np.random.default_rng(2)
     lines = "\n".join(conclusions.conclusions(_cells(rng, "Gaussian_PS"), {}, 3))
     assert "Gaussian_PS in 5 of 5" in lines and "this run supports it" in lines
+    one_seed = {k: {m: v[:1] for m, v in d.items()} for k, d in _cells(rng, "Gaussian_PS").items()}
+    weak = "\n".join(conclusions.conclusions(one_seed, {}, 1))
+    assert "leans towards" in weak
     lines = "\n".join(conclusions.conclusions(_cells(rng, "OU_AS"), {}, 3))
     assert "OU_AS in 5 of 5" in lines and "does not support" in lines
     one = conclusions.conclusions(_cells(rng, "OU_AS"), {}, 1)
@@ -197,3 +200,40 @@ def test_projection_scales_with_throughput():
     assert fast["agent_steps"] > 15 * 1000 * 600 + 75 * 300 * 1100
     assert projection(paper, {"source": {"agent_steps_per_s": float("nan")},
                               "target": {"agent_steps_per_s": 1.0}}) is None
+
+
+def test_source_episode_order_is_seeded_and_balanced():
+    cfg = scfg.profile("paper")
+    order = grid.source_episode_order(cfg)
+    assert len(order) == 1000
+    assert all(order.count(c) == 200 for c in cfg.source_cycles)
+    for b in range(0, 1000, 5):
+        assert sorted(order[b:b + 5]) == sorted(cfg.source_cycles)
+    assert order == grid.source_episode_order(scfg.profile("paper"))
+    assert order != grid.source_episode_order(scfg.profile("paper", base_seed=1))
+    cyc = grid.source_episode_order(scfg.profile("paper", source_order="cyclic"))
+    assert cyc[:6] == ("UDDS", "FTP75", "HWFET", "US06", "WLTC3b", "UDDS")
+    runs = grid.source_runs(cfg)
+    assert all(r.spec().cycles == order for r in runs)
+
+
+def test_figures_from_synthetic_curves(tmp_path):
+    import matplotlib.image as mpimg
+    from hev_ems_agent.study import figures
+    rng = np.random.default_rng(3)
+    runs = grid.source_runs(scfg.profile("paper"))
+    curves = {r.name: _synthetic(rng, -1.0, 0.2) for r in runs}
+    sel = {k: next(r.name for r in runs if r.family == f) for k, f in grid.INIT_FAMILY.items()}
+    paths = [figures.source_curves(tmp_path / "s.png", runs, curves, sel)]
+    per_cell = {(e, i): [_synthetic(rng, -1.0, 0.2) for _ in range(3)]
+                for e in scfg.EXPLORATIONS for i in scfg.INITIALISATIONS}
+    paths.append(figures.target_curves(tmp_path / "t.png", per_cell, "NEDC"))
+    t = np.arange(100.0)
+    series = {"DP optimum": {"soc": 0.6 + 0.01 * np.sin(t / 10), "power_eng_w": 1e4 * (t % 7 > 3)},
+              "TFS": {"soc": np.linspace(0.6, 0.7, 101), "power_eng_w": np.full(100, 2e4)}}
+    paths.append(figures.trajectories(tmp_path / "j.png", "NEDC", t, 10 + 0 * t, series))
+    paths.append(figures.cell_heatmaps(tmp_path / "h.png", {"AP": {("ps", "APS"): -1.0}}))
+    for p in paths:
+        img = mpimg.imread(p)
+        assert img.ndim == 3 and img.shape[0] > 300
+    assert not list(tmp_path.glob(".*tmp*")), "temporary figure files must be renamed away"

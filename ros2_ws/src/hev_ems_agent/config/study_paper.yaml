@@ -4,8 +4,10 @@
 name: paper
 # Folder holding every study's output folder.
 runs_dir: runs
-# Source-domain cycles, one per episode in this (file-system-independent) order.
+# Source-domain cycles, one per episode (order: see source_order).
 source_cycles: [UDDS, FTP75, HWFET, US06, WLTC3b]
+# Episode order of the source cycles: shuffled = each block of len(source_cycles) episodes is a permutation drawn from base_seed (the same for every source run); cyclic = as listed.
+source_order: shuffled
 # Target-domain cycle (paper: NEDC).
 target_cycle: NEDC
 # Episodes per source run (paper: 1000).

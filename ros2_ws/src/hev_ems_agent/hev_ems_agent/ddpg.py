@@ -24,7 +24,13 @@ class StackedAdam:
     """Adam over stacked (K, …) parameters with per-agent step counts and update masks."""
 
     def __init__(self, params: list[torch.Tensor], lr: float, eps: float) -> None:
-        """Args: params: stacked tensors, dim 0 = agent; lr: learning rate; eps: Adam ε."""
+        """Args: params: stacked tensors, dim 0 = agent; lr: learning rate; eps: Adam ε.
+
+        Side effect: ``torch.set_flush_denormal(True)``. Second moments of tiny gradients become
+        subnormal floats, which are 20–50× slower on x86; flushing them to zero does not change
+        learning measurably (docs/algorithm.md, deviation 7).
+        """
+        torch.set_flush_denormal(True)
         self.params, self.lr, self.eps = params, lr, eps
         self.m = [torch.zeros_like(p) for p in params]
         self.v = [torch.zeros_like(p) for p in params]
@@ -32,23 +38,33 @@ class StackedAdam:
         self.t = torch.zeros(k, device=params[0].device)
         self.trainable = [torch.ones(k, dtype=torch.bool, device=params[0].device) for _ in params]
 
+    def _fused(self, params, grads, ms, vs, t: float) -> None:
+        """torch's fused Adam kernel on tensors of agents that all share step count ``t``."""
+        steps = [torch.tensor(t, device=self.t.device) for _ in params]
+        torch._fused_adam_(params, grads, ms, vs, [], steps, lr=self.lr, beta1=ADAM_BETAS[0],
+                           beta2=ADAM_BETAS[1], weight_decay=0.0, eps=self.eps, amsgrad=False,
+                           maximize=False)
+
     @torch.no_grad()
     def step(self, grads: list[torch.Tensor], learners: torch.Tensor) -> None:
-        """One Adam step for the agents where ``learners`` (K,) is True (and the layer trains)."""
-        b1, b2 = ADAM_BETAS
+        """One Adam step for the agents where ``learners`` (K,) is True (and the layer trains).
+
+        Agents are grouped by step count; each group runs torch's fused Adam kernel, which is
+        elementwise, so an agent's update does not depend on the other agents. The common case
+        (every agent learning, same step count, nothing frozen) is a single fused call.
+        """
         self.t += learners.to(self.t.dtype)
-        t = self.t.clamp(min=1.0)
+        t_vals = self.t.unique()
+        if bool(learners.all()) and t_vals.numel() == 1 and all(bool(tr.all()) for tr in self.trainable):
+            self._fused(self.params, grads, self.m, self.v, float(t_vals[0]))
+            return
         for p, g, m, v, tr in zip(self.params, grads, self.m, self.v, self.trainable):
-            shape = (-1,) + (1,) * (p.dim() - 1)
-            mask = (learners & tr).view(shape)
-            m_new = torch.lerp(m, g, 1.0 - b1)
-            v_new = torch.lerp(v, g * g, 1.0 - b2)
-            bc1 = (1.0 - b1 ** t).view(shape)
-            bc2 = (1.0 - b2 ** t).view(shape)
-            upd = self.lr * (m_new / bc1) / (torch.sqrt(v_new / bc2) + self.eps)
-            m.copy_(torch.where(mask, m_new, m))
-            v.copy_(torch.where(mask, v_new, v))
-            p.sub_(torch.where(mask, upd, torch.zeros_like(upd)))
+            mask = learners & tr
+            for t in self.t[mask].unique().tolist():
+                idx = torch.nonzero(mask & (self.t == t)).view(-1)
+                sub = [p[idx], g[idx].contiguous(), m[idx], v[idx]]
+                self._fused([sub[0]], [sub[1]], [sub[2]], [sub[3]], t)
+                p[idx], m[idx], v[idx] = sub[0], sub[2], sub[3]
 
     def agent_state(self, k: int) -> dict[str, torch.Tensor]:
         """Agent k's moments and step count."""

@@ -90,9 +90,6 @@ class BatchedTrainer:
         self.cfg, self.run_dir, self.k = cfg, Path(run_dir), len(agents)
         if cfg.threads > 0:
             torch.set_num_threads(cfg.threads)
-        # Adam's second moments of tiny gradients become subnormal floats, which are ~20x slower
-        # on x86; flushing them to zero changes nothing measurable in learning.
-        torch.set_flush_denormal(True)
         self.device = torch.device(cfg.device)
         if self.device.type == "cuda" and not torch.cuda.is_available():
             raise configtools.ConfigError("config field 'device': cuda requested but "

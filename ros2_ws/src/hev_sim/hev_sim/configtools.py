@@ -32,6 +32,7 @@ import json
 import os
 import tempfile
 import textwrap
+import types
 import typing
 from dataclasses import MISSING, dataclass, fields, is_dataclass
 from functools import lru_cache
@@ -96,7 +97,7 @@ def _default_of(f: dataclasses.Field) -> Any:
 def _base_type(tp: Any) -> Any:
     """Strip Optional[...] and Literal[...] to a concrete scalar type (or tuple)."""
     origin = typing.get_origin(tp)
-    if origin is typing.Union:
+    if origin is typing.Union or origin is types.UnionType:
         args = [a for a in typing.get_args(tp) if a is not type(None)]
         return _base_type(args[0]) if len(args) == 1 else str
     if origin is typing.Literal:
@@ -126,7 +127,7 @@ def parameter_specs(cls: type, prefix: str = "") -> list[ParamSpec]:
 
 def _check_value(spec_name: str, value: Any, tp: Any, meta: Mapping[str, Any]) -> Any:
     base = _base_type(tp)
-    if value is None and typing.get_origin(tp) is typing.Union:
+    if value is None and typing.get_origin(tp) in (typing.Union, types.UnionType):
         return None
     try:
         if base is bool:

@@ -70,7 +70,8 @@ class VehicleSimConfig:
     cmd_timeout_s: float = field(default=0.25, metadata={"range": (1e-4, 60.0)})
     """Lock-step: wait this long (wall s) for the command of step k, then apply the fallback."""
     agent_wait_s: float = field(default=10.0, metadata={"range": (0.0, 3600.0)})
-    """Before step 0 of an episode, wait this long for an engine-command publisher to appear."""
+    """Before step 0 of an episode, wait this long (wall s) for the agent (its command publisher
+    and state subscriptions) to appear; then run on the fallback."""
     fallback: Literal["constant", "hold"] = "constant"
     """Fallback when no valid command: constant (fallback_power_eng_w) or hold the last valid one."""
     fallback_power_eng_w: float = field(default=0.0, metadata={"range": (0.0, 1e6)})

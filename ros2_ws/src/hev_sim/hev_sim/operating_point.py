@@ -35,6 +35,8 @@ _ENGINE_TOL_W = 50.0
 """Absolute part of the engine-correction tolerance, W."""
 _RING_KEYS = ("w_ring", "t_ring", "w_lo", "w_hi", "t2_cap", "plateau")
 """Operating-point entries fixed by the cycle (unchanged by engine corrections)."""
+_UNCHANGED_KEYS = frozenset(_RING_KEYS + ("allowed", "p_wheel", "p_in", "p_road", "limit_flags"))
+"""Entries the battery projection never changes (not merged back)."""
 _BATT_KIND_MAX = (Limit.BATT_POWER, Limit.BATT_CURRENT, Limit.SOC_LOW, Limit.BATT_POWER)
 """Flag per ``kind_max`` of Battery.power_limits: power, current, SoC window, Voc²/4R."""
 _BATT_KIND_MIN = (Limit.BATT_POWER, Limit.BATT_CURRENT, Limit.SOC_HIGH)
@@ -123,7 +125,8 @@ def project_battery(o, parts, d, soc, dt_s, tables=None):
     if o.any(viol):
         sub, idx = o.select({**d, "p_lo": p_lo, "p_hi": p_hi}, viol)
         sub = _project_subset(o, parts, sub)
-        d = o.merge(d, {k: sub[k] for k in d}, idx)
+        changed = [k for k in d if k not in _UNCHANGED_KEYS]
+        d = {**d, **o.merge({k: d[k] for k in changed}, {k: sub[k] for k in changed}, idx)}
     hi_bits = _kind_bits(o, k_hi, _BATT_KIND_MAX)
     lo_bits = _kind_bits(o, k_lo, _BATT_KIND_MIN)
     d["flags"] = d["flags"] | o.where(over0, hi_bits, 0) | o.where(under0, lo_bits, 0)

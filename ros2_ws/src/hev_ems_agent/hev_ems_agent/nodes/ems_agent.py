@@ -28,7 +28,7 @@ from hev_msgs_py.errors import ConversionError
 from hev_msgs_py.params import make_validator
 from hev_sim import configtools
 from hev_sim.node_core import cli_overrides, event_source, take_all
-from hev_sim.nodes.vehicle_sim import _unused, declare_config, run_node
+from hev_sim.nodes.graph_runtime import unused_callback, declare_config, run_node
 
 NODE_NAME = "ems_agent"
 """Default node name."""
@@ -57,7 +57,7 @@ class EmsAgent(Node):
         self.io.create_subscription(topics.topic(topics.VEHICLE_BATTERY).msg_type,
                                     topics.VEHICLE_BATTERY, self._on_battery, st)
         self.subs = {part: self.taken.create_subscription(topics.topic(name).msg_type, name,
-                                                          _unused, st)
+                                                          unused_callback, st)
                      for part, name in (("speed", topics.VEHICLE_SPEED),
                                         ("accel", topics.VEHICLE_ACCEL),
                                         ("energy", topics.VEHICLE_ENERGY))}

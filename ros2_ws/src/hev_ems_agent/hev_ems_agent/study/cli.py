@@ -43,7 +43,15 @@ def run(args: argparse.Namespace) -> int:
         print(f"hev-ems study: {exc}", file=sys.stderr)
         return 2
     from .runner import run_study
-    report = run_study(cfg)
+    try:
+        report = run_study(cfg)
+    except ConfigError as exc:
+        print(f"hev-ems study: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("hev-ems study: interrupted — rerun the same command to resume (finished "
+              "episodes are kept)", file=sys.stderr)
+        return 130
     print(f"hev-ems study: done — {report}")
     return 0
 

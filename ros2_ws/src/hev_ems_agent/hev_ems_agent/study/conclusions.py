@@ -143,7 +143,12 @@ def _param_claim(winners: Mapping[str, Mapping[str, tuple[str, bool]]]) -> str:
                 clear += int(is_clear)
     if total == 0:
         return "- Not enough data to test the paper's claim about parameter noise."
-    verdict = ("supports" if votes > total / 2 else "does not support")
+    if votes <= total / 2:
+        verdict = "does not support"
+    elif clear > total / 2:
+        verdict = "supports"
+    else:
+        verdict = "leans towards (without a clear 95 % margin in most comparisons)"
     return (f"- The paper's claim (parameter-noise sources transfer best): a parameter-noise "
             f"initialisation ({' or '.join(PARAM_INITS)}) is best in {votes} of {total} "
             f"(exploration × JP/AP) comparisons ({clear} of them clear at 95 %), so this run "

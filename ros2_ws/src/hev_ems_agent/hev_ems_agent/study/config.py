@@ -37,7 +37,10 @@ class StudyConfig:
     runs_dir: str = "runs"
     """Folder holding every study's output folder."""
     source_cycles: tuple = ("UDDS", "FTP75", "HWFET", "US06", "WLTC3b")
-    """Source-domain cycles, one per episode in this (file-system-independent) order."""
+    """Source-domain cycles, one per episode (order: see source_order)."""
+    source_order: Literal["shuffled", "cyclic"] = "shuffled"
+    """Episode order of the source cycles: shuffled = each block of len(source_cycles) episodes
+    is a permutation drawn from base_seed (the same for every source run); cyclic = as listed."""
     target_cycle: str = "NEDC"
     """Target-domain cycle (paper: NEDC)."""
     source_episodes: int = field(default=1000, metadata={"range": (1, 10**6)})
@@ -152,9 +155,9 @@ PROFILE_OVERRIDES: dict[str, dict[str, Any]] = {
     },
     "tiny": {
         "name": "tiny", "source_cycles": ("ECE15",), "target_cycle": "ECE15",
-        "source_episodes": 2, "target_episodes": 2, "target_seeds": 2, "selection_window": 2,
-        "jp_episodes": 1, "ap_episodes": 1, "tt_window": 1, "learning_starts": 300,
-        "buffer_size": 2000, "checkpoint_every": 1, "dp_soc_step": 0.01,
+        "source_episodes": 2, "target_episodes": 2, "target_seeds": 1, "selection_window": 2,
+        "jp_episodes": 1, "ap_episodes": 1, "tt_window": 1, "learning_starts": 350,
+        "buffer_size": 1000, "checkpoint_every": 1, "dp_soc_step": 0.01,
         "dp_power_step_w": 8000.0, "extra_cycles": ("EUDC",), "threads": 0, "progress": False,
     },
 }

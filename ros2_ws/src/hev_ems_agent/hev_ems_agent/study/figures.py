@@ -74,9 +74,13 @@ def source_curves(path: Path, runs: Sequence, curves: Mapping[str, Sequence[floa
             members = [r for r in runs if r.name in chosen]
         else:
             members = [r for r in runs if r.family == family]
+        init_of = {name: init for init, name in selected.items()}
         for r in members:
-            tag = " (selected)" if r.name in chosen and family != "none" else ""
-            _plot_curve(ax, curves[r.name], r.label + tag)
+            if family == "none":
+                label = f"{init_of[r.name]}: {r.label}"
+            else:
+                label = r.label + (" (selected)" if r.name in chosen else "")
+            _plot_curve(ax, curves[r.name], label)
         for r in none_runs:
             _plot_curve(ax, curves[r.name], r.label, colour="grey", style="--")
         ax.set_title(f"({letter}) {FAMILY_TITLES[family]}", fontsize=10)

@@ -24,6 +24,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Mapping
 
+import numpy as np
+
 from hev_ems_agent.config import AgentSpec, NoiseConfig
 
 from .config import EXPLORATIONS, INITIALISATIONS, StudyConfig
@@ -36,6 +38,8 @@ FAMILIES = ("gaussian", "ou", "param", "mixture", "none")
 #: Seed offsets keep the source and target phases' RNG streams apart.
 SOURCE_SEED_OFFSET = 101
 TARGET_SEED_OFFSET = 1
+SOURCE_ORDER_SEED_OFFSET = 7
+"""Offset of the RNG that shuffles the source-episode order (kept apart from agent seeds)."""
 
 
 @dataclass(frozen=True)
@@ -53,9 +57,12 @@ class SourceRun:
     seed: int
     """Agent seed."""
 
+    cycles: tuple = ()
+    """Cycle of each episode (empty → the trainer config's cycles)."""
+
     def spec(self) -> AgentSpec:
         """The trainer's AgentSpec of this run (random initialisation)."""
-        return AgentSpec(name=self.name, seed=self.seed, noise=self.noise)
+        return AgentSpec(name=self.name, seed=self.seed, noise=self.noise, cycles=self.cycles)
 
 
 @dataclass(frozen=True)
@@ -99,6 +106,24 @@ def _fmt(v: float) -> str:
     return f"{float(v):g}"
 
 
+def source_episode_order(cfg: StudyConfig) -> tuple:
+    """Cycle name of every source episode (the same for every source run).
+
+    ``cyclic``: the listed order repeated. ``shuffled``: consecutive blocks of
+    len(source_cycles) episodes, each a permutation from ``numpy.random.default_rng(base_seed)``
+    — every cycle equally often, in an order that depends on the seed only (never on the file
+    system), truncated to source_episodes.
+    """
+    names, n = tuple(cfg.source_cycles), cfg.source_episodes
+    if cfg.source_order == "cyclic":
+        return tuple(names[e % len(names)] for e in range(n))
+    rng = np.random.default_rng(cfg.base_seed + SOURCE_ORDER_SEED_OFFSET)
+    order: list[str] = []
+    while len(order) < n:
+        order += [names[i] for i in rng.permutation(len(names))]
+    return tuple(order[:n])
+
+
 def source_runs(cfg: StudyConfig) -> list[SourceRun]:
     """Every source run of the protocol, in a fixed order (paper Fig. 4 order)."""
     pk = cfg.param_noise_kind
@@ -122,8 +147,9 @@ def source_runs(cfg: StudyConfig) -> list[SourceRun]:
                   NoiseConfig(action="ou", action_variance=float(oa), param=pk,
                               param_initial_variance=float(op))))
     items.append(("none", "no_noise", "no noise", NoiseConfig(action="none", param="none")))
+    order = source_episode_order(cfg)
     return [SourceRun(name=n, family=f, label=lab, noise=nz,
-                      seed=cfg.base_seed + SOURCE_SEED_OFFSET + i)
+                      seed=cfg.base_seed + SOURCE_SEED_OFFSET + i, cycles=order)
             for i, (f, n, lab, nz) in enumerate(items)]
 
 

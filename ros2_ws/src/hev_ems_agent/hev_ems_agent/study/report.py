@@ -65,7 +65,8 @@ class ReportInputs:
 def config_deviations(cfg: StudyConfig) -> list[str]:
     """Fields of ``cfg`` that differ from the paper profile, as 'field: ours (paper: x)'."""
     ours, paper = configtools.to_dict(cfg), configtools.to_dict(profile("paper"))
-    skip = {"name", "runs_dir", "progress", "threads", "device", "paper_values", "write_bags"}
+    skip = {"name", "runs_dir", "progress", "threads", "device", "paper_values", "write_bags",
+            "extra_cycles"}
     return [f"`{k}`: {ours[k]!r} (paper profile: {paper[k]!r})" for k in ours
             if k not in skip and ours[k] != paper[k]]
 
@@ -77,8 +78,10 @@ def _rel(path: Path, base: Path) -> str:
 def _protocol(cfg: StudyConfig) -> list[str]:
     return [
         "## Protocol", "",
-        f"- Source domain: {', '.join(cfg.source_cycles)} (one per episode, in this order), "
-        f"{cfg.source_episodes} episodes per run; initial SoC {cfg.soc_init}.",
+        f"- Source domain: {', '.join(cfg.source_cycles)}, one per episode "
+        f"({'seeded shuffled blocks' if cfg.source_order == 'shuffled' else 'in this order'}, "
+        f"the same for every run), {cfg.source_episodes} episodes per run; initial SoC "
+        f"{cfg.soc_init}.",
         f"- Source noise grid: Gaussian σ² {list(cfg.gaussian_variances)}, OU σ² "
         f"{list(cfg.ou_variances)}, parameter noise ({cfg.param_noise_kind}) σ² "
         f"{list(cfg.param_variances)}, mixtures Gaussian & PS {list(cfg.mix_gaussian_ps)}, "

@@ -39,6 +39,8 @@ class BaselinesConfig:
     """Folder of cached DP solutions ('' disables the cache)."""
     plots: bool = True
     """Write one PNG per cycle."""
+    same_soc_dp: bool = True
+    """Also solve DP to each policy's final SoC for the like-for-like % column (2 more solves)."""
     dp: DPConfig = DPConfig()
     """Dynamic-programming grid and cost."""
     ecms: EcmsConfig = EcmsConfig()
@@ -47,9 +49,30 @@ class BaselinesConfig:
     """Rule-based thresholds."""
 
 
+def _solve(cfg: BaselinesConfig, cycle, vehicle, soc_end=None):
+    from hev_sim.baselines import dp
+    if cfg.cache_dir:
+        return dp.solve_cached(cycle, vehicle, cfg.soc0, cfg.dp, cache_dir=cfg.cache_dir,
+                               soc_end=soc_end)
+    return dp.solve(cycle, vehicle, cfg.soc0, cfg.dp, soc_end=soc_end)
+
+
+def _same_soc_fuel(cfg: BaselinesConfig, cycle, vehicle, by_policy: dict) -> dict[str, float]:
+    """DP fuel (g) at each non-DP policy's final SoC, DP's own terminal miss corrected."""
+    from hev_sim import accounting
+    out = {}
+    for name, r in by_policy.items():
+        if name == "DP":
+            continue
+        sol = _solve(cfg, cycle, vehicle, soc_end=r.soc_final)
+        out[name] = float(accounting.soc_corrected_fuel_g(sol.fuel_g, r.soc_final, sol.soc[-1],
+                                                          vehicle.params.battery))
+    return out
+
+
 def run(cfg: BaselinesConfig, vehicle=None, log=print) -> tuple[list[dict], dict]:
     """Evaluate the three baselines on every cycle; write tables/figures; return (rows, results)."""
-    from hev_sim.baselines import dp, report
+    from hev_sim.baselines import report
     from hev_sim.baselines.ecms import EcmsPolicy
     from hev_sim.baselines.rule import RuleBasedPolicy
     from hev_sim.cycles import get_cycle
@@ -58,14 +81,11 @@ def run(cfg: BaselinesConfig, vehicle=None, log=print) -> tuple[list[dict], dict
 
     vehicle = vehicle or Powertrain()
     out = Path(cfg.out_dir)
-    results, dp_times = {}, {}
+    results, same, dp_times = {}, {}, {}
     for name in cfg.cycles:
         cycle = get_cycle(name)
         t0 = time.perf_counter()
-        if cfg.cache_dir:
-            sol = dp.solve_cached(cycle, vehicle, cfg.soc0, cfg.dp, cache_dir=cfg.cache_dir)
-        else:
-            sol = dp.solve(cycle, vehicle, cfg.soc0, cfg.dp)
+        sol = _solve(cfg, cycle, vehicle)
         dp_times[cycle.name] = sol.solve_time_s
         if not sol.feasible:
             log(f"warning: DP on {cycle.name} did not meet the terminal SoC constraint "
@@ -78,10 +98,12 @@ def run(cfg: BaselinesConfig, vehicle=None, log=print) -> tuple[list[dict], dict
                              cfg.soc0, name="rule"),
         }
         results[cycle.name] = by_policy
+        if cfg.same_soc_dp:
+            same[cycle.name] = _same_soc_fuel(cfg, cycle, vehicle, by_policy)
         log(f"{cycle.name}: DP solve {sol.solve_time_s:.1f} s, total {time.perf_counter() - t0:.1f} s")
         if cfg.plots:
             report.plot_cycle(cycle.name, by_policy, out / f"{cycle.name}.png")
-    rows = report.table_rows(results)
+    rows = report.table_rows(results, same)
     extra = {"DP solve time per cycle (s)": ", ".join(f"{k} {v:.1f}" for k, v in dp_times.items()),
              "DP grid": f"ΔSoC {cfg.dp.soc_step}, engine power step {cfg.dp.power_step_w:.0f} W, "
                         f"terminal tolerance ±{cfg.dp.terminal_tol}, cost {cfg.dp.cost}"}

@@ -1,7 +1,7 @@
 """Deterministic dynamic programming: the fuel-optimal (or reward-optimal) engine power schedule.
 
 The state is the battery SoC on a uniform grid over the allowed window (default ΔSoC = 0.001,
-anchored so SoC_0 is a node), the control the engine power command on a grid (default 0, 1, …,
+anchored so the terminal target is a node), the control the engine power command on a grid (default 0, 1, …,
 56 kW; 0 W = engine off). The backward recursion
 
     J_N(s) = P · max(0, |s − SoC_0| − tol)            (soft terminal constraint, P ≫ fuel value)
@@ -61,6 +61,8 @@ class DPConfig:
     """Penalty on traction energy not delivered, g/J (≈ 400× fuel's energy cost: never worth it)."""
     terminal_penalty_g_per_soc: float = field(default=1e5, metadata={"range": (0.0, 1e12)})
     """Terminal cost per unit SoC outside the band, g (≈ 300× the fuel value of charge)."""
+    charge_neutral_command: bool = True
+    """Also search, each step, the engine power at which the battery neither charges nor discharges."""
     projected_commands: bool = False
     """Also search commands the powertrain re-projects onto a battery limit (exact, ~5× slower)."""
 
@@ -75,10 +77,13 @@ class StageModel(Protocol):
     n_steps: int
     """Number of decision steps."""
     power_grid_w: np.ndarray
-    """Engine power commands considered, W, shape (n_p,)."""
+    """The fixed engine power grid, W, shape (n_p,)."""
+
+    def commands(self, k: int) -> np.ndarray:
+        """Engine power commands searched at step k, W, shape (n_k,) (the grid, possibly more)."""
 
     def stage(self, k: int, soc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Return ``(cost, soc_next, fuel_g)`` of shape (n_p, len(soc)) for step k."""
+        """Return ``(cost, soc_next, fuel_g)`` of shape (n_k, len(soc)) for step k."""
 
 
 @dataclass(frozen=True)
@@ -88,7 +93,9 @@ class DPSolution:
     cycle_name: str
     """Cycle the solution belongs to."""
     soc0: float
-    """Initial (and target terminal) SoC."""
+    """Initial SoC."""
+    soc_end: float
+    """Terminal SoC target (= soc0 unless asked otherwise)."""
     commands_w: np.ndarray
     """Optimal engine power command per step, W, shape (n_steps,)."""
     soc: np.ndarray
@@ -210,7 +217,7 @@ def forward(model: StageModel, grid: np.ndarray, J: np.ndarray, soc0: float):
             dist = np.abs(soc_next - socs[0])
             total = np.where(np.isfinite(cost), dist, np.inf)
         j = int(np.argmin(total))
-        commands[k], socs[k + 1], fuel[k], costs[k] = model.power_grid_w[j], soc_next[j], fuel_g[j], cost[j]
+        commands[k], socs[k + 1], fuel[k], costs[k] = model.commands(k)[j], soc_next[j], fuel_g[j], cost[j]
     return commands, socs, fuel, costs, all_finite
 
 
@@ -226,26 +233,31 @@ def terminal_cost(grid: np.ndarray, soc0: float, tol: float, penalty_per_soc: fl
 
 
 def solve_model(model: StageModel, grid: np.ndarray, soc0: float, config: DPConfig,
-                cycle_name: str = "") -> DPSolution:
-    """Solve DP for an arbitrary :class:`StageModel` on the SoC grid ``grid``."""
+                cycle_name: str = "", soc_end: float | None = None) -> DPSolution:
+    """Solve DP for an arbitrary :class:`StageModel` on the SoC grid ``grid``.
+
+    ``soc_end`` (default ``soc0``) is the terminal target: the band is soc_end ± terminal_tol.
+    """
+    soc_end = float(soc0 if soc_end is None else soc_end)
     if not grid[0] - 1e-12 <= soc0 <= grid[-1] + 1e-12:
         raise ValueError(f"soc0={soc0} is outside the DP SoC grid [{grid[0]}, {grid[-1]}]; "
                          "choose soc0 inside the battery's allowed window")
     t0 = time.perf_counter()
-    J = backward(model, grid, terminal_cost(grid, soc0, config.terminal_tol,
+    J = backward(model, grid, terminal_cost(grid, soc_end, config.terminal_tol,
                                              config.terminal_penalty_g_per_soc))
     commands, socs, fuel, costs, finite = forward(model, grid, J, soc0)
     elapsed = time.perf_counter() - t0
     j0 = float(interp_uniform(J[0], float(grid[0]), float(grid[1] - grid[0]), np.array([soc0]))[0])
-    ok = finite and abs(socs[-1] - soc0) <= config.terminal_tol + _TERMINAL_SLACK
-    return DPSolution(cycle_name=cycle_name, soc0=float(soc0), commands_w=commands, soc=socs,
+    ok = finite and abs(socs[-1] - soc_end) <= config.terminal_tol + _TERMINAL_SLACK
+    return DPSolution(cycle_name=cycle_name, soc0=float(soc0), soc_end=soc_end,
+                      commands_w=commands, soc=socs,
                       fuel_g=float(fuel.sum()), cost=float(costs.sum()), cost_to_go0=j0,
                       feasible=bool(ok), solve_time_s=elapsed, n_soc=int(grid.size),
                       n_power=int(model.power_grid_w.size), config=config)
 
 
 def solve(cycle, vehicle=None, soc0: float = 0.6, config: DPConfig | None = None,
-          reward_config=None) -> DPSolution:
+          reward_config=None, soc_end: float | None = None) -> DPSolution:
     """DP optimum of ``cycle`` for ``vehicle`` (a ``Powertrain``; default ``Powertrain()``).
 
     Args:
@@ -254,6 +266,8 @@ def solve(cycle, vehicle=None, soc0: float = 0.6, config: DPConfig | None = None
         soc0: initial SoC, also the terminal target (0–1).
         config: grid and cost; None = :class:`DPConfig` defaults.
         reward_config: ``hev_sim.reward.RewardConfig`` for ``config.cost == "reward"``.
+        soc_end: terminal SoC target; None = soc0 (charge-sustaining). Another policy's final SoC
+            gives the like-for-like optimum to compare it with.
 
     Returns:
         The :class:`DPSolution`; check ``feasible``.
@@ -261,8 +275,12 @@ def solve(cycle, vehicle=None, soc0: float = 0.6, config: DPConfig | None = None
     from hev_sim.baselines.dp_stages import build_stages
 
     config = config or DPConfig()
-    model, grid = build_stages(cycle, vehicle, config, reward_config, soc0=soc0)
-    return solve_model(model, grid, soc0, config, cycle_name=getattr(cycle, "name", ""))
+    # Anchor the grid at the terminal target so the band edges soc_end ± tol are nodes (the
+    # terminal cost's kinks are then represented exactly by linear interpolation).
+    anchor = soc0 if soc_end is None else soc_end
+    model, grid = build_stages(cycle, vehicle, config, reward_config, soc0=anchor)
+    return solve_model(model, grid, soc0, config, cycle_name=getattr(cycle, "name", ""),
+                       soc_end=soc_end)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -295,11 +313,13 @@ def _fingerprint(obj, h) -> None:
         h.update(repr(obj).encode())
 
 
-def cache_key(cycle, vehicle, soc0: float, config: DPConfig, reward_config=None) -> str:
-    """Hex digest identifying a DP problem (cycle trace, vehicle params, SoC_0, configs)."""
+def cache_key(cycle, vehicle, soc0: float, config: DPConfig, reward_config=None,
+              soc_end: float | None = None) -> str:
+    """Hex digest identifying a DP problem (cycle trace, vehicle params, SoC_0/end, configs)."""
     h = hashlib.sha256(f"dp-v{CACHE_FORMAT_VERSION}".encode())
     _fingerprint([cycle.name, float(cycle.dt_s), np.asarray(cycle.trace_speed_mps), float(soc0),
-                  config, reward_config, vehicle.params], h)
+                  float(soc0 if soc_end is None else soc_end), config, reward_config,
+                  vehicle.params], h)
     return h.hexdigest()[:20]
 
 
@@ -330,7 +350,8 @@ def _load(stem: Path) -> DPSolution | None:
 
 
 def solve_cached(cycle, vehicle=None, soc0: float = 0.6, config: DPConfig | None = None,
-                 cache_dir: str | os.PathLike | None = None, reward_config=None) -> DPSolution:
+                 cache_dir: str | os.PathLike | None = None, reward_config=None,
+                 soc_end: float | None = None) -> DPSolution:
     """:func:`solve`, memoised on disk under ``cache_dir`` (default ``runs/dp_cache``).
 
     The entry is keyed by :func:`cache_key` (cycle trace, vehicle parameters, SoC_0, configs,
@@ -343,10 +364,11 @@ def solve_cached(cycle, vehicle=None, soc0: float = 0.6, config: DPConfig | None
     config = config or DPConfig()
     folder = Path(cache_dir) if cache_dir is not None else DEFAULT_CACHE_DIR
     folder.mkdir(parents=True, exist_ok=True)
-    stem = folder / f"{cycle.name}-{cache_key(cycle, vehicle, soc0, config, reward_config)}"
+    key = cache_key(cycle, vehicle, soc0, config, reward_config, soc_end)
+    stem = folder / f"{cycle.name}-{key}"
     cached = _load(stem)
     if cached is not None:
         return cached
-    sol = solve(cycle, vehicle, soc0, config, reward_config)
+    sol = solve(cycle, vehicle, soc0, config, reward_config, soc_end)
     _save(sol, stem)
     return sol

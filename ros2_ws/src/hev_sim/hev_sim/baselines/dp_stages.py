@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+_NEUTRAL_ITERATIONS = 3
+"""Regula-falsi steps locating the charge-neutral engine power (bus power within ~1 W)."""
 _SOC_MIN_NAMES = ("soc_min", "soc_low", "soc_lower")
 _SOC_MAX_NAMES = ("soc_max", "soc_high", "soc_upper")
 
@@ -52,11 +54,12 @@ class PowertrainStages:
         projected: also offer commands the powertrain re-projects onto a battery limit (their
             projected outcome); False keeps only commands the battery accepts as they are — unless
             no command of a SoC column does — which is ~5× faster and loses only grid resolution.
+        charge_neutral: add the step's charge-neutral command to the grid (see :meth:`commands`).
     """
 
     def __init__(self, cycle, vehicle, power_grid_w: np.ndarray, cost: str = "fuel",
                  unmet_penalty_g_per_j: float = 1e-2, reward_config=None, fast: bool = True,
-                 projected: bool = False):
+                 projected: bool = False, charge_neutral: bool = True):
         if cost not in ("fuel", "reward"):
             raise ValueError(f"DPConfig.cost must be 'fuel' or 'reward', got {cost!r}")
         self.speed_mps = np.asarray(cycle.speed_mps, dtype=float)
@@ -71,15 +74,18 @@ class PowertrainStages:
         self._lim_soc: np.ndarray | None = None
         self._lim: tuple[np.ndarray, np.ndarray] | None = None
         self.projected = bool(projected)
+        self.charge_neutral = bool(charge_neutral)
+        self._commands: dict[int, np.ndarray] = {}
         from hev_sim.powertrain import Limit
         self._batt_bits = int(Limit.BATT_POWER | Limit.BATT_CURRENT | Limit.SOC_LOW | Limit.SOC_HIGH)
         self.n_fallback = 0
         """Grid pairs re-evaluated with the full step (outside the battery limits), for profiling."""
 
     def _full(self, k: int, soc: np.ndarray) -> dict[str, np.ndarray]:
-        r = self.vehicle.step(self.speed_mps[k], self.accel_mps2[k], self.power_grid_w[:, None],
+        grid = self.commands(k)
+        r = self.vehicle.step(self.speed_mps[k], self.accel_mps2[k], grid[:, None],
                               soc[None, :], dt_s=self.dt_s)
-        shape = (self.power_grid_w.size, soc.size)
+        shape = (grid.size, soc.size)
         out = {n: np.broadcast_to(np.asarray(getattr(r, n), dtype=float), shape)
                for n in ("fuel_g", "soc_next", "power_batt_w", "power_unmet_w")}
         flags = np.broadcast_to(np.asarray(r.limit_flags, dtype=np.int64), shape)
@@ -87,6 +93,36 @@ class PowertrainStages:
         out["admissible"] = (~projected | projected.all(axis=0)[None, :]) if not self.projected \
             else np.ones(shape, dtype=bool)
         return out
+
+    def commands(self, k: int) -> np.ndarray:
+        """Engine power commands searched at step k, W: the grid, plus the charge-neutral one.
+
+        With ``charge_neutral`` the command whose DC-bus power is zero (the engine exactly covers
+        the drive, no battery round trip) is appended when the grid brackets it: a fixed 1 kW
+        grid misses it by up to 500 W, and the round-trip loss of that mismatch costs ≈ 1 % of
+        fuel on steady cycles (HWFET); with it the fuel converges with the power step.
+        """
+        if not self.charge_neutral:
+            return self.power_grid_w
+        cmds = self._commands.get(k)
+        if cmds is None:
+            cmds = self._commands[k] = self._with_neutral(k)
+        return cmds
+
+    def _with_neutral(self, k: int) -> np.ndarray:
+        grid = self.power_grid_w
+        v, a = self.speed_mps[k], self.accel_mps2[k]
+        p_bus = np.asarray(self.vehicle.electrical_demand(v, a, grid)["power_bus_w"], float)
+        cross = np.flatnonzero((p_bus[:-1] > 0.0) & (p_bus[1:] <= 0.0))
+        if cross.size == 0:
+            return grid
+        j = int(cross[0])
+        lo, hi, b_lo, b_hi = grid[j], grid[j + 1], p_bus[j], p_bus[j + 1]
+        for _ in range(_NEUTRAL_ITERATIONS):   # regula falsi on the bus power
+            p = lo + b_lo * (hi - lo) / (b_lo - b_hi)
+            b = float(self.vehicle.electrical_demand(v, a, np.array([p]))["power_bus_w"][0])
+            lo, b_lo, hi, b_hi = (p, b, hi, b_hi) if b > 0.0 else (lo, b_lo, p, b)
+        return np.append(grid, p)
 
     def _limits(self, soc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if self._lim_soc is None or self._lim_soc.shape != soc.shape or not np.array_equal(self._lim_soc, soc):
@@ -97,7 +133,7 @@ class PowertrainStages:
 
     def _split(self, k: int, soc: np.ndarray) -> dict[str, np.ndarray]:
         from hev_sim.maps import NUMPY_OPS
-        v, a, grid = self.speed_mps[k], self.accel_mps2[k], self.power_grid_w
+        v, a, grid = self.speed_mps[k], self.accel_mps2[k], self.commands(k)
         d = self.vehicle.electrical_demand(v, a, grid)
         shape = (grid.size, soc.size)
         p_bus = np.broadcast_to(np.asarray(d["power_bus_w"], float)[:, None], shape)
@@ -114,16 +150,16 @@ class PowertrainStages:
             need = outside if self.projected else outside & ~(~outside).any(axis=0)[None, :]
             out["admissible"] = ~outside | need
             if need.any():
-                self._fallback(k, soc, d, need, out)
+                self._fallback(k, soc, grid, d, need, out)
         return out
 
-    def _fallback(self, k: int, soc: np.ndarray, d: dict, need: np.ndarray, out: dict) -> None:
+    def _fallback(self, k: int, soc: np.ndarray, grid: np.ndarray, d: dict, need: np.ndarray,
+                  out: dict) -> None:
         """Full ``Powertrain.step`` for the ``need`` pairs, once per distinct drivetrain row.
 
         Engine-off rows (every command below the engine's on-threshold, or while braking) are
         identical, so one representative per SoC column is evaluated and scattered to the rest.
         """
-        grid = self.power_grid_w
         eng = np.asarray(d["power_eng_w"], float)
         key = np.stack([np.asarray(d["power_bus_w"], float), np.asarray(d["fuel_rate_g_s"], float),
                         eng, np.where(eng > 0.0, grid, 0.0)], axis=1)
@@ -172,5 +208,6 @@ def build_stages(cycle, vehicle, config, reward_config=None, soc0: float | None 
     lo, hi = soc_window(vehicle, config)
     model = PowertrainStages(cycle, vehicle, power_grid(float(p_max), config.power_step_w),
                              config.cost, config.unmet_penalty_g_per_j, reward_config,
-                             projected=config.projected_commands)
+                             projected=config.projected_commands,
+                             charge_neutral=config.charge_neutral_command)
     return model, soc_grid(lo, hi, config.soc_step, anchor=soc0)

@@ -10,7 +10,8 @@ Rules, evaluated every step with P_dem = the wheel traction demand (W, + tractio
 3. **Power follower** while on: P_eng = clip(P_dem / ``drive_eff`` + P_charge, ``power_min_on_w``,
    P_max) with the charge-sustaining term P_charge = ``charge_gain_w`` · (SoC_target − SoC).
 
-SoC_target is the SoC at the first step after reset() unless ``soc_target`` is set.
+SoC_target is the SoC at the first step after reset() (or ``soc_target``), lowered at speed by the
+share ``kinetic_soc_eff`` of the kinetic energy the next stop will return to the pack.
 Thresholds are the defaults below (chosen once for all cycles; see docs/baselines.md).
 """
 from __future__ import annotations
@@ -20,6 +21,7 @@ from typing import Optional
 
 import numpy as np
 
+from hev_sim.baselines.ecms import kinetic_soc_offset
 from hev_sim.policy import PolicyInput
 
 
@@ -37,12 +39,14 @@ class RuleConfig:
     """Below this SoC the engine runs (and charges) regardless of demand."""
     soc_target: Optional[float] = None
     """SoC the charge term holds; None = the SoC at the first step after reset()."""
-    charge_gain_w: float = field(default=400e3, metadata={"range": (0.0, 1e7)})
-    """Charge request per unit SoC deficit, W (0.01 SoC below target → 4 kW)."""
+    charge_gain_w: float = field(default=600e3, metadata={"range": (0.0, 1e7)})
+    """Charge request per unit SoC deficit, W (0.01 SoC below target → 6 kW)."""
     power_min_on_w: float = field(default=8e3, metadata={"range": (0.0, 56e3)})
     """Least engine power while running (keeps it out of its least efficient region), W."""
     drive_eff: float = field(default=0.9, metadata={"range": (0.1, 1.0)})
     """Assumed engine-to-wheel efficiency of the electric path, used to size P_eng."""
+    kinetic_soc_eff: float = field(default=0.5, metadata={"range": (0.0, 1.0)})
+    """Share of the kinetic energy expected back at the next stop (lowers the target at speed)."""
 
 
 class RuleBasedPolicy:
@@ -82,7 +86,8 @@ class RuleBasedPolicy:
             tgt = soc if cfg.soc_target is None else np.full_like(soc, cfg.soc_target)
             self._target, self._on = np.array(tgt, float), np.zeros(soc.shape, bool)
         p_dem = self.wheel_demand_w(inp)
-        p_charge = cfg.charge_gain_w * (self._target - soc)
+        target = self._target - kinetic_soc_offset(self.vehicle, inp.speed_mps, cfg.kinetic_soc_eff)
+        p_charge = cfg.charge_gain_w * (target - soc)
         request = p_dem + p_charge
         fast = np.asarray(inp.speed_mps, float) > cfg.speed_ev_max_mps
         low = soc < cfg.soc_low

@@ -23,7 +23,7 @@ from hev_msgs_py import qos, topics
 from hev_msgs_py.errors import ConversionError
 from hev_sim.node_core import (CyclePlayerConfig, ReferenceLoadError, cli_overrides, event_source,
                                load_reference, take_all)
-from hev_sim.nodes.vehicle_sim import REF_QOS, _unused, declare_config, run_node
+from hev_sim.nodes.graph_runtime import REF_QOS, unused_callback, declare_config, run_node
 
 NODE_NAME = "cycle_player"
 """Default node name."""
@@ -49,7 +49,7 @@ class CyclePlayer(Node):
         self.io = Node(NODE_NAME + "_io", start_parameter_services=False)
         self.taken = Node(NODE_NAME + "_take", start_parameter_services=False)
         self.sub_progress = self.taken.create_subscription(
-            topics.topic(topics.VEHICLE_SPEED).msg_type, topics.VEHICLE_SPEED, _unused, st)
+            topics.topic(topics.VEHICLE_SPEED).msg_type, topics.VEHICLE_SPEED, unused_callback, st)
         self.create_subscription(topics.topic(topics.EPISODE_EVENTS).msg_type,
                                  topics.EPISODE_EVENTS, self._on_event, ev)
         self.episode, self.next_k, self.sim_k, self.t0_s = -1, 0, -1, 0.0

@@ -9,61 +9,20 @@ All logic is in :class:`hev_sim.node_core.SimCore`; run ``vehicle_sim --help`` f
 """
 from __future__ import annotations
 
-import copy
-import dataclasses
 import sys
 import time
 
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_msgs_py.errors import ConversionError
-from hev_msgs_py.params import add_validator, declare_from_specs
-from hev_sim import configtools
-from hev_sim.node_core import (SimCore, VehicleSimConfig, cli_overrides, event_source, spin_loop,
-                               take_all)
+from hev_sim.node_core import SimCore, VehicleSimConfig, cli_overrides, event_source, take_all
+from hev_sim.nodes.graph_runtime import REF_QOS, unused_callback, declare_config, make_pub, run_node
 
 NODE_NAME = "vehicle_sim"
 """Default node name."""
-REF_STREAM_DEPTH = 4096
-"""History depth of the streamed cycle references (cycle_player → vehicle_sim): the player runs
-up to ``window`` steps ahead, so the queue must hold that many (STATE_QOS keeps only 10)."""
-REF_QOS = copy.copy(qos.STATE_QOS)
-"""STATE_QOS (reliable, volatile, keep-last) with :data:`REF_STREAM_DEPTH`; QoS-compatible with
-every STATE_QOS endpoint (depth is not part of the compatibility check)."""
-REF_QOS.depth = REF_STREAM_DEPTH
-
-
-def _unused(_msg) -> None:
-    """Callback of subscriptions read with take_all (never spun)."""
-
-
-def run_node(node: Node, fast_timeout_s: float, should_stop=None) -> None:
-    """Spin ``node`` (slow executor) and ``node.io`` (fast) in one thread until shutdown."""
-    fast, slow = SingleThreadedExecutor(), SingleThreadedExecutor()
-    fast.add_node(node.io)
-    slow.add_node(node)
-    spin_loop(fast, slow, node.poll, fast_timeout_s, should_stop=should_stop)
-
-
-def declare_config(node: Node, cls: type, overrides: dict | None = None, checks=None):
-    """Declare ``cls``'s fields as parameters (CLI flags as defaults), validate, build ``cls``.
-
-    Shared by the hev nodes: ranges/choices go into the descriptors, runtime sets are validated
-    (``checks``: extra per-name checks returning a reason), and the config is rebuilt through
-    ``configtools.from_dict`` so a bad value raises ``ConfigError`` naming the field.
-    """
-    overrides = overrides or {}
-    specs = [dataclasses.replace(s, default=overrides.get(s.name, s.default))
-             for s in configtools.parameter_specs(cls)]
-    values = declare_from_specs(node, specs)
-    add_validator(node, specs, checks)
-    return configtools.from_dict(cls, {k: v for k, v in values.items() if v is not None})
-
-
 class VehicleSim(Node):
     """ROS wrapper of :class:`SimCore` (one vehicle, one episode at a time)."""
 
@@ -72,29 +31,22 @@ class VehicleSim(Node):
         self.cfg: VehicleSimConfig = declare_config(self, VehicleSimConfig, overrides)
         self.core = SimCore(self.cfg)
         st, ev = qos.STATE_QOS, qos.EVENTS_QOS
-        self.pub_speed = self.create_publisher(topics.topic(topics.VEHICLE_SPEED).msg_type,
-                                               topics.VEHICLE_SPEED, st)
-        self.pub_accel = self.create_publisher(topics.topic(topics.VEHICLE_ACCEL).msg_type,
-                                               topics.VEHICLE_ACCEL, st)
-        self.pub_batt = self.create_publisher(topics.topic(topics.VEHICLE_BATTERY).msg_type,
-                                              topics.VEHICLE_BATTERY, st)
-        self.pub_energy = self.create_publisher(topics.topic(topics.VEHICLE_ENERGY).msg_type,
-                                                topics.VEHICLE_ENERGY, st)
-        self.pub_events = self.create_publisher(topics.topic(topics.EPISODE_EVENTS).msg_type,
-                                                topics.EPISODE_EVENTS, ev)
-        self.pub_clock = self.create_publisher(topics.topic(topics.CLOCK).msg_type,
-                                               topics.CLOCK, qos.CLOCK_QOS)
+        self.pub_speed, self.pub_accel, self.pub_batt, self.pub_energy = (
+            make_pub(self, name, st) for name in (topics.VEHICLE_SPEED, topics.VEHICLE_ACCEL,
+                                                  topics.VEHICLE_BATTERY, topics.VEHICLE_ENERGY))
+        self.pub_events = make_pub(self, topics.EPISODE_EVENTS, ev)
+        self.pub_clock = make_pub(self, topics.CLOCK, qos.CLOCK_QOS)
+        self.create_subscription(topics.topic(topics.EPISODE_EVENTS).msg_type,
+                                 topics.EPISODE_EVENTS, self._on_event, ev)
         # per-step entities: the command wakes the fast executor; references are taken
         self.io = Node(NODE_NAME + "_io", start_parameter_services=False)
         self.refs = Node(NODE_NAME + "_refs", start_parameter_services=False)
         self.io.create_subscription(topics.topic(topics.EMS_ENGINE_CMD).msg_type,
                                     topics.EMS_ENGINE_CMD, self._on_cmd, qos.COMMAND_QOS)
         self.sub_speed_ref = self.refs.create_subscription(
-            topics.topic(topics.CYCLE_SPEED_REF).msg_type, topics.CYCLE_SPEED_REF, _unused, REF_QOS)
+            topics.topic(topics.CYCLE_SPEED_REF).msg_type, topics.CYCLE_SPEED_REF, unused_callback, REF_QOS)
         self.sub_accel_ref = self.refs.create_subscription(
-            topics.topic(topics.CYCLE_ACCEL_REF).msg_type, topics.CYCLE_ACCEL_REF, _unused, REF_QOS)
-        self.create_subscription(topics.topic(topics.EPISODE_EVENTS).msg_type,
-                                 topics.EPISODE_EVENTS, self._on_event, ev)
+            topics.topic(topics.CYCLE_ACCEL_REF).msg_type, topics.CYCLE_ACCEL_REF, unused_callback, REF_QOS)
         self.queued: list[cv.EpisodeEvent] = []
         self.published_k = -1            # step whose state is out, awaiting its command
         self.sent_wall = 0.0             # wall time that state went out
@@ -152,7 +104,7 @@ class VehicleSim(Node):
         except ConversionError as exc:
             self.get_logger().warn(f"engine command rejected ({exc}); using the fallback")
             power_w = float("nan")
-            step = self.published_k if msg.header.frame_id.isdigit() else -1
+            step = int(msg.header.frame_id) if msg.header.frame_id.isdigit() else -1
         if self.cfg.mode == "realtime":
             self.latest_cmd_w = power_w if power_w == power_w else None
         elif step == self.published_k and step == self.core.k:
@@ -170,7 +122,7 @@ class VehicleSim(Node):
             self.drain_refs()
         if not core.ready or self.published_k == core.k:
             return
-        if (self.cfg.mode == "lockstep" and core.k == 0 and not self._agent_present()
+        if (core.k == 0 and not self._agent_present()
                 and time.monotonic() - self.episode_wall < self.cfg.agent_wait_s):
             return                       # poll() retries until the agent shows up
         st = core.state()

@@ -1,0 +1,99 @@
+"""ROS-side runtime shared by the graph nodes (cycle_player, vehicle_sim, ems_agent).
+
+Parameters from config dataclasses (:func:`declare_config`), the reference-stream QoS, and the
+single-thread spin of a node's two halves (:func:`run_node`): the main node (parameters,
+services, episode events) and its ``<node>_io`` node (the per-step subscriptions, no parameter
+services), waited on by :class:`SubscriptionWaiter` — see docs/architecture.md (issue 5).
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import time
+
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from hev_msgs_py import qos, topics
+from hev_msgs_py.params import add_validator, declare_from_specs
+from hev_sim import configtools
+from hev_sim.node_core import spin_loop, take_all
+
+REF_STREAM_DEPTH = 4096
+"""History depth of the streamed cycle references (cycle_player → vehicle_sim): the player runs
+up to ``window`` steps ahead, so the queue must hold that many (STATE_QOS keeps only 10)."""
+REF_QOS = copy.copy(qos.STATE_QOS)
+"""STATE_QOS (reliable, volatile, keep-last) with :data:`REF_STREAM_DEPTH`; QoS-compatible with
+every STATE_QOS endpoint (depth is not part of the compatibility check)."""
+REF_QOS.depth = REF_STREAM_DEPTH
+
+
+def unused_callback(_msg) -> None:
+    """Callback of subscriptions read with take_all (never spun)."""
+
+
+class SubscriptionWaiter:
+    """``spin_once`` for a node that only has subscriptions, on one reusable rcl wait set.
+
+    rclpy's executor rebuilds its wait set in Python on every call (~170 µs measured per wake-up
+    on these machines); this waits on the same rcl wait set (``rclpy_implementation.WaitSet``, as
+    the executor does internally) and takes the messages itself (~50 µs). Used for the per-step
+    ``<node>_io`` nodes when they have no timers (lock-step mode).
+    """
+
+    def __init__(self, node: Node) -> None:
+        from rclpy.impl.implementation_singleton import rclpy_implementation
+        self.subs = list(node.subscriptions)
+        self.context = node.context
+        self.wait_set = rclpy_implementation.WaitSet(len(self.subs), 0, 0, 0, 0, 0,
+                                                     node.context.handle)
+
+    def spin_once(self, timeout_sec: float) -> None:
+        """Wait up to ``timeout_sec`` for messages and run their callbacks."""
+        if not self.subs:
+            time.sleep(timeout_sec)
+            return
+        ws = self.wait_set
+        ws.clear_entities()
+        for sub in self.subs:
+            ws.add_subscription(sub.handle)
+        ws.wait(int(timeout_sec * 1e9))
+        ready = ws.get_ready_entities("subscription")
+        for sub in self.subs:
+            if sub.handle.pointer in ready:
+                for msg in take_all(sub):
+                    sub.callback(msg)
+
+
+def run_node(node: Node, fast_timeout_s: float, should_stop=None) -> None:
+    """Spin ``node`` (slow executor) and ``node.io`` (fast) in one thread until shutdown."""
+    if list(node.io.timers):
+        fast = SingleThreadedExecutor()
+        fast.add_node(node.io)
+    else:
+        fast = SubscriptionWaiter(node.io)
+    slow = SingleThreadedExecutor()
+    slow.add_node(node)
+    spin_loop(fast, slow, node.poll, fast_timeout_s, should_stop=should_stop)
+
+
+def make_pub(node: Node, name: str, profile):
+    """A publisher of contract topic ``name`` (type from hev_msgs_py.topics) on ``node``."""
+    return node.create_publisher(topics.topic(name).msg_type, name, profile)
+
+
+def declare_config(node: Node, cls: type, overrides: dict | None = None, checks=None):
+    """Declare ``cls``'s fields as parameters (CLI flags as defaults), validate, build ``cls``.
+
+    Shared by the hev nodes: ranges/choices go into the descriptors, runtime sets are validated
+    (``checks``: extra per-name checks returning a reason), and the config is rebuilt through
+    ``configtools.from_dict`` so a bad value raises ``ConfigError`` naming the field.
+    """
+    overrides = overrides or {}
+    specs = [dataclasses.replace(s, default=overrides.get(s.name, s.default))
+             for s in configtools.parameter_specs(cls)]
+    values = declare_from_specs(node, specs)
+    add_validator(node, specs, checks)
+    return configtools.from_dict(cls, {k: v for k, v in values.items() if v is not None})
+
+

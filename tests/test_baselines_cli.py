@@ -1,0 +1,35 @@
+"""hev-baselines end to end on a short cycle with a coarse grid: table, CSV, figure, config."""
+from __future__ import annotations
+
+import csv
+
+import pytest
+
+from hev_sim.baselines import cli
+
+
+def test_cli_writes_table_csv_png_and_config(tmp_path, capsys):
+    out, cache = tmp_path / "out", tmp_path / "cache"
+    argv = ["--cycles", "ECE15", "--out-dir", str(out), "--cache-dir", str(cache),
+            "--dp.soc-step", "0.005", "--dp.power-step-w", "4000", "--dp.terminal-tol", "0.01",
+            "--ecms.power-step-w", "4000"]  # same power grid, so DP must win
+    assert cli.main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "| ECE15 | DP |" in printed and "| ECE15 | ECMS |" in printed
+    rows = list(csv.DictReader((out / "baselines.csv").open()))
+    assert [r["policy"] for r in rows] == ["DP", "ECMS", "rule"]
+    assert float(rows[0]["economy_pct_of_dp"]) == pytest.approx(100.0)
+    for r in rows[1:]:
+        # ECE15 is ~1 km: the coarse test grid decides the last per cent (benchmarks use 0.001).
+        assert float(r["l_per_100km_corrected"]) > 0 and 50.0 < float(r["economy_pct_of_dp"]) < 110.0
+    assert (out / "ECE15.png").stat().st_size > 10_000
+    assert "soc_step: 0.005" in (out / "baselines_config.yaml").read_text()
+    assert "DP solve time" in (out / "baselines.md").read_text()
+    assert len(list(cache.glob("*.json"))) == 3      # DP at SoC_0 and at ECMS/rule final SoC
+    for r in rows:
+        assert 50.0 < float(r["economy_pct_of_dp_same_soc"]) < 110.0
+
+
+def test_cli_rejects_bad_config_with_the_field_name(tmp_path, capsys):
+    assert cli.main(["--soc0", "1.5", "--out-dir", str(tmp_path)]) == 2
+    assert "soc0" in capsys.readouterr().err

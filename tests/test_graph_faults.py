@@ -1,0 +1,118 @@
+"""Bad input and a crashing agent: the sim rejects/clamps, logs, falls back and keeps running."""
+from __future__ import annotations
+
+import copy
+import json
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import AccelStamped, TwistStamped
+from sensor_msgs.msg import BatteryState
+from std_msgs.msg import String
+
+from hev_msgs_py import conversions as cv
+from hev_msgs_py import qos, topics
+from hev_msgs_py.stamps import set_header
+from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
+from test_graph_helpers import write_checkpoint
+
+pytestmark = pytest.mark.ros
+N_STEPS = 20
+"""Steps of the hand-made episode of the bad-input test."""
+BAD_COMMANDS = {0: float("nan"), 1: -5000.0, 2: 1e9, 3: float("inf")}
+"""Step → command the fake agent sends (all others: GOOD_COMMAND_W)."""
+GOOD_COMMAND_W = 10_000.0
+NAN_SPEED_STEP = 5
+"""Step whose reference speed is NaN."""
+
+
+def _deep(profile):
+    deep = copy.copy(profile)
+    deep.depth = 5000
+    return deep
+
+
+def _raw_cmd(step: int, power_w: float) -> DiagnosticArray:
+    """An engine command built by hand (the conversions refuse NaN, a buggy agent might not)."""
+    msg = DiagnosticArray(status=[DiagnosticStatus(
+        name=cv.COMMAND_STATUS_NAME, values=[KeyValue(key="power_eng_w", value=repr(power_w))])])
+    set_header(msg.header, step, float(step))
+    return msg
+
+
+def test_bad_commands_and_states_are_rejected_or_clamped(ros_domain):
+    probe = ros_domain.node("probe")
+    deep = _deep(qos.STATE_QOS)
+    pub_speed = probe.create_publisher(TwistStamped, topics.CYCLE_SPEED_REF, deep)
+    pub_accel = probe.create_publisher(AccelStamped, topics.CYCLE_ACCEL_REF, deep)
+    pub_events = probe.create_publisher(String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
+    pub_cmd = probe.create_publisher(DiagnosticArray, topics.EMS_ENGINE_CMD, qos.COMMAND_QOS)
+    energy = ros_domain.collect(probe, DiagnosticArray, topics.VEHICLE_ENERGY, deep)
+    speeds = ros_domain.collect(probe, TwistStamped, topics.VEHICLE_SPEED, deep)
+    ros_domain.collect(probe, AccelStamped, topics.VEHICLE_ACCEL, deep)
+    probe.create_subscription(BatteryState, topics.VEHICLE_BATTERY, lambda m: pub_cmd.publish(
+        _raw_cmd(cv.step_of(m.header), BAD_COMMANDS.get(cv.step_of(m.header), GOOD_COMMAND_W))),
+        deep)
+    sim = ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim"], name="vehicle_sim")
+    ros_domain.wait_for_subscribers(probe, topics.CYCLE_SPEED_REF, 1, timeout_s=30.0)
+    ros_domain.wait_for_match(pub_cmd, 1, timeout_s=30.0)
+    pub_events.publish(String(data=json.dumps({"kind": "start", "episode": 0, "cycle": "fake",
+                                               "n_steps": N_STEPS, "t_s": 0.0,
+                                               "info": {"source": "cycle_player", "dt_s": 1.0}})))
+    for k in range(N_STEPS):
+        twist, accel = TwistStamped(), AccelStamped()
+        set_header(twist.header, k, float(k))
+        set_header(accel.header, k, float(k))
+        twist.twist.linear.x = float("nan") if k == NAN_SPEED_STEP else 5.0 + 0.5 * k
+        accel.accel.linear.x = 0.5
+        pub_accel.publish(accel)
+        pub_speed.publish(twist)
+    ros_domain.spin_until(lambda: len(energy) >= N_STEPS, 60.0, f"{N_STEPS} energy reports")
+    reps = {r.step: r for r in map(cv.energy_from_msg, energy.msgs)}
+    assert sorted(reps) == list(range(N_STEPS))
+    assert reps[0].extras["cmd_fallback"] == 1.0 and reps[0].extras["power_eng_cmd_w"] == 0.0
+    assert reps[1].extras["cmd_fallback"] == 0.0 and reps[1].extras["power_eng_cmd_w"] == 0.0
+    assert reps[2].extras["power_eng_cmd_w"] == pytest.approx(56e3)
+    assert reps[3].extras["cmd_fallback"] == 1.0
+    assert reps[4].extras["power_eng_cmd_w"] == GOOD_COMMAND_W
+    v = {cv.step_of(m.header): m.twist.linear.x for m in speeds.msgs}
+    assert v[NAN_SPEED_STEP] == v[NAN_SPEED_STEP - 1], "NaN reference must hold the last speed"
+    assert all(map(lambda r: r.soc == r.soc, reps.values()))
+    assert sim.alive()
+    out = sim.output()
+    assert "rejected" in out and "clamped" in out and "sanitised" in out
+
+
+def test_killed_agent_leaves_sim_on_fallback_and_graph_recovers(ros_domain, tmp_path):
+    ckpt = write_checkpoint(tmp_path / "agent.pt", seed=5)
+    probe = ros_domain.node("probe")
+    energy = ros_domain.collect(probe, DiagnosticArray, topics.VEHICLE_ENERGY,
+                                _deep(qos.STATE_QOS))
+    events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
+    agent_cmd = ["-m", "hev_ems_agent.nodes.ems_agent", "--policy-path", str(ckpt)]
+    agent = ros_domain.start(agent_cmd, name="ems_agent")
+    sim = ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim", "--cmd-timeout-s", "0.05"],
+                           name="vehicle_sim")
+    ros_domain.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", "NEDC",
+                      "--min-subscribers", "2"], name="player")
+
+    def fallbacks():
+        return [cv.energy_from_msg(m).extras["cmd_fallback"] for m in energy.msgs]
+    ros_domain.spin_until(lambda: len(energy) >= 100, 120.0, "100 steps")
+    agent.popen.kill()                                       # a crash, not a clean shutdown
+    agent.popen.wait(timeout=10)
+    ros_domain.spin_until(lambda: sum(fallbacks()[-10:]) == 10, 30.0, "10 fallback steps")
+    n_dead = len(energy)
+    assert sim.alive()
+    ros_domain.start(agent_cmd, name="ems_agent_restarted")
+    ros_domain.spin_until(lambda: len(energy) > n_dead and fallbacks()[-1] == 0.0, 60.0,
+                          "commands from the restarted agent")
+
+    def ended():
+        return [e for e in map(cv.episode_event_from_msg, events.msgs)
+                if e.kind == "end" and e.info.get("source") == "vehicle_sim"]
+    ros_domain.spin_until(ended, 120.0, "episode end")
+    counts = ended()[0].info["commands"]
+    assert counts["fallback"] >= 10 and counts["ok"] >= 100 + 100
+    assert sum(counts.values()) == 1180
+    assert sim.alive()

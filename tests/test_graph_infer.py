@@ -1,0 +1,127 @@
+"""The three nodes as separate processes on a private DDS domain: infer run and live transfer."""
+from __future__ import annotations
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import AccelStamped, TwistStamped
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import BatteryState
+from std_msgs.msg import String
+
+from hev_msgs_py import conversions as cv
+from hev_msgs_py import qos, topics
+from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
+from test_graph_helpers import actor_command_w, write_checkpoint
+
+pytestmark = pytest.mark.ros
+AGENT = "hev_ems_agent.nodes.ems_agent"
+SIM = "hev_sim.nodes.vehicle_sim"
+PLAYER = "hev_sim.nodes.cycle_player"
+EPISODE_TIMEOUT_S = 120.0
+"""Generous bound for one NEDC episode on a loaded 2-core machine (typ. 2-10 s)."""
+
+
+def _sim_events(got, kind):
+    return [e for e in map(cv.episode_event_from_msg, got.msgs)
+            if e.kind == kind and e.info.get("source") == "vehicle_sim"]
+
+
+def test_nedc_infer_matches_in_process_evaluate(ros_domain, tmp_path):
+    from hev_ems_agent.actor_policy import ActorPolicy
+    from hev_sim.cycles import get_cycle
+    from hev_sim.evaluate import evaluate
+    ckpt = write_checkpoint(tmp_path / "agent.pt", seed=3)
+    probe = ros_domain.node("probe")
+    events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
+    energy = ros_domain.collect(probe, DiagnosticArray, topics.VEHICLE_ENERGY,
+                                _deep(qos.STATE_QOS))
+    ros_domain.start(["-m", AGENT, "--policy-path", str(ckpt)], name="ems_agent")
+    sim = ros_domain.start(["-m", SIM], name="vehicle_sim")
+    ros_domain.start(["-m", PLAYER, "--cycle", "NEDC", "--min-subscribers", "2"], name="player")
+    ros_domain.spin_until(lambda: _sim_events(events, "end"), EPISODE_TIMEOUT_S, "NEDC end")
+    (end,) = _sim_events(events, "end")
+    ref = evaluate(ActorPolicy.from_checkpoint(ckpt), get_cycle("NEDC"), soc0=0.6)
+    assert end.info["commands"] == {"ok": 1180, "clamped": 0, "rejected": 0, "fallback": 0}
+    ros_domain.spin_until(lambda: len(energy) >= 1180, 10.0, "all energy reports")
+    steps = [cv.energy_from_msg(m).step for m in energy.msgs]
+    assert steps == list(range(1180)), "a step was missed or repeated"
+    assert end.info["fuel_g"] == pytest.approx(ref.fuel_g, rel=5e-3)
+    assert end.info["soc_final"] == pytest.approx(ref.soc_final, rel=5e-3)
+    assert sim.alive()
+
+
+def _deep(profile):
+    """The shared profile with a queue deep enough for a probe that spins slowly."""
+    import copy
+    deep = copy.copy(profile)
+    deep.depth = 5000
+    return deep
+
+
+class _StateLog:
+    """Joins the probe's view of states and commands by step."""
+
+    def __init__(self, dom, node):
+        deep = _deep(qos.STATE_QOS)
+        self.speed = dom.collect(node, TwistStamped, topics.VEHICLE_SPEED, deep)
+        self.accel = dom.collect(node, AccelStamped, topics.VEHICLE_ACCEL, deep)
+        self.batt = dom.collect(node, BatteryState, topics.VEHICLE_BATTERY, deep)
+        self.cmds = dom.collect(node, DiagnosticArray, topics.EMS_ENGINE_CMD, _deep(qos.COMMAND_QOS))
+
+    def rows(self):
+        """(step, soc, speed, accel, command W, receive ns) of every commanded step."""
+        speed = {cv.step_of(m.header): m.twist.linear.x for m in self.speed.msgs}
+        accel = {cv.step_of(m.header): m.accel.linear.x for m in self.accel.msgs}
+        soc = {cv.step_of(m.header): m.percentage for m in self.batt.msgs}
+        out = []
+        for msg, t_ns in zip(self.cmds.msgs, self.cmds.recv_ns):
+            cmd = cv.engine_command_from_msg(msg)
+            k = cmd.step
+            out.append((k, soc[k], speed[k], accel[k], cmd.power_eng_w, t_ns))
+        return out
+
+
+def test_policy_path_reload_switches_at_the_next_command(ros_domain, tmp_path):
+    ck_a = write_checkpoint(tmp_path / "a.pt", seed=1)
+    ck_b = write_checkpoint(tmp_path / "b.pt", seed=2)
+    bad = write_checkpoint(tmp_path / "corrupt.pt", seed=4)
+    bad.write_bytes(b"not a torch file")             # truncated/corrupt weights, valid JSON
+    probe = ros_domain.node("probe")
+    log = _StateLog(ros_domain, probe)
+    agent = ros_domain.start(["-m", AGENT, "--policy-path", str(ck_a)], name="ems_agent")
+    ros_domain.start(["-m", SIM], name="vehicle_sim")
+    ros_domain.start(["-m", PLAYER, "--cycle", "NEDC", "--min-subscribers", "2"], name="player")
+    from rclpy.parameter_client import AsyncParameterClient
+    client = AsyncParameterClient(probe, "ems_agent")
+    assert client.wait_for_services(timeout_sec=30.0)
+    ros_domain.spin_until(lambda: len(log.cmds) >= 100, EPISODE_TIMEOUT_S, "100 commands")
+
+    def set_path(path):
+        fut = client.set_parameters([Parameter("policy_path", value=str(path))])
+        ros_domain.spin_until(fut.done, 10.0, "set_parameters reply")
+        return fut.result().results[0]
+
+    res = set_path(ck_b)
+    assert res.successful, res.reason
+    n_at_reply = len(log.cmds)
+    ros_domain.spin_until(lambda: len(log.cmds) >= n_at_reply + 50, 30.0, "50 more commands")
+    res_bad = set_path(bad)                          # unusable: rejected, B keeps running
+    assert not res_bad.successful and "could not be read" in res_bad.reason
+    res_missing = set_path(tmp_path / "nope.pt")
+    assert not res_missing.successful and "does not exist" in res_missing.reason
+    n_bad = len(log.cmds)
+    ros_domain.spin_until(lambda: len(log.cmds) >= n_bad + 30, 30.0, "30 more commands")
+    ros_domain.spin_for(0.2)
+    rows = log.rows()
+    steps = [r[0] for r in rows]
+    assert steps == list(range(steps[0], steps[0] + len(steps))), "a step was dropped"
+    which = []
+    for k, soc, v, a, cmd_w, _ in rows:
+        is_a = cmd_w == pytest.approx(actor_command_w(ck_a, soc, v, a), abs=0.05)
+        is_b = cmd_w == pytest.approx(actor_command_w(ck_b, soc, v, a), abs=0.05)
+        assert is_a or is_b, f"step {k}: command {cmd_w} comes from neither checkpoint"
+        which.append("b" if is_b and not is_a else "a")
+    switch = which.index("b")
+    assert set(which[switch:]) == {"b"}, "old weights used after the swap"
+    assert switch <= n_at_reply, "the swap took effect later than the command after the reply"
+    assert agent.alive()

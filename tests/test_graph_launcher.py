@@ -1,0 +1,68 @@
+"""scripts/launch_graph.py: one command, namespaced graph, recorded bag, clean end and Ctrl-C."""
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+
+import pytest
+
+from ros_helpers import RosDomain, ros_env
+from test_graph_helpers import launcher_cmd, write_checkpoint
+
+pytestmark = pytest.mark.ros
+RUN_TIMEOUT_S = 150.0
+"""Bound for a launcher run (ECE-15 in lock-step, startup included) on a loaded machine."""
+
+
+def test_launcher_runs_namespaced_graph_records_and_ends(tmp_path):
+    ckpt = write_checkpoint(tmp_path / "agent.pt", seed=7)
+    bag = tmp_path / "run_bag"
+    with RosDomain(tmp_path) as dom:
+        proc = subprocess.run(
+            launcher_cmd("--cycle", "ECE15", "--checkpoint", str(ckpt), "--namespace", "/car2",
+                         "--record", "--bag", str(bag), "--log-dir", str(tmp_path / "log")),
+            env=dom.env, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert "stopped (player finished)" in proc.stdout
+    from rosbags.highlevel import AnyReader
+    with AnyReader([bag]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert counts["/car2/vehicle/energy"] == 195
+    assert counts["/car2/ems/engine_cmd"] == 195
+    assert counts["/car2/cycle/speed_ref"] == 195
+    assert all(t.startswith("/car2/") or t == "/clock" for t in counts)
+
+
+def test_launcher_ctrl_c_stops_every_child(tmp_path):
+    with RosDomain(tmp_path) as dom:
+        env = ros_env(dom.domain_id, tmp_path / "log")
+        proc = subprocess.Popen(launcher_cmd("--cycle", "NEDC", "--loops", "0", "--no-agent",
+                                             "--log-dir", str(tmp_path / "log")),
+                                env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                text=True)
+        time.sleep(8.0)
+        assert proc.poll() is None, proc.stdout.read()
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=60)
+    assert "stopped (signal 2)" in out, out[-3000:]
+    assert "'vehicle_sim': 0" in out and "'cycle_player': 0" in out, out[-3000:]
+    assert proc.returncode == 1                     # interrupted, not finished
+
+
+def test_realtime_mode_paces_steps_at_dt_over_rate(tmp_path):
+    ckpt = write_checkpoint(tmp_path / "agent.pt", seed=8)
+    rate = 50.0
+    with RosDomain(tmp_path) as dom:
+        proc = subprocess.run(
+            launcher_cmd("--cycle", "ECE15", "--checkpoint", str(ckpt), "--mode", "realtime",
+                         "--rate", str(rate), "--log-dir", str(tmp_path / "log")),
+            env=dom.env, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    import re
+    out = proc.stdout + proc.stderr
+    match = re.search(r"'ok': (\d+).*'agent_s': ([0-9.]+), 'sim_s': ([0-9.]+)", out)
+    assert match, out[-3000:]
+    ok, wall_s = int(match.group(1)), float(match.group(2)) + float(match.group(3))
+    assert ok >= 190                                 # ZOH: commands applied, not the fallback
+    assert wall_s == pytest.approx(195 / rate, rel=0.25), "timer must run at dt/rate"

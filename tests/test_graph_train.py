@@ -1,0 +1,72 @@
+"""Online DDPG training through the graph (three processes): the return improves; services work."""
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from hev_msgs_py import conversions as cv
+from hev_msgs_py import qos, topics
+from hev_sim.reward import RewardConfig, paper_reward
+from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
+
+pytestmark = pytest.mark.ros
+EPISODES = 4
+"""Short ECE-15 episodes (195 steps each) of online training."""
+TIMEOUT_S = 150.0
+"""Bound for the whole run on a loaded 2-core machine (typ. 15-30 s)."""
+
+
+def _returns_from_energy(msgs) -> list[float]:
+    """Per-episode paper return recomputed by the test from the energy reports."""
+    by_ep: dict[int, list[float]] = {}
+    for m in msgs:
+        rep = cv.energy_from_msg(m)
+        r, _ = paper_reward(rep.fuel_g, rep.power_batt_w, rep.soc, 1.0, RewardConfig())
+        by_ep.setdefault(rep.episode, []).append(float(r))
+    return [float(np.sum(by_ep[e])) for e in sorted(by_ep)]
+
+
+def test_online_training_improves_return_and_saves(ros_domain, tmp_path):
+    probe = ros_domain.node("probe")
+    deep = copy.copy(qos.STATE_QOS)
+    deep.depth = 5000
+    energy = ros_domain.collect(probe, DiagnosticArray, topics.VEHICLE_ENERGY, deep)
+    events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
+    save = tmp_path / "online.pt"
+    agent = ros_domain.start(["-m", "hev_ems_agent.nodes.ems_agent", "--mode", "train",
+                              "--seed", "0", "--ddpg.learning-starts", "100",
+                              "--save-path", str(save)], name="ems_agent")
+    ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim"], name="vehicle_sim")
+    ros_domain.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", "ECE15",
+                      "--loops", str(EPISODES), "--min-subscribers", "2"], name="player")
+
+    def ends():
+        return [e for e in map(cv.episode_event_from_msg, events.msgs)
+                if e.kind == "end" and e.info.get("source") == "vehicle_sim"]
+    ros_domain.spin_until(lambda: len(ends()) >= EPISODES, TIMEOUT_S, f"{EPISODES} episodes")
+    ros_domain.spin_until(lambda: len(energy) >= EPISODES * 195, 10.0, "all energy reports")
+    for e in ends():
+        assert e.info["commands"]["ok"] == 195, f"episode {e.episode} used fallbacks"
+    returns = _returns_from_energy(energy.msgs)
+    assert len(returns) == EPISODES
+    assert np.mean(returns[2:]) > returns[0] + 100.0, f"no improvement: {returns}"
+
+    client = probe.create_client(Trigger, "ems_agent/save_checkpoint")
+    assert client.wait_for_service(timeout_sec=10.0)
+    fut = client.call_async(Trigger.Request())
+    ros_domain.spin_until(fut.done, 10.0, "save_checkpoint reply")
+    assert fut.result().success, fut.result().message
+    from hev_ems_agent.checkpoint import load_actor
+    actor, meta = load_actor(save)
+    assert meta["steps"] == EPISODES * 195
+    assert 0.0 <= float(actor(np.zeros((1, 3), np.float32))[0]) <= 1.0
+    reset = probe.create_client(Trigger, "ems_agent/reset")
+    fut = reset.call_async(Trigger.Request())
+    ros_domain.spin_until(fut.done, 10.0, "reset reply")
+    assert fut.result().success
+    assert agent.alive()
