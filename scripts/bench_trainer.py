@@ -30,13 +30,14 @@ BATCH = 64
 def update_flops(hidden=HIDDEN, batch=BATCH) -> float:
     """FLOPs of one DDPG update + one acting forward, for one agent.
 
-    With F_a, F_c the forward FLOPs of actor and critic per sample (2 per multiply-add) and a
-    backward pass costed at 2× its forward: target (F_a + F_c) + critic train 3·F_c + actor
-    train 3·(F_a + F_c), per minibatch sample, plus F_a for acting.
+    With F_a, F_c the forward FLOPs of actor and critic per sample (2 per multiply-add), per
+    minibatch sample: TD target F_a + F_c; critic step F_c forward + 2·F_c backward (weight and
+    input gradients); actor step F_a + F_c forward, F_c backward (input gradients only, the
+    critic's weights are not differentiated) and 2·F_a backward; plus F_a for acting.
     """
     from hev_ems_agent.networks import actor_spec, critic_spec
     fa, fc = actor_spec(hidden).flops_per_sample(), critic_spec(hidden).flops_per_sample()
-    return batch * (fa + fc + 3 * fc + 3 * (fa + fc)) + fa
+    return batch * (fa + fc + 3 * fc + (3 * fa + 2 * fc)) + fa
 
 
 def short_cycle(steps: int):
@@ -188,11 +189,16 @@ def main() -> int:
     for case in ["gemm", "plain", "sb3"] + [f"k{k}" for k in a.ks.split(",")]:
         cmd = [sys.executable, __file__, "--one", case, "--threads", str(a.threads),
                "--steps", str(a.steps), "--warm", str(a.warm)]
-        line = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            print(f"  case {case} failed:\n{proc.stderr[-2000:]}", file=sys.stderr)
+            res[case] = {"case": case, "steps_per_s": None, "rss_mb": float("nan")}
+            continue
+        line = proc.stdout.strip().splitlines()[-1]
         res[case] = json.loads(line)
         print(f"  done {case}: {line}", file=sys.stderr)
     fl = update_flops()
-    plain, sb3 = res["plain"]["steps_per_s"], res["sb3"]["steps_per_s"]
+    plain, sb3 = res["plain"]["steps_per_s"] or float("nan"), res["sb3"]["steps_per_s"]
     print(f"threads {a.threads}; plain GEMM {res['gemm']['gemm_1024']:.1f} GFLOP/s, "
           f"bmm(50×64×200×100) {res['gemm']['bmm_50x64x200x100']:.1f} GFLOP/s; "
           f"{fl / 1e6:.2f} MFLOP per agent-step")

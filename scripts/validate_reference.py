@@ -7,7 +7,10 @@
    MG1/MG2 electrical power, on the rows where the reference model's documented defects do not bite
    (no limit acts in either model; MG1 not generating, since the reference reads the generating
    half of its MG1 map from the wrong column). It also re-runs every row with that MG1 defect
-   emulated, which checks the rest of the chain on the generating rows too.
+   emulated, which checks the rest of the chain on the generating rows too. The reference model
+   computes machine power as P/η (motoring) and P·η (generating) from its efficiency maps, so
+   this comparison runs the machines with ``map_mode="efficiency"`` (the legacy formulation); the
+   agreement of the project's own formulation (loss map, continuous through T = 0) is printed too.
 2. Prints the project's default-map fuel vs the reference maps' for one simple charge-sustaining
    rule on NEDC and UDDS (goal ±10 %).
 3. Prints the rule's SoC-corrected L/100 km on UDDS and HWFET next to EPA's unadjusted 2022 Prius
@@ -76,8 +79,12 @@ def _mg1_as_coded(ref: Path, out: Path) -> str:
     return str(out / "mg1_as_coded.csv")
 
 
-def reference_params(ref: Path, out: Path, mg1_as_coded: bool = False):
-    """PriusParams using the reference maps, via the project's CSV format (files written to out)."""
+def reference_params(ref: Path, out: Path, mg1_as_coded: bool = False, map_mode: str = "loss"):
+    """PriusParams using the reference maps, via the project's CSV format (files written to out).
+
+    ``map_mode``: the machines' electrical-power formulation (``loss`` — the project's — or the
+    reference model's own ``efficiency``, P/η; see hev_sim.motor_generator).
+    """
     m = ref / "maps"
     eng_t = _write_table(out / "eng_tmax.csv", ["speed_rad_s", "torque_max_nm"],
                          [(r["speed_radps"], r["tmax_Nm"]) for r in _read(m / "engine_max_torque_poly.csv")])
@@ -92,7 +99,8 @@ def reference_params(ref: Path, out: Path, mg1_as_coded: bool = False):
         "engine.fuel_map_csv": str(m / "engine_fuel_rate_g_per_s.csv"), "engine.torque_max_csv": eng_t,
         "engine.optimal_line_csv": line, "mg2.eff_map_csv": str(m / "mg_traction_motor_eta_quarter.csv"),
         "mg2.torque_max_csv": mot_t, "mg1.eff_map_csv": mg1_eff, "mg1.torque_max_csv": gen_t,
-        "battery.table_csv": str(m / "battery_voc_rint.csv")})
+        "battery.table_csv": str(m / "battery_voc_rint.csv"),
+        "mg1.map_mode": map_mode, "mg2.map_mode": map_mode})
 
 
 def _rel_err(mine, theirs):
@@ -101,19 +109,19 @@ def _rel_err(mine, theirs):
     return np.where(np.abs(theirs) < ABS_FLOOR_W * 1e-3, np.abs(mine - theirs), np.abs(mine - theirs) / scale)
 
 
-def compare_steps(ref: Path, out: Path) -> dict[str, tuple[int, int, float]]:
+def compare_steps(ref: Path, out: Path, map_mode: str = "efficiency") -> dict[str, tuple[int, int, float]]:
     """Single-step agreement: name → (rows within tolerance, rows compared, worst relative error)."""
     rows = _read(ref / "reference_model_steps.csv")
     col = lambda k: np.array([float(r[k]) for r in rows])
     v, a, cmd, soc = col("v_mps"), col("a_mps2"), col("eng_pwr_cmd_W"), col("soc")
-    pt = Powertrain(reference_params(ref, out))
+    pt = Powertrain(reference_params(ref, out, map_mode=map_mode))
     r = pt.step(v, a, cmd, soc)
     clean = (r.limit_flags == 0) & (col("out_inf_batt") == 0) & (col("out_inf_batt_one") == 0)
     gen_ok = clean & (r.torque_mg1_nm >= 0)
     checks = {"fuel_rate_g_s": (r.fuel_rate_g_s, col("cost_fuel_g_per_s"), clean),
               "power_mg2_elec_w": (r.power_mg2_elec_w, col("out_Mot_pwr"), clean),
               "power_mg1_elec_w": (r.power_mg1_elec_w, col("out_Gen_pwr"), gen_ok)}
-    coded = Powertrain(reference_params(ref, out, mg1_as_coded=True)).step(v, a, cmd, soc)
+    coded = Powertrain(reference_params(ref, out, mg1_as_coded=True, map_mode=map_mode)).step(v, a, cmd, soc)
     checks["power_mg1_elec_w (MG1 defect emulated)"] = (coded.power_mg1_elec_w, col("out_Gen_pwr"), clean)
     result = {}
     for name, (mine, theirs, mask) in checks.items():
@@ -154,9 +162,11 @@ def main(argv=None) -> int:
         return 2
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
-        print(f"single steps vs reference_model_steps.csv (tolerance {TOLERANCE:.0%}):")
-        for name, (ok, n, worst) in compare_steps(args.reference, out).items():
-            print(f"  {name:42s} {ok:4d}/{n:<4d} within, worst {worst:.2e}")
+        for mode in ("efficiency", "loss"):
+            print(f"single steps vs reference_model_steps.csv (tolerance {TOLERANCE:.0%}), "
+                  f"machines map_mode={mode}{' (as the reference model)' if mode == 'efficiency' else ''}:")
+            for name, (ok, n, worst) in compare_steps(args.reference, out, mode).items():
+                print(f"  {name:42s} {ok:4d}/{n:<4d} within, worst {worst:.2e}")
         default, refmaps = Powertrain(), Powertrain(reference_params(args.reference, out))
         print("rule fuel, SoC-corrected L/100 km: default maps vs reference maps")
         for name in ("NEDC", "UDDS"):

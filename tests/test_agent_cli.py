@@ -76,3 +76,24 @@ def test_cli_reports_bad_input(tmp_path, capsys):
     assert rc == 2 and "does not exist" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         cli.main(["train", "--name", "x", "--noise.action", "pink"])
+
+
+def test_study_subcommand_is_delegated_lazily(capsys):
+    import importlib.util
+    if importlib.util.find_spec("hev_ems_agent.study") is None:
+        assert cli.main(["study"]) == 2 and "issue 6" in capsys.readouterr().err
+    else:
+        with pytest.raises(SystemExit) as exc:
+            cli.main(["study", "--help"])
+        assert exc.value.code == 0 and "usage: hev-ems study" in capsys.readouterr().out
+    # the other subcommands never import the study
+    assert "study" in cli.build_parser().format_help()
+
+
+def test_shipped_yaml_equals_the_dataclass_defaults():
+    from pathlib import Path
+    from hev_sim import configtools
+    from hev_ems_agent.config import NoiseConfig, TrainerConfig
+    p = Path(cli.__file__).parents[1] / "config" / "ddpg.yaml"
+    assert configtools.load_yaml(TrainerConfig, p, section="trainer") == TrainerConfig()
+    assert configtools.load_yaml(NoiseConfig, p, section="noise") == NoiseConfig()

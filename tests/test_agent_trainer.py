@@ -171,3 +171,22 @@ def test_checkpoint_files_and_transfer_init(tmp_path):
 def test_bad_agent_list_is_rejected(tmp_path):
     with pytest.raises(configtools.ConfigError, match="unique"):
         make([AgentSpec("x"), AgentSpec("x")], tmp_path)
+
+
+def test_replay_holds_the_applied_action_not_the_command(tmp_path):
+    noisy = AgentSpec("n", seed=1, noise=NoiseConfig(action="gaussian", action_variance=0.5))
+    tr = make([noisy], tmp_path, episodes=2)
+    tr.train()
+    n = int(tr.replay.size[0])
+    stored = tr.replay.data[0, :n, 3]
+    assert n == 12 + 17
+    assert float(stored.max()) <= 0.8 + 1e-7            # the toy env's feasibility limit
+    assert int((stored == 0.8).sum()) > 0 and float(stored.min()) >= 0.0
+
+
+def test_cuda_request_without_cuda_is_a_config_error(tmp_path):
+    if torch.cuda.is_available():
+        pytest.skip("this machine has CUDA; the error path cannot be exercised")
+    cfg = TrainerConfig(ddpg=SMALL, episodes=1, cycles=("A",), device="cuda", progress=False)
+    with pytest.raises(configtools.ConfigError, match="device"):
+        BatchedTrainer(cfg, SPECS[:1], tmp_path, env=ToyBatchEnv(1), norm=NORM, cycle_lookup=toy_cycle)

@@ -57,10 +57,10 @@ def test_dp_replay_reproduces_the_dp_trajectory_step_by_step(pt, short_cycle, dp
     assert r.fuel_g == pytest.approx(dp_solution.fuel_g, rel=1e-9)
     assert r.unmet_traction_j == pytest.approx(0.0, abs=1e-6)
     assert abs(r.soc_final - SOC0) <= COARSE.terminal_tol + 1e-9
-    # The simulator accepted every command as is or projected it; SoC stays inside the grid.
-    lo, hi = dp.soc_grid(*__import__("hev_sim.baselines.dp_stages", fromlist=["x"]).soc_window(
-        pt, COARSE), COARSE.soc_step)[[0, -1]]
-    assert r.trajectory.soc.min() >= lo - 1e-9 and r.trajectory.soc.max() <= hi + 1e-9
+    # The replayed SoC stays inside the battery's enforced window at every step.
+    batt = pt.params.battery
+    assert r.trajectory.soc.min() >= batt.soc_min - 1e-9
+    assert r.trajectory.soc.max() <= batt.soc_max + 1e-9
 
 
 def test_dp_never_worse_than_ecms_or_rule(pt, short_cycle, results):
@@ -113,6 +113,12 @@ def test_solve_cached_round_trips_and_keys_on_config(tmp_path, pt, short_cycle):
     other = dp.DPConfig(soc_step=0.005, power_step_w=4000.0, terminal_tol=0.02)
     assert dp.cache_key(short_cycle, pt, SOC0, cfg) != dp.cache_key(short_cycle, pt, SOC0, other)
     assert dp.cache_key(short_cycle, pt, SOC0, cfg) != dp.cache_key(short_cycle, pt, 0.55, cfg)
+    # A damaged or foreign entry is ignored and rewritten, never half-read.
+    (meta,) = tmp_path.glob("*.json")
+    meta.write_text('{"cycle_name": "x"}')
+    third = dp.solve_cached(short_cycle, pt, SOC0, cfg, cache_dir=tmp_path)
+    np.testing.assert_array_equal(third.commands_w, first.commands_w)
+    assert '"soc_end"' in meta.read_text()
 
 
 def test_rule_policy_thresholds(pt):

@@ -7,14 +7,13 @@ import json
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped
-from sensor_msgs.msg import BatteryState
 from std_msgs.msg import String
 
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_msgs_py.stamps import set_header
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from test_graph_helpers import write_checkpoint
+from test_graph_helpers import wait_graph_up, write_checkpoint
 
 pytestmark = pytest.mark.ros
 N_STEPS = 20
@@ -50,12 +49,12 @@ def test_bad_commands_and_states_are_rejected_or_clamped(ros_domain):
     energy = ros_domain.collect(probe, DiagnosticArray, topics.VEHICLE_ENERGY, deep)
     speeds = ros_domain.collect(probe, TwistStamped, topics.VEHICLE_SPEED, deep)
     ros_domain.collect(probe, AccelStamped, topics.VEHICLE_ACCEL, deep)
-    probe.create_subscription(BatteryState, topics.VEHICLE_BATTERY, lambda m: pub_cmd.publish(
+    probe.create_subscription(DiagnosticArray, topics.VEHICLE_STEP, lambda m: pub_cmd.publish(
         _raw_cmd(cv.step_of(m.header), BAD_COMMANDS.get(cv.step_of(m.header), GOOD_COMMAND_W))),
         deep)
     sim = ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim"], name="vehicle_sim")
-    ros_domain.wait_for_subscribers(probe, topics.CYCLE_SPEED_REF, 1, timeout_s=30.0)
-    ros_domain.wait_for_match(pub_cmd, 1, timeout_s=30.0)
+    for pub in (pub_speed, pub_accel, pub_events, pub_cmd):   # volatile topics: match first
+        ros_domain.wait_for_match(pub, 1, timeout_s=30.0)
     pub_events.publish(String(data=json.dumps({"kind": "start", "episode": 0, "cycle": "fake",
                                                "n_steps": N_STEPS, "t_s": 0.0,
                                                "info": {"source": "cycle_player", "dt_s": 1.0}})))
@@ -93,8 +92,8 @@ def test_killed_agent_leaves_sim_on_fallback_and_graph_recovers(ros_domain, tmp_
     agent = ros_domain.start(agent_cmd, name="ems_agent")
     sim = ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim", "--cmd-timeout-s", "0.05"],
                            name="vehicle_sim")
-    ros_domain.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", "NEDC",
-                      "--min-subscribers", "2"], name="player")
+    wait_graph_up(ros_domain, probe)
+    ros_domain.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", "NEDC"], name="player")
 
     def fallbacks():
         return [cv.energy_from_msg(m).extras["cmd_fallback"] for m in energy.msgs]

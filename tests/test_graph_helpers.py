@@ -46,6 +46,14 @@ def actor_command_w(ckpt: Path, soc: float, speed_mps: float, accel_mps2: float)
     return float(actor(obs[None, :])[0]) * float(meta["power_eng_max_w"])
 
 
+def wait_graph_up(dom, probe, timeout_s: float = 60.0) -> None:
+    """Wait until the sim's and agent's topics are visible to ``probe`` (start the player next)."""
+    from hev_msgs_py import topics
+    dom.wait_for_publishers(probe, topics.VEHICLE_ENERGY, 1, timeout_s=timeout_s)
+    dom.wait_for_publishers(probe, topics.EMS_ENGINE_CMD, 1, timeout_s=timeout_s)
+    dom.spin_for(0.3)                 # let endpoint matching finish after graph discovery
+
+
 def launcher_cmd(*args: str) -> list[str]:
     """argv running the launcher with this interpreter."""
     return [sys.executable, str(LAUNCHER), *args]

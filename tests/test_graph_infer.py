@@ -11,7 +11,7 @@ from std_msgs.msg import String
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from test_graph_helpers import actor_command_w, write_checkpoint
+from test_graph_helpers import actor_command_w, wait_graph_up, write_checkpoint
 
 pytestmark = pytest.mark.ros
 AGENT = "hev_ems_agent.nodes.ems_agent"
@@ -37,7 +37,8 @@ def test_nedc_infer_matches_in_process_evaluate(ros_domain, tmp_path):
                                 _deep(qos.STATE_QOS))
     ros_domain.start(["-m", AGENT, "--policy-path", str(ckpt)], name="ems_agent")
     sim = ros_domain.start(["-m", SIM], name="vehicle_sim")
-    ros_domain.start(["-m", PLAYER, "--cycle", "NEDC", "--min-subscribers", "2"], name="player")
+    wait_graph_up(ros_domain, probe)
+    ros_domain.start(["-m", PLAYER, "--cycle", "NEDC"], name="player")
     ros_domain.spin_until(lambda: _sim_events(events, "end"), EPISODE_TIMEOUT_S, "NEDC end")
     (end,) = _sim_events(events, "end")
     ref = evaluate(ActorPolicy.from_checkpoint(ckpt), get_cycle("NEDC"), soc0=0.6)
@@ -90,7 +91,8 @@ def test_policy_path_reload_switches_at_the_next_command(ros_domain, tmp_path):
     log = _StateLog(ros_domain, probe)
     agent = ros_domain.start(["-m", AGENT, "--policy-path", str(ck_a)], name="ems_agent")
     ros_domain.start(["-m", SIM], name="vehicle_sim")
-    ros_domain.start(["-m", PLAYER, "--cycle", "NEDC", "--min-subscribers", "2"], name="player")
+    wait_graph_up(ros_domain, probe)
+    ros_domain.start(["-m", PLAYER, "--cycle", "NEDC"], name="player")
     from rclpy.parameter_client import AsyncParameterClient
     client = AsyncParameterClient(probe, "ems_agent")
     assert client.wait_for_services(timeout_sec=30.0)

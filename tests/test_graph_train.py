@@ -13,6 +13,7 @@ from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_sim.reward import RewardConfig, paper_reward
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
+from test_graph_helpers import wait_graph_up
 
 pytestmark = pytest.mark.ros
 EPISODES = 4
@@ -42,8 +43,9 @@ def test_online_training_improves_return_and_saves(ros_domain, tmp_path):
                               "--seed", "0", "--ddpg.learning-starts", "100",
                               "--save-path", str(save)], name="ems_agent")
     ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim"], name="vehicle_sim")
+    wait_graph_up(ros_domain, probe)
     ros_domain.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", "ECE15",
-                      "--loops", str(EPISODES), "--min-subscribers", "2"], name="player")
+                      "--loops", str(EPISODES)], name="player")
 
     def ends():
         return [e for e in map(cv.episode_event_from_msg, events.msgs)

@@ -90,7 +90,17 @@ def test_components_load_user_maps(tmp_path):
     eff = _write_matrix(tmp_path / "eff.csv", "speed_rad_s\\torque_nm", [0, 200, 400],
                         [[0, 0.5, 0.5, 0.5], [300, 0.9, 0.9, 0.9], [700, 0.9, 0.9, 0.9]])
     mg = MotorGenerator(MotorGeneratorParams(eff_map_csv=str(eff)))
-    assert mg.efficiency(SCALAR_OPS, 150.0, -100.0) == pytest.approx(0.7)
+    # at grid nodes the loss map reproduces the efficiency exactly, motoring and generating
+    for w, t in ((300.0, 200.0), (300.0, -200.0), (-300.0, 400.0), (-300.0, -400.0)):
+        assert mg.efficiency(SCALAR_OPS, w, t) == pytest.approx(0.9)
+    assert mg.electrical_power(SCALAR_OPS, 300.0, 200.0) == pytest.approx(300 * 200 / 0.9)
+    assert mg.electrical_power(SCALAR_OPS, 300.0, -200.0) == pytest.approx(-300 * 200 * 0.9)
+    # between nodes the loss (not η) is interpolated; on T = 0 it is the mean of the two sides
+    l_mot, l_gen = 300 * 200 * (1 / 0.9 - 1), 300 * 200 * (1 - 0.9)
+    assert mg.loss(SCALAR_OPS, 300.0, 0.0) == pytest.approx(0.5 * (l_mot + l_gen))
+    assert mg.loss(SCALAR_OPS, 150.0, -100.0) == pytest.approx(0.25 * (l_gen + 0.5 * (l_mot + l_gen)))
+    legacy = MotorGenerator(MotorGeneratorParams(eff_map_csv=str(eff), map_mode="efficiency"))
+    assert legacy.efficiency(SCALAR_OPS, 150.0, -100.0) == pytest.approx(0.7)   # η interpolated
     bsfc = _write_matrix(tmp_path / "bsfc.csv", "speed_rpm\\torque_nm", [0, 60, 130],
                          [[0, 400, 250, 240], [2500, 400, 250, 240], [5500, 400, 260, 250]])
     eng = Engine(EngineParams(fuel_map_csv=str(bsfc), fuel_map_quantity="bsfc_g_kwh"))

@@ -82,14 +82,19 @@ def test_soc_low_forces_engine_on_and_never_discharges(pt):
     r = pt.step(15.0, 0.5, 0.0, bp.soc_min)
     assert r.eng_on and r.power_eng_w > 0 and r.limit_flags & Limit.SOC_LOW
     assert r.power_batt_w <= 1e-6 and r.soc_next >= bp.soc_min - 1e-12
-    assert r.power_unmet_w == pytest.approx(0.0, abs=1e-6)
+    # the engine correction stops within its documented tolerance (1 % + 50 W of the bound); MG2
+    # gives up the (tiny) rest of the traction
+    assert r.power_unmet_w <= 0.01 * r.power_wheel_w + 50.0
 
 
 def test_soc_high_sends_braking_to_friction_brake(pt):
     bp = pt.params.battery
     r = pt.step(15.0, -1.5, 0.0, bp.soc_max)
     assert r.power_batt_w >= -1e-6 and r.limit_flags & Limit.SOC_HIGH
-    assert r.power_brake_w == pytest.approx(-r.power_wheel_w - r.power_loss_mg2_w, rel=1e-6, abs=1.0)
+    # regeneration feeds MG2's loss and the spinning MG1's no-load loss; the rest goes to the brake
+    assert r.power_brake_w == pytest.approx(-r.power_wheel_w - r.power_loss_mg2_w - r.power_loss_mg1_w,
+                                            rel=1e-6, abs=1.0)
+    assert r.power_loss_mg1_w > 0.0
 
 
 def test_engine_on_off_logic(pt):
@@ -155,10 +160,13 @@ def test_default_maps_hit_their_calibration_targets(pt):
     assert bsfc == pytest.approx(224.0, abs=0.5)
     assert 2700 <= w * 30 / np.pi <= 3300 and t >= 0.85 * pt.params.engine.torque_max_nm
     for mg, target in ((pt.mg1, 0.90), (pt.mg2, 0.94)):
-        ws, ts = mg.eff_map.axes()
+        ws, ts = mg.loss_map.axes()
         W, T = np.meshgrid(ws, ts, indexing="ij")
-        inside = T <= mg.torque_max(O, W) + 1e-9
-        assert mg.eff_map.values[inside].max() == pytest.approx(target, abs=2e-3)
+        inside = (T <= mg.torque_max(O, W) + 1e-9) & (W * T > 0)
+        mech = (W * T)[inside]
+        eff = mech / (mech + mg.loss_map.values[inside])
+        assert eff.max() == pytest.approx(target, abs=2e-3)
+        assert np.all(mg.loss_map.values >= 0.0)
 
 
 @pytest.mark.parametrize("make, field", [

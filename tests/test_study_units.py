@@ -237,3 +237,16 @@ def test_figures_from_synthetic_curves(tmp_path):
         img = mpimg.imread(p)
         assert img.ndim == 3 and img.shape[0] > 300
     assert not list(tmp_path.glob(".*tmp*")), "temporary figure files must be renamed away"
+
+
+def test_phase_fingerprint_tracks_the_protocol_only():
+    from hev_ems_agent.config import TrainerConfig
+    from hev_ems_agent.study.phases import fingerprint
+    runs = grid.target_runs(scfg.profile("tiny"))
+    ck_a = {k: f"/a/study/source/{k}/checkpoints/latest.pt" for k in grid.INIT_FAMILY}
+    ck_b = {k: f"/elsewhere/source/{k}/checkpoints/latest.pt" for k in grid.INIT_FAMILY}
+    base = fingerprint(TrainerConfig(), [r.spec(ck_a) for r in runs])
+    assert base == fingerprint(TrainerConfig(progress=False, threads=1), [r.spec(ck_b) for r in runs])
+    assert base != fingerprint(TrainerConfig(episodes=7), [r.spec(ck_a) for r in runs])
+    other = grid.target_runs(scfg.profile("tiny", target_ou_variance=0.2))
+    assert base != fingerprint(TrainerConfig(), [r.spec(ck_a) for r in other])

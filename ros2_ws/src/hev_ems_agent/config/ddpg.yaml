@@ -1,5 +1,5 @@
 # hev_ems_agent defaults: paper Table II (Xu et al.); `hev-ems train --config THIS_FILE`.
-# Generated from hev_ems_agent.config (field docstrings as comments); flags override it.
+# Mirrors hev_ems_agent.config (field docstrings as comments); command-line flags override it.
 trainer:
   # DDPG hyper-parameters of this phase.
   ddpg:
@@ -23,7 +23,7 @@ trainer:
     learning_starts: 1000
     # Gradient updates per environment step (paper: 1).
     updates_per_step: 1
-    # Parameter-free layer norm after each hidden layer of the actor; auto = on iff the agent uses parameter-space noise (Plappert et al. 2018).
+    # Parameter-free layer norm after each hidden layer of the actor; auto = on iff the agent uses adaptive parameter-space noise (Plappert et al. 2018).
     actor_layer_norm: auto
     # Multiplier applied to rewards in the TD target (1 = paper).
     reward_scale: 1.0

@@ -93,8 +93,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``hev-ems`` argument parser."""
+def build_parser(with_study: bool = False) -> argparse.ArgumentParser:
+    """The ``hev-ems`` argument parser; the study's flags are imported only when ``with_study``."""
     p = argparse.ArgumentParser(prog="hev-ems", description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
     tr = sub.add_parser("train", help="train agents on source cycles")
@@ -109,12 +109,10 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--cycles", default="NEDC", help="cycle set or comma-separated cycle names")
     ev.add_argument("--soc0", type=float, default=0.6, help="initial SoC (0–1)")
     ev.add_argument("--out", default=None, help="also write the results as JSON here")
-    if importlib.util.find_spec("hev_ems_agent.study") is not None:
-        st = sub.add_parser("study", help="the comparative study (hev_ems_agent.study)")
-        try:
-            importlib.import_module(STUDY_MODULE).add_arguments(st)
-        except ModuleNotFoundError:
-            pass
+    st = sub.add_parser("study", help="the comparative study (provided by hev_ems_agent.study)",
+                        add_help=with_study)
+    if with_study:
+        importlib.import_module(STUDY_MODULE).add_arguments(st)
     return p
 
 
@@ -127,7 +125,12 @@ def _transfer_base() -> TrainerConfig:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``hev-ems`` console script."""
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    with_study = bool(argv) and argv[0] == "study"
+    if with_study and importlib.util.find_spec(STUDY_MODULE.rsplit(".", 1)[0]) is None:
+        print("hev-ems: error: 'study' needs hev_ems_agent.study (issue 6), not installed", file=sys.stderr)
+        return 2
+    args = build_parser(with_study).parse_args(argv)
     try:
         if args.command == "train":
             return _run(args, TrainerConfig())

@@ -45,7 +45,7 @@ class DDPGConfig:
     """Gradient updates per environment step (paper: 1)."""
     actor_layer_norm: Literal["auto", "on", "off"] = "auto"
     """Parameter-free layer norm after each hidden layer of the actor; auto = on iff the agent
-    uses parameter-space noise (Plappert et al. 2018)."""
+    uses adaptive parameter-space noise (Plappert et al. 2018)."""
     reward_scale: float = field(default=1.0, metadata={"range": (0.0, 1e6)})
     """Multiplier applied to rewards in the TD target (1 = paper)."""
 

@@ -49,7 +49,7 @@ class OnlineDDPG:
         self.device = torch.device(device)
         ss = np.random.SeedSequence(seed)
         self.rng_noise, self.rng_replay, self.rng_param = (np.random.default_rng(s) for s in ss.spawn(3))
-        ln = noise.uses_param_noise if ddpg.actor_layer_norm == "auto" else ddpg.actor_layer_norm == "on"
+        ln = noise.param == "adaptive" if ddpg.actor_layer_norm == "auto" else ddpg.actor_layer_norm == "on"
         self.net = StackedDDPG(ddpg, [torch.Generator().manual_seed(seed)], [ln], self.device)
         self.replay = StackedReplay(1, ddpg.buffer_size, self.device)
         self.noise = make_action_noise(noise, self.rng_noise)

@@ -130,7 +130,7 @@ class BatchedTrainer:
             agent_norm, layer_norm = meta["obs_norm"], bool(meta["architecture"]["actor_layer_norm"])
         else:
             agent_norm = norm if norm is not None else default_norm(tuple(self.cfg.norm_cycles))
-            layer_norm = spec.noise.uses_param_noise if ln == "auto" else ln == "on"
+            layer_norm = spec.noise.param == "adaptive" if ln == "auto" else ln == "on"
         a = _Agent(spec, cycles, agent_norm, layer_norm, r_noise, r_replay, r_param, init_meta=meta)
         a.noise = make_action_noise(spec.noise, r_noise)
         return a

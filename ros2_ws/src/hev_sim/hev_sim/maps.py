@@ -196,9 +196,11 @@ def _uniform_axis(name: str, axis: np.ndarray) -> tuple[float, float, int, bool]
     if np.any(steps <= 0):
         raise MapError(f"map axis '{name}' must be strictly increasing (check the order of rows/columns)")
     uniform = bool(np.ptp(steps) <= _UNIFORM_RTOL * steps.max())
-    step = float(steps.mean()) if uniform else float(steps.min())
-    n = axis.size if uniform else int(round((axis[-1] - axis[0]) / step)) + 1
-    return float(axis[0]), step, n, uniform
+    if uniform:
+        return float(axis[0]), float(steps.mean()), axis.size, True
+    step = float(steps.min())                      # the smallest step, covering the whole span
+    n = int(math.ceil((axis[-1] - axis[0]) / step * (1.0 - _UNIFORM_RTOL))) + 1
+    return float(axis[0]), step, n, False
 
 
 @dataclass(frozen=True, eq=False)
@@ -296,6 +298,12 @@ class Map2D:
     def __call__(self, o, x, y):
         """Interpolate at (x, y) using array namespace o."""
         return o.interp2(self, x, y)
+
+    @classmethod
+    def uniform_grid(cls, name: str, x, y, z) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Axes and values of :meth:`from_grid`'s uniform grid (resampled if needed), as arrays."""
+        m = cls.from_grid(name, x, y, z)
+        return (*m.axes(), m.values)
 
     def axes(self) -> tuple[np.ndarray, np.ndarray]:
         """The (x, y) axis values."""

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import enum
 
+from hev_sim.motor_generator import efficiency_from_powers
+
 
 class Limit(enum.IntFlag):
     """Bits of ``StepResult.limit_flags``: which bound changed the command this step."""
@@ -33,7 +35,9 @@ _ENGINE_TOL_REL = 0.01
 the remainder is absorbed exactly by MG2 / the brake (or the engine torque at standstill)."""
 _ENGINE_TOL_W = 50.0
 """Absolute part of the engine-correction tolerance, W."""
-_RING_KEYS = ("w_ring", "t_ring", "w_lo", "w_hi", "t2_cap", "plateau")
+_SLOPE_MIN, _SLOPE_MAX = -2.0, -0.3
+"""Bounds on the slope dP_bus/dP_eng used by the engine corrections, – (a bus watt per engine watt)."""
+_RING_KEYS = ("w_ring", "t_ring", "w_lo", "w_hi", "t2_cap", "plateau", "moving")
 """Operating-point entries fixed by the cycle (unchanged by engine corrections)."""
 _UNCHANGED_KEYS = frozenset(_RING_KEYS + ("allowed", "p_wheel", "p_in", "p_road", "limit_flags"))
 """Entries the battery projection never changes (not merged back)."""
@@ -67,17 +71,16 @@ def drive(o, parts, p_req, on, ring):
     t_e = o.minimum(t_req, o.minimum(t_eng_max, t_mg1_cap))
     t_s = gear.sun_torque(t_e)
     p1_mech = t_s * w_s
-    eta1 = mg1.efficiency(o, w_s, t_s)
     t2_req = t_ring - gear.ring_torque(t_e)
-    t2 = o.clip(t2_req, -t2_cap, t2_cap)
+    moving = ring["moving"]                     # at standstill the wheel brakes hold the ring
+    t2 = o.where(moving, o.clip(t2_req, -t2_cap, t2_cap), 0.0)
     mg2_bit = o.where(ring["plateau"], int(Limit.MG2_TORQUE), int(Limit.MG2_POWER))
-    flags = flags | o.where(t2 != t2_req, mg2_bit, 0)
-    eta2 = mg2.efficiency(o, w_ring, t2)
-    p1_elec = mg1.electrical_power(o, p1_mech, eta1)
+    flags = flags | o.where(moving & (t2 != t2_req), mg2_bit, 0)
+    p1_elec = mg1.electrical_power(o, w_s, t_s, p1_mech)
     p2_mech = t2 * w_ring
-    p2_elec = mg2.electrical_power(o, p2_mech, eta2)
-    d = dict(ring, w_e=w_e, t_e=t_e, on=on, w_s=w_s, t_s=t_s, eta1=eta1, p1_mech=p1_mech,
-             p1_elec=p1_elec, t2=t2, eta2=eta2, p2_mech=p2_mech, p2_elec=p2_elec, flags=flags,
+    p2_elec = mg2.electrical_power(o, w_ring, t2, p2_mech)
+    d = dict(ring, w_e=w_e, t_e=t_e, on=on, w_s=w_s, t_s=t_s, p1_mech=p1_mech,
+             p1_elec=p1_elec, t2=t2, p2_mech=p2_mech, p2_elec=p2_elec, flags=flags,
              p_req=p_req)
     return _finish(o, parts, d)
 
@@ -97,19 +100,20 @@ def _engine_correction(o, parts, d, p_lo, p_hi, prev, outside):
     """One secant step of the engine power towards the violated battery bound.
 
     The first step assumes each engine watt displaces one MG2 shaft watt (slope dP_bus/dP_eng =
-    −1/η2 motoring, −η2 generating); later steps use the secant through the previous point.
-    Only ``outside`` vehicles move.
+    −1/η2 motoring, −η2 generating, η2 derived from MG2's powers and kept within the secant's
+    slope bounds); later steps use the secant through the previous point. Only ``outside``
+    vehicles move.
     """
     ep = parts.engine.params
     p_e = d["power_eng_w"]
     resid = d["power_bus_w"] - o.clip(d["power_bus_w"], p_lo, p_hi)
-    eta2 = d["eta2"]
-    slope = o.where(d["p2_mech"] > 0.0, -1.0 / eta2, -eta2)
+    eta2 = o.maximum(efficiency_from_powers(o, d["p2_mech"], d["p2_elec"]), -_SLOPE_MAX)
+    slope = o.clip(o.where(d["p2_mech"] > 0.0, -1.0 / eta2, -eta2), _SLOPE_MIN, _SLOPE_MAX)
     if prev is not None:
         dp = p_e - prev[0]
         moved = o.abs(dp) > _ENGINE_TOL_W
         secant = (d["power_bus_w"] - prev[1]) / o.where(moved, dp, 1.0)
-        slope = o.where(moved, o.clip(secant, -2.0, -0.3), slope)
+        slope = o.where(moved, o.clip(secant, _SLOPE_MIN, _SLOPE_MAX), slope)
     p_new = o.clip(p_e - resid / slope, 0.0, ep.power_max_w)
     raising = resid > 0.0
     p_new = o.where(p_new < ep.power_on_min_w, o.where(raising, ep.power_on_min_w, 0.0), p_new)
@@ -167,19 +171,23 @@ def _kind_bits(o, kind, table):
 def _absorb_residual(o, parts, d, target):
     """Exact last step: MG2 gives up traction/regeneration; at standstill the engine torque drops."""
     viol = target != d["power_bus_w"]
-    moving = d["w_ring"] > _EPS_SPEED
+    moving = d["moving"]
     mg2_path = viol & moving
     p2_elec = o.where(mg2_path, target - d["p1_elec"], d["p2_elec"])
-    p2_mech = parts.mg2.mechanical_power(o, p2_elec, d["eta2"])
-    w_safe = o.where(moving, d["w_ring"], 1.0)
-    t2_cap = d["t2_cap"]
-    d["t2"] = o.where(mg2_path, o.clip(p2_mech / w_safe, -t2_cap, t2_cap), d["t2"])
+    if o.any(mg2_path):
+        w_safe = o.where(moving, d["w_ring"], 1.0)
+        t2 = parts.mg2.torque_for_electrical_power(o, w_safe, p2_elec, d["t2"], d["p2_elec"], d["t2_cap"])
+        d["t2"] = o.where(mg2_path, t2, d["t2"])
     d["p2_mech"] = d["t2"] * d["w_ring"]
     d["p2_elec"] = o.where(mg2_path, p2_elec, d["p2_elec"])
     still = viol & o.logical_not(moving) & (d["w_e"] > 0.0)
-    p1_mech = parts.mg1.mechanical_power(o, target - d["p2_elec"], d["eta1"])
-    t_e = o.maximum(-p1_mech / o.maximum(d["w_e"], _EPS_SPEED), 0.0)
-    d["t_e"] = o.where(still, t_e, d["t_e"])
+    if o.any(still):
+        w_s_safe = o.where(still, d["w_s"], 1.0)
+        t_s_cap = o.abs(parts.gear.sun_torque(d["t_e"]))       # MG1 may only reduce its reaction
+        t_s = parts.mg1.torque_for_electrical_power(o, w_s_safe, target - d["p2_elec"], d["t_s"],
+                                                    d["p1_elec"], t_s_cap)
+        t_e = o.maximum(-t_s * w_s_safe / o.maximum(d["w_e"], _EPS_SPEED), 0.0)
+        d["t_e"] = o.where(still, t_e, d["t_e"])
     d["t_s"] = parts.gear.sun_torque(d["t_e"])
     d["p1_mech"] = d["t_s"] * d["w_s"]
     d["p1_elec"] = o.where(still, target - d["p2_elec"], d["p1_elec"])
@@ -199,7 +207,8 @@ def drive_from_command(o, parts, speed_mps, accel_mps2, power_eng_cmd_w, grade_r
     w_lo, w_hi = parts.gear.carrier_speed_bounds(o, w_ring, parts.mg1.params.speed_max_rad_s)
     t2_cap = parts.mg2.torque_max(o, w_ring)
     plateau = t2_cap >= parts.mg2.params.torque_max_nm * (1.0 - 1e-9)
-    ring = dict(w_ring=w_ring, t_ring=t_ring, w_lo=w_lo, w_hi=w_hi, t2_cap=t2_cap, plateau=plateau)
+    ring = dict(w_ring=w_ring, t_ring=t_ring, w_lo=w_lo, w_hi=w_hi, t2_cap=t2_cap, plateau=plateau,
+                moving=w_ring > _EPS_SPEED)
     d = drive(o, parts, o.where(on, p_cmd, 0.0), on, ring)
     d.update(flags=d["flags"] | flags, allowed=allowed, p_wheel=p_in + p_road, p_in=p_in, p_road=p_road)
     d["limit_flags"] = d["flags"]

@@ -29,7 +29,7 @@ import numpy as np
 from hev_sim.battery import Battery
 from hev_sim.engine import Engine
 from hev_sim.maps import NUMPY_OPS, SCALAR_OPS
-from hev_sim.motor_generator import MotorGenerator
+from hev_sim.motor_generator import MotorGenerator, efficiency_from_powers
 from hev_sim.operating_point import Limit, drive_from_command, fuel_rate, project_battery
 from hev_sim.params import PriusParams, prius
 from hev_sim.planetary_gear import PlanetaryGear
@@ -77,9 +77,9 @@ class StepResult:
     eff_eng: np.ndarray
     """Engine brake efficiency, – (0 when off)."""
     eff_mg1: np.ndarray
-    """MG1 map efficiency at its operating point, –."""
+    """MG1 efficiency from its powers, – (P_mech/P_elec motoring, P_elec/P_mech generating, else 0)."""
     eff_mg2: np.ndarray
-    """MG2 map efficiency at its operating point, –."""
+    """MG2 efficiency from its powers, – (as eff_mg1)."""
     power_wheel_w: np.ndarray
     """Wheel power demanded by the cycle, W (positive = traction)."""
     power_brake_w: np.ndarray
@@ -97,9 +97,9 @@ class StepResult:
     power_loss_eng_w: np.ndarray
     """Engine loss, fuel power − brake power, W."""
     power_loss_mg1_w: np.ndarray
-    """MG1 + inverter loss, W (≥ 0)."""
+    """MG1 + inverter loss, P_elec − P_mech, W (≥ 0; the loss map at the operating point)."""
     power_loss_mg2_w: np.ndarray
-    """MG2 + inverter loss, W (≥ 0)."""
+    """MG2 + inverter loss, P_elec − P_mech, W (≥ 0; the loss map at the operating point)."""
     power_loss_batt_w: np.ndarray
     """Battery internal loss (I²R and coulombic), W (≥ 0)."""
     power_road_load_w: np.ndarray
@@ -240,6 +240,7 @@ def _physics(o, parts, speed_mps, accel_mps2, power_eng_cmd_w, soc, dt_s, grade_
     eff_eng = o.where(fuel > 0.0, p_e / o.maximum(p_fuel, 1e-12), 0.0)
     return (soc_next, fuel, fuel * dt_s, p_batt, current, voltage, p_e, d["w_e"], d["t_e"], d["on"],
             d["w_s"], d["t_s"], d["p1_elec"], d["w_ring"], d["t2"], d["p2_elec"], eff_eng,
-            d["eta1"], d["eta2"], d["p_wheel"], d["power_brake_w"], d["power_unmet_w"],
+            efficiency_from_powers(o, d["p1_mech"], d["p1_elec"]),
+            efficiency_from_powers(o, d["p2_mech"], d["p2_elec"]), d["p_wheel"], d["power_brake_w"], d["power_unmet_w"],
             d["flags"], power_eng_cmd_w, p_fuel, chem, p_fuel - p_e, d["p1_elec"] - d["p1_mech"],
             d["p2_elec"] - d["p2_mech"], chem - p_batt, d["p_road"], d["p_in"], p_bus_demand)

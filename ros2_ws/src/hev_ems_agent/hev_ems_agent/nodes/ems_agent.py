@@ -1,8 +1,8 @@
 """ems_agent node: the DDPG energy-management strategy as a ROS 2 node.
 
-Subscribes ``vehicle/speed``, ``vehicle/accel``, ``vehicle/battery`` (joined by step index) and
-publishes one ``ems/engine_cmd`` per state; subscribes ``vehicle/energy`` for the agent-side
-reward and ``episode/events`` for episode boundaries. ``mode:=infer`` acts with the actor of
+Subscribes ``vehicle/step`` (state of step k + energy report of k−1, one record per step) and
+publishes one ``ems/engine_cmd`` per state; the reward is computed agent-side from the energy
+report (the episode's last one is read from ``vehicle/energy``); ``episode/events`` are logged. ``mode:=infer`` acts with the actor of
 ``policy_path``; ``mode:=train`` learns online (OnlineDDPG) from the transitions it sees.
 
 Transfer is a parameter reload: ``ros2 param set /ems_agent policy_path new.pt`` (with
@@ -32,10 +32,7 @@ from hev_sim.nodes.graph_runtime import unused_callback, declare_config, run_nod
 
 NODE_NAME = "ems_agent"
 """Default node name."""
-JOIN_TIMEOUT_S = 0.05
-"""Longest wait for a step's speed/accel after its battery message arrived, s."""
-JOIN_POLL_S = 0.0002
-"""Sleep between two takes while joining a step's messages, s."""
+
 
 
 class EmsAgent(Node):
@@ -50,23 +47,19 @@ class EmsAgent(Node):
         st = qos.STATE_QOS
         self.pub_cmd = self.create_publisher(topics.topic(topics.EMS_ENGINE_CMD).msg_type,
                                              topics.EMS_ENGINE_CMD, qos.COMMAND_QOS)
-        # per-step entities: the battery message (published last) wakes the fast executor;
-        # speed, accel and energy are taken from a node no executor spins
+        # per-step entities: vehicle/step (state k + outcome of k−1) wakes the fast path; the
+        # last step's outcome (done) is taken from vehicle/energy, read by no executor
         self.io = Node(NODE_NAME + "_io", start_parameter_services=False)
         self.taken = Node(NODE_NAME + "_take", start_parameter_services=False)
-        self.io.create_subscription(topics.topic(topics.VEHICLE_BATTERY).msg_type,
-                                    topics.VEHICLE_BATTERY, self._on_battery, st)
-        self.subs = {part: self.taken.create_subscription(topics.topic(name).msg_type, name,
-                                                          unused_callback, st)
-                     for part, name in (("speed", topics.VEHICLE_SPEED),
-                                        ("accel", topics.VEHICLE_ACCEL),
-                                        ("energy", topics.VEHICLE_ENERGY))}
+        self.io.create_subscription(topics.topic(topics.VEHICLE_STEP).msg_type,
+                                    topics.VEHICLE_STEP, self._on_step, st)
+        self.sub_energy = self.taken.create_subscription(
+            topics.topic(topics.VEHICLE_ENERGY).msg_type, topics.VEHICLE_ENERGY, unused_callback, st)
         self.create_subscription(topics.topic(topics.EPISODE_EVENTS).msg_type,
                                  topics.EPISODE_EVENTS, self._on_event, qos.EVENTS_QOS)
         self.create_service(Trigger, "~/save_checkpoint", self._on_save)
         self.create_service(Trigger, "~/reset", self._on_reset)
-        self.parts: dict[int, dict] = {}
-        self.wall = {"join_s": 0.0, "act_s": 0.0, "total_s": 0.0}   # per-episode wall time
+        self.wall = {"act_s": 0.0, "total_s": 0.0}   # per-episode wall time in the fast path
         self.get_logger().info(f"ems_agent ready: mode={self.cfg.mode}, "
                                f"policy={self.cfg.policy_path or '(fresh)'}")
 
@@ -96,60 +89,40 @@ class EmsAgent(Node):
         return SetParametersResult(successful=True)
 
     # -- topics ---------------------------------------------------------------------------
-    def _join(self, step: int) -> dict | None:
-        """Speed and accel messages of ``step`` (taken; waits up to JOIN_TIMEOUT_S for them)."""
-        deadline = time.monotonic() + JOIN_TIMEOUT_S
-        while True:
-            for part in ("speed", "accel"):
-                for msg in take_all(self.subs[part]):
-                    if msg.header.frame_id.isdigit():
-                        self.parts.setdefault(int(msg.header.frame_id), {})[part] = msg
-            got = self.parts.pop(step, {})
-            for old in [s for s in self.parts if s < step]:
-                del self.parts[old]
-            if len(got) == 2 or time.monotonic() > deadline:
-                return got if len(got) == 2 else None
-            self.parts[step] = got
-            time.sleep(JOIN_POLL_S)
-
-    def _on_battery(self, msg) -> None:
-        try:
-            step = cv.step_of(msg.header)
-        except ConversionError as exc:
-            self.get_logger().warn(f"ignored battery message: {exc}", throttle_duration_sec=1.0)
-            return
+    def _on_step(self, msg) -> None:
         t0 = time.monotonic()
-        self.drain_energy()                 # step k−1's outcome (and an episode's end) first
-        got = self._join(step)
-        self.wall["join_s"] += time.monotonic() - t0
-        if got is None:
-            self.get_logger().warn(f"step {step}: speed/accel never arrived; no command",
-                                   throttle_duration_sec=1.0)
-            return
-        speed, accel = got["speed"].twist.linear.x, got["accel"].accel.linear.x
         try:
-            power_w = self.core.act(step, msg.percentage, speed, accel)
-        except ValueError as exc:
-            self.get_logger().warn(f"step {step}: state rejected ({exc}); no command",
+            state, energy = cv.step_record_from_msg(msg)
+        except ConversionError as exc:
+            self.get_logger().warn(f"step record rejected ({exc}); no command",
                                    throttle_duration_sec=1.0)
             return
+        if state.step == 0:
+            self.drain_done()               # the previous episode's last outcome comes first
+        if energy is not None:
+            self._energy(energy)
+        power_w = self.core.act(state.step, state.soc, state.speed_mps, state.accel_mps2)
         self.pub_cmd.publish(cv.engine_command_to_msg(cv.EngineCommand(
-            step, cv.t_s_of(msg.header), power_w)))
+            state.step, state.t_s, power_w)))
         self.wall["act_s"] += time.monotonic() - t0
         if self.core.learner is not None:
             self.core.learn()                # gradient steps overlap with the sim's step
         self.wall["total_s"] += time.monotonic() - t0
 
-    def drain_energy(self) -> None:
-        """Hand every waiting energy report to the core (reward, transitions, updates)."""
-        for msg in take_all(self.subs["energy"]):
+    def _energy(self, rep) -> None:
+        self.core.on_energy(rep.step, rep.fuel_g, rep.power_batt_w, rep.soc, rep.power_eng_w,
+                            rep.done)
+
+    def drain_done(self) -> None:
+        """Hand the core an episode's final outcome (``done``; no step record follows it)."""
+        for msg in take_all(self.sub_energy):
             try:
                 rep = cv.energy_from_msg(msg)
             except ConversionError as exc:
                 self.get_logger().warn(f"ignored energy report: {exc}", throttle_duration_sec=1.0)
                 continue
-            self.core.on_energy(rep.step, rep.fuel_g, rep.power_batt_w, rep.soc, rep.power_eng_w,
-                                rep.done)
+            if rep.done:
+                self._energy(rep)
 
     def _on_event(self, msg) -> None:
         try:
@@ -159,7 +132,7 @@ class EmsAgent(Node):
         if event_source(event) != "vehicle_sim":
             return
         if event.kind == "end":              # the core closed the episode on its done report
-            self.drain_energy()
+            self.drain_done()
             if self.core.learner is not None:
                 self.core.learn()
             ret = self.core.returns[-1] if self.core.returns else float("nan")
@@ -181,7 +154,6 @@ class EmsAgent(Node):
 
     def _on_reset(self, _request, response):
         self.core.reset()
-        self.parts.clear()
         response.success, response.message = True, "episode state and noise reset"
         return response
 

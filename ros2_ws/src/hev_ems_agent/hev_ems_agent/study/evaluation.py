@@ -82,14 +82,14 @@ def pct_of_dp(policy_l_100km: float, dp_l_100km: float) -> float:
     return 100.0 * dp_l_100km / policy_l_100km
 
 
-def fuel_entry(res, dp_res, **keys) -> dict:
+def fuel_entry(res, dp_res, dp_feasible: bool = True, **keys) -> dict:
     """One fuel-table entry (see ``tables.fuel_rows``) from an EvalResult and DP's."""
     dp_l = float(dp_res.fuel_l_per_100km_corrected) if dp_res is not None else math.nan
     pol = float(res.fuel_l_per_100km_corrected)
     return {**keys, "cycle": res.cycle, "fuel_l_100km_corr": pol,
             "fuel_l_100km_raw": float(res.fuel_l_per_100km), "soc_final": float(res.soc_final),
             "reward_mean": float(res.reward_mean), "pct_of_dp": pct_of_dp(pol, dp_l),
-            "dp_l_100km": dp_l if math.isfinite(dp_l) else None}
+            "dp_l_100km": dp_l if math.isfinite(dp_l) else None, "dp_feasible": bool(dp_feasible)}
 
 
 def resolve_cycle(spec: str):

@@ -43,19 +43,22 @@ def evaluate_all(cfg: StudyConfig, paths, facts: dict, log=print) -> dict:
     tgt = facts["tgt_runs"]
     tgt_ckpts = [phases.final_checkpoint(paths.target, r.name) for r in tgt]
     target_res = evaluation.evaluate_checkpoints(tgt_ckpts, cycles[cfg.target_cycle], cfg.soc_init)
-    out = {"target": [evaluation.fuel_entry(res, dp[cfg.target_cycle][1], **_cell_keys(r))
+    out = {"target": [evaluation.fuel_entry(res, dp[cfg.target_cycle][1],
+                                            dp[cfg.target_cycle][0].feasible, **_cell_keys(r))
                       for r, res in zip(tgt, target_res)]}
     src = facts["src_runs"]
     src_ckpts = [phases.final_checkpoint(paths.source, r.name) for r in src]
     out["source"] = []
     for name in _progress(list(cfg.source_cycles), "source policies", cfg.progress):
         for r, res in zip(src, evaluation.evaluate_checkpoints(src_ckpts, cycles[name], cfg.soc_init)):
-            out["source"].append(evaluation.fuel_entry(res, dp[name][1], run=r.name,
+            out["source"].append(evaluation.fuel_entry(res, dp[name][1], dp[name][0].feasible,
+                                                       run=r.name,
                                                        family=r.family, **{"source run": r.name}))
     out["general"] = []
     for name in _progress(list(cfg.extra_cycles), "generalisation", cfg.progress):
         for r, res in zip(tgt, evaluation.evaluate_checkpoints(tgt_ckpts, cycles[name], cfg.soc_init)):
-            out["general"].append(evaluation.fuel_entry(res, dp[name][1], **_cell_keys(r)))
+            out["general"].append(evaluation.fuel_entry(res, dp[name][1], dp[name][0].feasible,
+                                                        **_cell_keys(r)))
     out["target_results"] = target_res
     out["dp"] = dp
     out["target_cycle"] = cycles[cfg.target_cycle]
@@ -150,7 +153,7 @@ def write_outputs(cfg: StudyConfig, paths, facts: dict, paper_file: Path, log=pr
                        projection=facts.get("projection"), selection=facts["choices"],
                        tables=table_files, figures=figure_files,
                        conclusions=conclusions(facts["cells"], pct, cfg.target_seeds),
-                       bags=bag_dirs, paper_values_available=available)
+                       bags=bag_dirs, paper_values_available=available, wall=facts.get("wall"))
     path = write_report(inp)
     log(f"[study] report: {path}")
     return path

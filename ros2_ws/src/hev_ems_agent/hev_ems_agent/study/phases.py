@@ -24,12 +24,23 @@ from hev_sim.configtools import ConfigError, atomic_write_text
 
 
 def fingerprint(trainer_cfg, specs: Sequence) -> str:
-    """Hex digest of a phase's TrainerConfig and AgentSpecs (progress/threads excluded)."""
+    """Hex digest of a phase's TrainerConfig and AgentSpecs.
+
+    Excluded: progress, threads and device (they do not change results on CPU) and the folder
+    part of init checkpoints (only ``<agent>/checkpoints/<file>`` counts), so a study folder can
+    be moved and resumed.
+    """
     tdict = configtools.to_dict(trainer_cfg)
     for volatile in ("progress", "threads", "device"):
         tdict.pop(volatile, None)
-    payload = json.dumps({"trainer": tdict, "agents": [configtools.to_dict(s) for s in specs]},
-                         sort_keys=True)
+    agents = []
+    for s in specs:
+        d = configtools.to_dict(s)
+        if d.get("init_checkpoint"):   # where the study folder lives is not part of the protocol
+            p = Path(d["init_checkpoint"])
+            d["init_checkpoint"] = "/".join(p.parts[-3:])
+        agents.append(d)
+    payload = json.dumps({"trainer": tdict, "agents": agents}, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()[:20]
 
 

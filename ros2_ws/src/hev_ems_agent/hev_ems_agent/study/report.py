@@ -60,6 +60,8 @@ class ReportInputs:
     """MCAP bag folders of the final target-cycle evaluations."""
     paper_values_available: bool = False
     """Whether any published Table III value was given."""
+    wall: Mapping[str, float] | None = None
+    """{previous_s, this_s, invocations} wall times of the study."""
 
 
 def config_deviations(cfg: StudyConfig) -> list[str]:
@@ -101,6 +103,11 @@ def _timing_lines(inp: ReportInputs) -> list[str]:
     for phase, t in inp.timings.items():
         lines.append(f"| {phase} | {t.get('wall_s', float('nan')):.1f} | "
                      f"{int(t.get('agent_steps', 0))} | {t.get('agent_steps_per_s', float('nan')):.0f} |")
+    if inp.wall:
+        w = inp.wall
+        lines += ["", f"Wall time of this invocation up to the outputs: {w['this_s']:.0f} s "
+                      f"(invocation {w['invocations']}; earlier completed invocations: "
+                      f"{w['previous_s']:.0f} s; a killed invocation is not counted)."]
     if inp.projection:
         p = inp.projection
         lines += ["", f"Projected paper profile at the measured throughput: "

@@ -162,10 +162,31 @@ def run_study(cfg: StudyConfig, log=print) -> Path:
     facts["projection"] = projection(profile("paper"), facts["timings"])
     paper_values = Path(cfg.paper_values) if cfg.paper_values else \
         package_config_dir() / "study_paper_table3.yaml"
+    facts["wall"] = _wall_times(paths, time.perf_counter() - t0)
     report = write_outputs(cfg, paths, facts, paper_values, log)
     wall = time.perf_counter() - t0
+    _record_invocation(paths, wall)
     _print_summary(facts, wall, log)
     return report
+
+
+def _wall_times(paths: StudyPaths, so_far_s: float) -> dict:
+    """{previous_s, this_s, invocations}: wall time of earlier invocations and of this one."""
+    prev = _read_invocations(paths)
+    return {"previous_s": sum(prev), "this_s": so_far_s, "invocations": len(prev) + 1}
+
+
+def _read_invocations(paths: StudyPaths) -> list:
+    try:
+        return list(json.loads((paths.root / "wall_time.json").read_text())["invocations_s"])
+    except (OSError, ValueError, KeyError):
+        return []
+
+
+def _record_invocation(paths: StudyPaths, wall_s: float) -> None:
+    runs = _read_invocations(paths) + [wall_s]
+    atomic_write_text(paths.root / "wall_time.json",
+                      json.dumps({"invocations_s": runs, "total_s": sum(runs)}, indent=1))
 
 
 def _print_summary(facts: dict, wall_s: float, log) -> None:

@@ -149,9 +149,9 @@ def fuel_rows(entries: Sequence[Mapping[str, Any]], group_keys: Sequence[str]) -
             st = seed_stat([float(i[q]) for i in items])
             row.update(_stat_fields(q, st))
             md.append(st.format(digits))
-        dp = items[0].get("dp_l_100km")
-        row["dp_l_100km"] = dp
-        md.append("n/a" if dp is None else f"{dp:.4g}")
+        dp, feasible = items[0].get("dp_l_100km"), items[0].get("dp_feasible", True)
+        row["dp_l_100km"], row["dp_feasible"] = dp, feasible
+        md.append("n/a" if dp is None else f"{dp:.4g}" + ("" if feasible else " (infeasible!)"))
         rows.append(row)
         md_rows.append(md)
     headers = list(group_keys) + [h for _, h, _ in quantities] + ["DP L/100 km"]

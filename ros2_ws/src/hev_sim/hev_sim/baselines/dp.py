@@ -286,7 +286,7 @@ def solve(cycle, vehicle=None, soc0: float = 0.6, config: DPConfig | None = None
 # ----------------------------------------------------------------------------------------------
 # Cache: the study solves DP for NEDC and every source cycle; solutions are reused across runs.
 
-CACHE_FORMAT_VERSION = 1
+CACHE_FORMAT_VERSION = 2
 """Bumped whenever the solver or the cached layout changes (old entries are then ignored)."""
 DEFAULT_CACHE_DIR = Path("runs") / "dp_cache"
 """Default cache folder, relative to the working directory."""
@@ -345,8 +345,11 @@ def _load(stem: Path) -> DPSolution | None:
             arrays = {"commands_w": z["commands_w"], "soc": z["soc"]}
     except (OSError, ValueError, KeyError):
         return None
-    meta["config"] = DPConfig(**meta["config"])
-    return DPSolution(**meta, **arrays)
+    try:
+        meta["config"] = DPConfig(**meta["config"])
+        return DPSolution(**meta, **arrays)
+    except (TypeError, KeyError):   # written by another layout: ignore it, the caller re-solves
+        return None
 
 
 def solve_cached(cycle, vehicle=None, soc0: float = 0.6, config: DPConfig | None = None,

@@ -34,6 +34,7 @@ class VehicleSim(Node):
         self.pub_speed, self.pub_accel, self.pub_batt, self.pub_energy = (
             make_pub(self, name, st) for name in (topics.VEHICLE_SPEED, topics.VEHICLE_ACCEL,
                                                   topics.VEHICLE_BATTERY, topics.VEHICLE_ENERGY))
+        self.pub_step = make_pub(self, topics.VEHICLE_STEP, st)     # the agent's one trigger
         self.pub_events = make_pub(self, topics.EPISODE_EVENTS, ev)
         self.pub_clock = make_pub(self, topics.CLOCK, qos.CLOCK_QOS)
         self.create_subscription(topics.topic(topics.EPISODE_EVENTS).msg_type,
@@ -54,6 +55,7 @@ class VehicleSim(Node):
         self.latest_cmd_w: float | None = None
         self.wall = {"agent_s": 0.0, "sim_s": 0.0}
         self.voltage_v, self.current_a = 0.0, 0.0
+        self.last_report: cv.EnergyReport | None = None
         self.timer = None
         if self.cfg.mode == "realtime":
             self.timer = self.io.create_timer(1.0 / self.cfg.rate, self._on_tick)
@@ -113,8 +115,7 @@ class VehicleSim(Node):
     # -- stepping -------------------------------------------------------------------------
     def _agent_present(self) -> bool:
         return (self.count_publishers(topics.EMS_ENGINE_CMD) > 0
-                and self.pub_batt.get_subscription_count() > 0
-                and self.pub_accel.get_subscription_count() > 0)
+                and self.pub_step.get_subscription_count() > 0)
 
     def _maybe_publish_state(self) -> None:
         core = self.core
@@ -134,16 +135,19 @@ class VehicleSim(Node):
         self.pub_speed.publish(speed)
         self.pub_accel.publish(accel)
         self.pub_batt.publish(batt)
+        self.pub_step.publish(cv.step_record_to_msg(state, self.last_report if core.k else None))
         self.published_k, self.sent_wall = core.k, time.monotonic()
 
     def _advance(self, power_w: float | None) -> None:
         t_cmd = time.monotonic()
         self.wall["agent_s"] += t_cmd - self.sent_wall
         rec = self.core.apply(power_w)
-        if rec["cmd_status"] != "ok":
-            self.get_logger().warn(f"step {rec['step']}: command {power_w} → "
-                                   f"{rec['cmd_status']}, applied {rec['power_eng_cmd_w']:.0f} W",
-                                   throttle_duration_sec=1.0)
+        note = f"step {rec['step']}: command {power_w} → {rec['cmd_status']}, " \
+               f"applied {rec['power_eng_cmd_w']:.0f} W"
+        if rec["cmd_status"] == "clamped":       # one throttle per kind (per call site)
+            self.get_logger().warn(note, throttle_duration_sec=1.0)
+        elif rec["cmd_status"] != "ok":
+            self.get_logger().warn(note, throttle_duration_sec=1.0)
         self.voltage_v, self.current_a = rec["voltage_batt_v"], rec["current_batt_a"]
         extras = {"power_eng_cmd_w": rec["power_eng_cmd_w"], "current_batt_a": self.current_a,
                   "voltage_batt_v": self.voltage_v,
@@ -152,6 +156,7 @@ class VehicleSim(Node):
                                  rec["power_batt_w"], rec["power_eng_w"], rec["soc"],
                                  rec["limit_flags"], rec["episode"], rec["done"], extras)
         self.pub_energy.publish(cv.energy_to_msg(report))
+        self.last_report = report
         self.wall["sim_s"] += time.monotonic() - t_cmd
         if rec["done"]:
             self._event("end", {**self.core.summary(), "wall": dict(self.wall)})
