@@ -34,7 +34,7 @@ RECORDER_MODULE = "hev_msgs_py.nodes.bag_recorder"
 RECORDER_READY_TIMEOUT_S = 60.0
 """Longest wait for the recorder to subscribe to the sim's and agent's topics, s."""
 RECORDED_BEFORE_PLAY = ("vehicle/speed", "vehicle/accel", "vehicle/battery", "vehicle/energy",
-                        "episode/events")
+                        "vehicle/step", "episode/events")
 """Topics the recorder must have subscribed before the player starts (+ ems/engine_cmd)."""
 
 

@@ -4,20 +4,20 @@ rosbag2_bagfile_information:
   custom_data:
     recorder: hev_msgs_py bag_recorder
   duration:
-    nanoseconds: 7840015011
+    nanoseconds: 4527639484
   files:
   - duration:
-      nanoseconds: 7840015011
-    message_count: 9444
+      nanoseconds: 4527639484
+    message_count: 10624
     path: nedc_train_seed0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797190767178672322
-  message_count: 9444
+      nanoseconds_since_epoch: 1797192253282095164
+  message_count: 10624
   relative_file_paths:
   - nedc_train_seed0.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797190767178672322
+    nanoseconds_since_epoch: 1797192253282095164
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 1180
@@ -92,6 +92,29 @@ rosbag2_bagfile_information:
   - message_count: 1180
     topic_metadata:
       name: /vehicle/energy
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 854775807
+          sec: 9223372036
+        depth: 0
+        durability: volatile
+        history: unknown
+        lifespan:
+          nsec: 854775807
+          sec: 9223372036
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 854775807
+          sec: 9223372036
+        reliability: reliable
+      serialization_format: cdr
+      type: diagnostic_msgs/msg/DiagnosticArray
+      type_description_hash: 
+        RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
+  - message_count: 1180
+    topic_metadata:
+      name: /vehicle/step
       offered_qos_profiles:
       - avoid_ros_namespace_conventions: false
         deadline:

@@ -40,7 +40,9 @@ _TINY_POWER_W = 1e-12
 _INVERSE_ITERATIONS = 6
 """Most secant steps of :meth:`MotorGenerator.torque_for_electrical_power` (exact once in one map cell)."""
 _INVERSE_TOL_NM = 1e-9
-"""The secant stops once no torque moves by more than this, Nm (converged, or held at the cap)."""
+"""The secant stops once no torque moves by more than this, Nm (converged, or held at the cap)…"""
+_INVERSE_TOL_W = 1e-3
+"""…or every bus power is within this of its target, W."""
 
 
 @dataclass(frozen=True)
@@ -166,31 +168,42 @@ class MotorGenerator:
         return efficiency_from_powers(o, p_mech, self.electrical_power(o, speed_rad_s, torque_nm, p_mech))
 
     def torque_for_electrical_power(self, o, speed_rad_s, power_elec_w, torque_nm, power_elec_now_w,
-                                    torque_cap_nm):
+                                    torque_cap_nm, active=True):
         """Torque that draws ``power_elec_w`` from the bus at speed ω, Nm (clipped to ±cap).
 
         Secant iterations on T·ω + P_loss(ω, T) = target, started from the current point
-        (``torque_nm`` drawing ``power_elec_now_w``) and the fixed-loss guess; exact once two
-        iterates share a map cell (the loss is piecewise linear in T at fixed ω).
+        (``torque_nm`` drawing ``power_elec_now_w``) and a first guess at the current efficiency
+        (fixed loss if the sign changes); exact once two iterates share a map cell (the loss is
+        piecewise linear in T at fixed ω). Returns the best iterate (a rare secant that oscillates
+        between cells stops at its closest point; the caller books P_elec − P_mech as the loss, so
+        the energy balance stays exact either way).
 
         Args:
             speed_rad_s: machine speed, rad/s (|ω| > 0).
             power_elec_w: target DC-bus power, W.
             torque_nm, power_elec_now_w: current torque (Nm) and its bus power (W).
             torque_cap_nm: torque limit at this speed, Nm (≥ 0).
+            active: where the caller uses the result (others do not hold the iterations up).
         """
         t0, f0 = torque_nm, power_elec_now_w - power_elec_w
-        t1 = o.clip(t0 - f0 / speed_rad_s, -torque_cap_nm, torque_cap_nm)
+        same_sign = power_elec_w * power_elec_now_w > 0.0          # first guess: efficiency held
+        scaled = t0 * power_elec_w / o.where(same_sign, power_elec_now_w, 1.0)
+        t1 = o.clip(o.where(same_sign, scaled, t0 - f0 / speed_rad_s), -torque_cap_nm, torque_cap_nm)
+        best_t, best_f, live = t0, o.abs(f0), active
         for _ in range(_INVERSE_ITERATIONS):
             f1 = self.electrical_power(o, speed_rad_s, t1) - power_elec_w
+            better = live & (o.abs(f1) < best_f)              # keep the best iterate (safeguard)
+            best_t, best_f = o.where(better, t1, best_t), o.where(better, o.abs(f1), best_f)
             df = f1 - f0
             ok = o.abs(df) > _TINY_POWER_W
             t2 = o.clip(o.where(ok, t1 - f1 * (t1 - t0) / o.where(ok, df, 1.0), t1),
                         -torque_cap_nm, torque_cap_nm)
-            t0, f0, t1, moved = t1, f1, t2, o.abs(t2 - t1) > _INVERSE_TOL_NM
-            if not o.any(moved):
+            # a converged element freezes, so its result does not depend on the others in the batch
+            live = live & (o.abs(t2 - t1) > _INVERSE_TOL_NM) & (o.abs(f1) > _INVERSE_TOL_W)
+            t0, f0, t1 = t1, f1, o.where(live, t2, t1)
+            if not o.any(live):
                 break
-        return t1
+        return best_t
 
 
 def efficiency_from_powers(o, power_mech_w, power_elec_w):

@@ -52,7 +52,7 @@ class CyclePlayerConfig:
     window: int = field(default=200, metadata={"range": (1, 4096)})
     """Lock-step flow control: steps published ahead of the sim (≤ the reference queue depth)."""
     min_subscribers: int = field(default=1, metadata={"range": (1, 1000)})
-    """Subscribers cycle/speed_ref must have before playing (the sim; +1 with a bag recorder)."""
+    """Matched subscribers speed_ref and accel_ref need before playing (sim; +1 with a recorder)."""
     start_timeout_s: float = field(default=30.0, metadata={"range": (0.0, 3600.0)})
     """Wait this long for min_subscribers before playing; then play anyway."""
 

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import enum
 
-from hev_sim.motor_generator import efficiency_from_powers
-
 
 class Limit(enum.IntFlag):
     """Bits of ``StepResult.limit_flags``: which bound changed the command this step."""
@@ -35,6 +33,8 @@ _ENGINE_TOL_REL = 0.01
 the remainder is absorbed exactly by MG2 / the brake (or the engine torque at standstill)."""
 _ENGINE_TOL_W = 50.0
 """Absolute part of the engine-correction tolerance, W."""
+_TINY_POWER_W = 1e-9
+"""MG2 shaft power below which the first engine correction assumes slope −1 bus W per engine W, W."""
 _SLOPE_MIN, _SLOPE_MAX = -2.0, -0.3
 """Bounds on the slope dP_bus/dP_eng used by the engine corrections, – (a bus watt per engine watt)."""
 _RING_KEYS = ("w_ring", "t_ring", "w_lo", "w_hi", "t2_cap", "plateau", "moving")
@@ -99,21 +99,22 @@ def _finish(o, parts, d):
 def _engine_correction(o, parts, d, p_lo, p_hi, prev, outside):
     """One secant step of the engine power towards the violated battery bound.
 
-    The first step assumes each engine watt displaces one MG2 shaft watt (slope dP_bus/dP_eng =
-    −1/η2 motoring, −η2 generating, η2 derived from MG2's powers and kept within the secant's
-    slope bounds); later steps use the secant through the previous point. Only ``outside``
-    vehicles move.
+    The first step assumes each engine watt displaces one MG2 shaft watt at MG2's present
+    efficiency: slope dP_bus/dP_eng = −P2_elec/P2_mech (= −1/η2 motoring, −η2 generating), kept
+    within the secant's bounds; later steps use the secant through the previous point. Only
+    ``outside`` vehicles move.
     """
     ep = parts.engine.params
     p_e = d["power_eng_w"]
     resid = d["power_bus_w"] - o.clip(d["power_bus_w"], p_lo, p_hi)
-    eta2 = o.maximum(efficiency_from_powers(o, d["p2_mech"], d["p2_elec"]), -_SLOPE_MAX)
-    slope = o.clip(o.where(d["p2_mech"] > 0.0, -1.0 / eta2, -eta2), _SLOPE_MIN, _SLOPE_MAX)
+    p2_mech = d["p2_mech"]
+    shaft = o.abs(p2_mech) > _TINY_POWER_W
+    slope = o.where(shaft, -d["p2_elec"] / o.where(shaft, p2_mech, 1.0), -1.0)
     if prev is not None:
         dp = p_e - prev[0]
         moved = o.abs(dp) > _ENGINE_TOL_W
-        secant = (d["power_bus_w"] - prev[1]) / o.where(moved, dp, 1.0)
-        slope = o.where(moved, o.clip(secant, _SLOPE_MIN, _SLOPE_MAX), slope)
+        slope = o.where(moved, (d["power_bus_w"] - prev[1]) / o.where(moved, dp, 1.0), slope)
+    slope = o.clip(slope, _SLOPE_MIN, _SLOPE_MAX)
     p_new = o.clip(p_e - resid / slope, 0.0, ep.power_max_w)
     raising = resid > 0.0
     p_new = o.where(p_new < ep.power_on_min_w, o.where(raising, ep.power_on_min_w, 0.0), p_new)
@@ -175,23 +176,31 @@ def _absorb_residual(o, parts, d, target):
     mg2_path = viol & moving
     p2_elec = o.where(mg2_path, target - d["p1_elec"], d["p2_elec"])
     if o.any(mg2_path):
-        w_safe = o.where(moving, d["w_ring"], 1.0)
-        t2 = parts.mg2.torque_for_electrical_power(o, w_safe, p2_elec, d["t2"], d["p2_elec"], d["t2_cap"])
-        d["t2"] = o.where(mg2_path, t2, d["t2"])
+        d["t2"] = _machine_torque(o, parts.mg2, mg2_path, d["w_ring"], p2_elec, d["t2"],
+                                  d["p2_elec"], d["t2_cap"])
     d["p2_mech"] = d["t2"] * d["w_ring"]
     d["p2_elec"] = o.where(mg2_path, p2_elec, d["p2_elec"])
     still = viol & o.logical_not(moving) & (d["w_e"] > 0.0)
     if o.any(still):
-        w_s_safe = o.where(still, d["w_s"], 1.0)
         t_s_cap = o.abs(parts.gear.sun_torque(d["t_e"]))       # MG1 may only reduce its reaction
-        t_s = parts.mg1.torque_for_electrical_power(o, w_s_safe, target - d["p2_elec"], d["t_s"],
-                                                    d["p1_elec"], t_s_cap)
-        t_e = o.maximum(-t_s * w_s_safe / o.maximum(d["w_e"], _EPS_SPEED), 0.0)
+        t_s = _machine_torque(o, parts.mg1, still, d["w_s"], target - d["p2_elec"], d["t_s"],
+                              d["p1_elec"], t_s_cap)
+        t_e = o.maximum(-t_s * d["w_s"] / o.maximum(d["w_e"], _EPS_SPEED), 0.0)
         d["t_e"] = o.where(still, t_e, d["t_e"])
     d["t_s"] = parts.gear.sun_torque(d["t_e"])
     d["p1_mech"] = d["t_s"] * d["w_s"]
     d["p1_elec"] = o.where(still, target - d["p2_elec"], d["p1_elec"])
     return _finish(o, parts, d)
+
+
+def _machine_torque(o, mg, mask, speed, power_elec_w, torque, power_elec_now_w, cap):
+    """Torque drawing ``power_elec_w`` where ``mask`` holds (the rest keep ``torque``), Nm.
+
+    The secant of :meth:`MotorGenerator.torque_for_electrical_power` runs on the gathered subset.
+    """
+    sub, idx = o.select(dict(w=speed, p=power_elec_w, t=torque, pn=power_elec_now_w, cap=cap), mask)
+    t = mg.torque_for_electrical_power(o, sub["w"], sub["p"], sub["t"], sub["pn"], sub["cap"])
+    return o.merge({"t": torque}, {"t": t}, idx)["t"]
 
 
 def drive_from_command(o, parts, speed_mps, accel_mps2, power_eng_cmd_w, grade_rad):

@@ -76,8 +76,9 @@ class CyclePlayer(Node):
                 self._pump()
             return
         waited = time.monotonic() - self.started_wall
-        if (self.pub_speed.get_subscription_count() < self.cfg.min_subscribers
-                and waited < self.cfg.start_timeout_s):
+        matched = min(self.pub_speed.get_subscription_count(),
+                      self.pub_accel.get_subscription_count())     # both: volatile streams
+        if matched < self.cfg.min_subscribers and waited < self.cfg.start_timeout_s:
             return
         self._start_episode(0)
 
