@@ -29,28 +29,15 @@ STARTUP_TIMEOUT_S = 60.0
 
 def inprocess_rate(cycle: str, ckpt: str, mode: str, episodes: int, seed: int) -> float:
     """Steps/s of the node's own cores (SimCore + AgentCore) in one process, no ROS."""
-    from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig
+    from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig, run_lockstep
     from hev_sim.node_core import SimCore, VehicleSimConfig, load_reference
     ref = load_reference(cycle)
     sim = SimCore(VehicleSimConfig())
     agent = AgentCore(EmsAgentConfig(mode=mode, policy_path=ckpt if mode == "infer" else "",
                                      seed=seed))
-    t0, steps = time.perf_counter(), 0
-    for ep in range(episodes):
-        sim.begin(ep, ref.name, ref.n_steps, ref.dt_s)
-        for k in range(ref.n_steps):
-            sim.add_ref(k, float(ref.speed_mps[k]), float(ref.accel_mps2[k]))
-        while sim.active:
-            st = sim.state()
-            cmd = agent.act(st.step, st.soc, st.speed_mps, st.accel_mps2)
-            if agent.learner is not None:
-                agent.learn()
-            rec = sim.apply(cmd)
-            agent.on_energy(rec["step"], rec["fuel_g"], rec["power_batt_w"], rec["soc"],
-                            rec["power_eng_w"], rec["done"])
-            steps += 1
-        agent.learn() if agent.learner is not None else None
-    return steps / (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    run_lockstep(agent, sim, ref, episodes)
+    return episodes * ref.n_steps / (time.perf_counter() - t0)
 
 
 def graph_rate(args: argparse.Namespace, mode: str) -> dict:

@@ -9,6 +9,7 @@ speed-up over the plain loop and SB3, the achieved GFLOP/s (analytic FLOPs of th
 
     .venv/bin/python scripts/bench_trainer.py            # K = 1, 8, 25, 50, 2 threads
     .venv/bin/python scripts/bench_trainer.py --ks 1,8 --steps 200
+    .venv/bin/python scripts/bench_trainer.py --baseline /tmp/old_pkg   # before/after rows
 
 Note: on a shared machine the absolute numbers move with the load; compare ratios in one run.
 """
@@ -16,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -25,6 +27,9 @@ HIDDEN = (200, 100, 50)
 """Paper Table II hidden widths."""
 BATCH = 64
 """Paper minibatch size."""
+CLOCK = [time.perf_counter]
+"""Timer of the step rates: wall clock, or ``time.process_time`` with ``--clock cpu`` (this
+process's CPU seconds, all threads: steadier than wall time on a shared, loaded machine)."""
 
 
 def update_flops(hidden=HIDDEN, batch=BATCH) -> float:
@@ -64,7 +69,7 @@ def run_batched(k: int, steps: int, warm: int) -> float:
         orig = tr.env.step
 
         def timed_step(*a, **kw):
-            times.append(time.perf_counter())
+            times.append(CLOCK[0]())
             return orig(*a, **kw)
         tr.env.step = timed_step
         tr.train()
@@ -91,7 +96,7 @@ def run_plain(steps: int, warm: int) -> float:
     rng, obs, t0 = np.random.default_rng(0), env.observe(), 0.0
     for i in range(warm + steps):
         if i == warm:
-            t0 = time.perf_counter()
+            t0 = CLOCK[0]()
         with torch.no_grad():
             a = torch.sigmoid(actor(torch.as_tensor(obs))).item() + 0.2 * rng.standard_normal()
         out = env.step(np.array([np.clip(a, 0, 1)]), np.array([True]))
@@ -111,7 +116,7 @@ def run_plain(steps: int, warm: int) -> float:
             for n, tn in ((actor, actor_t), (critic, critic_t)):
                 for p, tp in zip(n.parameters(), tn.parameters()):
                     tp.lerp_(p, 0.01)
-    return steps / (time.perf_counter() - t0)
+    return steps / (CLOCK[0]() - t0)
 
 
 def run_sb3(steps: int, warm: int) -> float | None:
@@ -127,7 +132,7 @@ def run_sb3(steps: int, warm: int) -> float | None:
 
     class Clock(BaseCallback):
         def _on_step(self) -> bool:
-            stamps.append(time.perf_counter())
+            stamps.append(CLOCK[0]())
             return True
     model = DDPG("MlpPolicy", env, learning_rate=1e-3, buffer_size=50_000, learning_starts=BATCH,
                  batch_size=BATCH, tau=0.01, gamma=0.9, train_freq=1, gradient_steps=1, seed=0,
@@ -180,16 +185,34 @@ def main() -> int:
     p.add_argument("--threads", type=int, default=2, help="torch threads per case")
     p.add_argument("--steps", type=int, default=300, help="timed steps per case")
     p.add_argument("--warm", type=int, default=80, help="untimed warm-up steps (≥ batch 64)")
+    p.add_argument("--baseline", default=None,
+                   help="folder holding an older hev_ems_agent package: its batched cases run "
+                        "right after the current ones (rows base-kN), for a before/after in one run")
+    p.add_argument("--omp-wait-policy", default="PASSIVE", choices=("PASSIVE", "ACTIVE"),
+                   help="OMP_WAIT_POLICY of every case (set before torch starts): PASSIVE stops "
+                        "idle OpenMP threads spinning, which on a shared 2-core box made "
+                        "2 threads 5-40x slower than 1 (measured K=25: 124 vs 1062 steps/s)")
+    p.add_argument("--clock", default="wall", choices=("wall", "cpu"),
+                   help="rates per wall-clock second, or per CPU second of the case's process")
     p.add_argument("--one", default=None, help=argparse.SUPPRESS)
     a = p.parse_args()
+    if a.clock == "cpu":
+        CLOCK[0] = time.process_time
     if a.one:
         one(a.one, a.threads, a.steps, a.warm)
         return 0
     res = {}
-    for case in ["gemm", "plain", "sb3"] + [f"k{k}" for k in a.ks.split(",")]:
-        cmd = [sys.executable, __file__, "--one", case, "--threads", str(a.threads),
-               "--steps", str(a.steps), "--warm", str(a.warm)]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+    ks = [f"k{k}" for k in a.ks.split(",")]
+    cases = ["gemm", "plain", "sb3"]
+    for k in ks:
+        cases += [k] + ([f"base-{k}"] if a.baseline else [])
+    for case in cases:
+        cmd = [sys.executable, __file__, "--one", case.removeprefix("base-"), "--threads",
+               str(a.threads), "--steps", str(a.steps), "--warm", str(a.warm), "--clock", a.clock]
+        env = dict(os.environ, OMP_WAIT_POLICY=a.omp_wait_policy)
+        if case.startswith("base-"):
+            env["PYTHONPATH"] = os.pathsep.join(filter(None, [a.baseline, env.get("PYTHONPATH")]))
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
         if proc.returncode != 0:
             print(f"  case {case} failed:\n{proc.stderr[-2000:]}", file=sys.stderr)
             res[case] = {"case": case, "steps_per_s": None, "rss_mb": float("nan")}
@@ -199,18 +222,18 @@ def main() -> int:
         print(f"  done {case}: {line}", file=sys.stderr)
     fl = update_flops()
     plain, sb3 = res["plain"]["steps_per_s"] or float("nan"), res["sb3"]["steps_per_s"]
-    print(f"threads {a.threads}; plain GEMM {res['gemm']['gemm_1024']:.1f} GFLOP/s, "
+    print(f"threads {a.threads} (OMP_WAIT_POLICY={a.omp_wait_policy}, {a.clock} clock); plain GEMM {res['gemm']['gemm_1024']:.1f} GFLOP/s, "
           f"bmm(50×64×200×100) {res['gemm']['bmm_50x64x200x100']:.1f} GFLOP/s; "
           f"{fl / 1e6:.2f} MFLOP per agent-step")
     print("SB3: " + (f"stable-baselines3 DDPG {sb3:.1f} steps/s" if sb3 else
                      "NOT INSTALLED — pip install stable-baselines3==2.9.2 to compare"))
-    print(f"{'case':>8} {'agent-steps/s':>14} {'× plain':>8} {'× SB3':>8} {'GFLOP/s':>8} {'RSS MB':>8}")
-    for case in ["plain", "sb3"] + [f"k{k}" for k in a.ks.split(",")]:
+    print(f"{'case':>9} {'agent-steps/s':>14} {'× plain':>8} {'× SB3':>8} {'GFLOP/s':>8} {'RSS MB':>8}")
+    for case in [c for c in cases if c != "gemm"]:
         sps = res[case]["steps_per_s"]
         if sps is None:
-            print(f"{case:>8} {'n/a':>14}")
+            print(f"{case:>9} {'n/a':>14}")
             continue
-        print(f"{case:>8} {sps:14.1f} {sps / plain:8.2f} {(sps / sb3) if sb3 else float('nan'):8.2f} "
+        print(f"{case:>9} {sps:14.1f} {sps / plain:8.2f} {(sps / sb3) if sb3 else float('nan'):8.2f} "
               f"{sps * fl / 1e9:8.2f} {res[case]['rss_mb']:8.0f}")
     return 0
 

@@ -115,3 +115,43 @@ def test_killed_agent_leaves_sim_on_fallback_and_graph_recovers(ros_domain, tmp_
     assert counts["fallback"] >= 10 and counts["ok"] >= 100 + 100
     assert sum(counts.values()) == 1180
     assert sim.alive()
+
+
+def test_step0_handshake_waits_for_a_late_agent_instead_of_falling_back(ros_domain):
+    """The agent ignores the first step-0 state (a lost reply / warming up): no fallback."""
+    probe = ros_domain.node("probe")
+    deep = _deep(qos.STATE_QOS)
+    pub_speed = probe.create_publisher(TwistStamped, topics.CYCLE_SPEED_REF, deep)
+    pub_accel = probe.create_publisher(AccelStamped, topics.CYCLE_ACCEL_REF, deep)
+    pub_events = probe.create_publisher(String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
+    pub_cmd = probe.create_publisher(DiagnosticArray, topics.EMS_ENGINE_CMD, qos.COMMAND_QOS)
+    energy = ros_domain.collect(probe, DiagnosticArray, topics.VEHICLE_ENERGY, deep)
+    seen = []
+
+    def late_agent(msg):
+        k = cv.step_of(msg.header)
+        seen.append(k)
+        if seen.count(0) > 1 or k > 0:                   # the first step-0 state goes unanswered
+            pub_cmd.publish(_raw_cmd(k, GOOD_COMMAND_W))
+    probe.create_subscription(DiagnosticArray, topics.VEHICLE_STEP, late_agent, deep)
+    sim = ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim", "--cmd-timeout-s", "0.2"],
+                           name="vehicle_sim")
+    for pub in (pub_speed, pub_accel, pub_events, pub_cmd):
+        ros_domain.wait_for_match(pub, 1, timeout_s=30.0)
+    n_steps = 3
+    pub_events.publish(String(data=json.dumps({"kind": "start", "episode": 0, "cycle": "fake",
+                                               "n_steps": n_steps, "t_s": 0.0,
+                                               "info": {"source": "cycle_player", "dt_s": 1.0}})))
+    for k in range(n_steps):
+        twist, accel = TwistStamped(), AccelStamped()
+        set_header(twist.header, k, float(k))
+        set_header(accel.header, k, float(k))
+        twist.twist.linear.x, accel.accel.linear.x = 5.0, 0.0
+        pub_accel.publish(accel)
+        pub_speed.publish(twist)
+    ros_domain.spin_until(lambda: len(energy) >= n_steps, 60.0, f"{n_steps} energy reports")
+    reps = [cv.energy_from_msg(m) for m in energy.msgs]
+    assert seen[:2] == [0, 0], "step 0 must be re-sent while unanswered"
+    assert [r.extras["cmd_fallback"] for r in reps] == [0.0] * n_steps
+    assert [r.extras["power_eng_cmd_w"] for r in reps] == [GOOD_COMMAND_W] * n_steps
+    assert "re-sending" in sim.output() and sim.alive()

@@ -12,6 +12,12 @@ REPO = Path(__file__).resolve().parents[1]
 """Repository root."""
 LAUNCHER = REPO / "scripts" / "launch_graph.py"
 """The one-command graph launcher."""
+CMD_TIMEOUT_S = 5.0
+"""vehicle_sim ``cmd_timeout_s`` in the graph tests: a loaded 2-core CI machine can stall a
+process for longer than the 0.25 s default, and a genuinely missed command still shows up as a
+fallback (counted in the episode summary, which the tests assert to be zero)."""
+SIM = ["-m", "hev_sim.nodes.vehicle_sim", "--cmd-timeout-s", str(CMD_TIMEOUT_S)]
+"""vehicle_sim command line of the graph tests."""
 
 
 def write_checkpoint(path: Path, seed: int, hidden: tuple = (200, 100, 50)) -> Path:

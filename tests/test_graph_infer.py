@@ -1,6 +1,8 @@
 """The three nodes as separate processes on a private DDS domain: infer run and live transfer."""
 from __future__ import annotations
 
+import re
+
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, TwistStamped
@@ -11,11 +13,10 @@ from std_msgs.msg import String
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from test_graph_helpers import actor_command_w, wait_graph_up, write_checkpoint
+from test_graph_helpers import SIM, actor_command_w, wait_graph_up, write_checkpoint
 
 pytestmark = pytest.mark.ros
 AGENT = "hev_ems_agent.nodes.ems_agent"
-SIM = "hev_sim.nodes.vehicle_sim"
 PLAYER = "hev_sim.nodes.cycle_player"
 EPISODE_TIMEOUT_S = 120.0
 """Generous bound for one NEDC episode on a loaded 2-core machine (typ. 2-10 s)."""
@@ -36,7 +37,7 @@ def test_nedc_infer_matches_in_process_evaluate(ros_domain, tmp_path):
     energy = ros_domain.collect(probe, DiagnosticArray, topics.VEHICLE_ENERGY,
                                 _deep(qos.STATE_QOS))
     ros_domain.start(["-m", AGENT, "--policy-path", str(ckpt)], name="ems_agent")
-    sim = ros_domain.start(["-m", SIM], name="vehicle_sim")
+    sim = ros_domain.start(SIM, name="vehicle_sim")
     wait_graph_up(ros_domain, probe)
     ros_domain.start(["-m", PLAYER, "--cycle", "NEDC"], name="player")
     ros_domain.spin_until(lambda: _sim_events(events, "end"), EPISODE_TIMEOUT_S, "NEDC end")
@@ -69,6 +70,10 @@ class _StateLog:
         self.batt = dom.collect(node, BatteryState, topics.VEHICLE_BATTERY, deep)
         self.cmds = dom.collect(node, DiagnosticArray, topics.EMS_ENGINE_CMD, _deep(qos.COMMAND_QOS))
 
+    def first_step(self):
+        """Step of the first command the probe received."""
+        return cv.engine_command_from_msg(self.cmds.msgs[0]).step
+
     def rows(self):
         """(step, soc, speed, accel, command W, receive ns) of every commanded step."""
         speed = {cv.step_of(m.header): m.twist.linear.x for m in self.speed.msgs}
@@ -82,6 +87,11 @@ class _StateLog:
         return out
 
 
+SWAP_LOG = re.compile(r"policy swap: (\S+) in effect from step (\d+) "
+                      r"\(last step with the previous policy: (-?\d+)\)")
+"""The agent's record of where a swap took effect (ems_agent._log_swap)."""
+
+
 def test_policy_path_reload_switches_at_the_next_command(ros_domain, tmp_path):
     ck_a = write_checkpoint(tmp_path / "a.pt", seed=1)
     ck_b = write_checkpoint(tmp_path / "b.pt", seed=2)
@@ -89,8 +99,9 @@ def test_policy_path_reload_switches_at_the_next_command(ros_domain, tmp_path):
     bad.write_bytes(b"not a torch file")             # truncated/corrupt weights, valid JSON
     probe = ros_domain.node("probe")
     log = _StateLog(ros_domain, probe)
+    events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
     agent = ros_domain.start(["-m", AGENT, "--policy-path", str(ck_a)], name="ems_agent")
-    ros_domain.start(["-m", SIM], name="vehicle_sim")
+    ros_domain.start(SIM, name="vehicle_sim")
     wait_graph_up(ros_domain, probe)
     ros_domain.start(["-m", PLAYER, "--cycle", "NEDC"], name="player")
     from rclpy.parameter_client import AsyncParameterClient
@@ -103,27 +114,29 @@ def test_policy_path_reload_switches_at_the_next_command(ros_domain, tmp_path):
         ros_domain.spin_until(fut.done, 10.0, "set_parameters reply")
         return fut.result().results[0]
 
+    seen_before = max(cv.engine_command_from_msg(m).step for m in log.cmds.msgs)
     res = set_path(ck_b)
     assert res.successful, res.reason
-    n_at_reply = len(log.cmds)
-    ros_domain.spin_until(lambda: len(log.cmds) >= n_at_reply + 50, 30.0, "50 more commands")
+    match = agent.wait_for_output(SWAP_LOG.pattern, 30.0)
+    path, first_b, last_a = match.group(1), int(match.group(2)), int(match.group(3))
+    assert path == str(ck_b)
+    assert first_b == last_a + 1, "a step was served between applying the swap and using it"
+    assert first_b > seen_before, "commands already published cannot come from the new policy"
     res_bad = set_path(bad)                          # unusable: rejected, B keeps running
     assert not res_bad.successful and "could not be read" in res_bad.reason
     res_missing = set_path(tmp_path / "nope.pt")
     assert not res_missing.successful and "does not exist" in res_missing.reason
-    n_bad = len(log.cmds)
-    ros_domain.spin_until(lambda: len(log.cmds) >= n_bad + 30, 30.0, "30 more commands")
-    ros_domain.spin_for(0.2)
+    ros_domain.spin_until(lambda: _sim_events(events, "end"), EPISODE_TIMEOUT_S, "NEDC end")
+    (end,) = _sim_events(events, "end")
+    assert end.info["commands"] == {"ok": 1180, "clamped": 0, "rejected": 0, "fallback": 0}
+    ros_domain.spin_until(lambda: len(log.cmds) >= 1180 - log.first_step(), 10.0, "all commands")
+    assert len(SWAP_LOG.findall(agent.output())) == 1, "a rejected path must not swap"
     rows = log.rows()
     steps = [r[0] for r in rows]
-    assert steps == list(range(steps[0], steps[0] + len(steps))), "a step was dropped"
-    which = []
+    assert steps == list(range(steps[0], 1180)), "a step was dropped or repeated"
+    assert steps[0] < first_b
     for k, soc, v, a, cmd_w, _ in rows:
-        is_a = cmd_w == pytest.approx(actor_command_w(ck_a, soc, v, a), abs=0.05)
-        is_b = cmd_w == pytest.approx(actor_command_w(ck_b, soc, v, a), abs=0.05)
-        assert is_a or is_b, f"step {k}: command {cmd_w} comes from neither checkpoint"
-        which.append("b" if is_b and not is_a else "a")
-    switch = which.index("b")
-    assert set(which[switch:]) == {"b"}, "old weights used after the swap"
-    assert switch <= n_at_reply, "the swap took effect later than the command after the reply"
+        want = ck_a if k < first_b else ck_b
+        assert cmd_w == pytest.approx(actor_command_w(want, soc, v, a), abs=0.05), \
+            f"step {k}: command {cmd_w} W is not {want.stem}'s (swap at step {first_b})"
     assert agent.alive()

@@ -13,13 +13,35 @@ from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_sim.reward import RewardConfig, paper_reward
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from test_graph_helpers import wait_graph_up
+from test_graph_helpers import SIM, wait_graph_up
 
 pytestmark = pytest.mark.ros
 EPISODES = 4
 """Short ECE-15 episodes (195 steps each) of online training."""
 TIMEOUT_S = 150.0
 """Bound for the whole run on a loaded 2-core machine (typ. 15-30 s)."""
+AGENT_FLAGS = {"seed": 0, "ddpg.learning_starts": 50, "ddpg.lr_actor": 0.003}
+"""The online learner's settings (CLI flags of the node, fields of EmsAgentConfig)."""
+LEARNING_GAIN = 0.25
+"""Learning must remove at least this fraction of the cost (−return) that the same seeded agent
+incurs with learning disabled over the last two episodes (measured: ~0.95)."""
+RETURN_RTOL = 1e-9
+"""The graph replays the in-process lock-step loop exactly (same transitions, same order)."""
+
+
+def _inprocess_returns(learn: bool) -> list[float]:
+    """Returns of the node's own cores in one process, same seed and call order as the graph."""
+    from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig, run_lockstep
+    from hev_sim import configtools
+    from hev_sim.node_core import SimCore, VehicleSimConfig, load_reference
+    cfg = configtools.from_dict(EmsAgentConfig, {"mode": "train", **AGENT_FLAGS})
+    return run_lockstep(AgentCore(cfg), SimCore(VehicleSimConfig()), load_reference("ECE15"),
+                        EPISODES, learn=learn)
+
+
+def _flags() -> list[str]:
+    return [arg for name, value in AGENT_FLAGS.items()
+            for arg in ("--" + name.replace("_", "-"), str(value))]
 
 
 def _returns_from_energy(msgs) -> list[float]:
@@ -33,6 +55,7 @@ def _returns_from_energy(msgs) -> list[float]:
 
 
 def test_online_training_improves_return_and_saves(ros_domain, tmp_path):
+    want_learned, want_frozen = _inprocess_returns(learn=True), _inprocess_returns(learn=False)
     probe = ros_domain.node("probe")
     deep = copy.copy(qos.STATE_QOS)
     deep.depth = 5000
@@ -40,10 +63,8 @@ def test_online_training_improves_return_and_saves(ros_domain, tmp_path):
     events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
     save = tmp_path / "online.pt"
     agent = ros_domain.start(["-m", "hev_ems_agent.nodes.ems_agent", "--mode", "train",
-                              "--seed", "0", "--ddpg.learning-starts", "50",
-                              "--ddpg.lr-actor", "0.003",
-                              "--save-path", str(save)], name="ems_agent")
-    ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim"], name="vehicle_sim")
+                              *_flags(), "--save-path", str(save)], name="ems_agent")
+    ros_domain.start(SIM, name="vehicle_sim")
     wait_graph_up(ros_domain, probe)
     ros_domain.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", "ECE15",
                       "--loops", str(EPISODES)], name="player")
@@ -57,8 +78,13 @@ def test_online_training_improves_return_and_saves(ros_domain, tmp_path):
         assert e.info["commands"]["ok"] == 195, f"episode {e.episode} used fallbacks"
     returns = _returns_from_energy(energy.msgs)
     assert len(returns) == EPISODES
-    assert max(returns[1:]) > returns[0] + 100.0, f"no improvement: {returns}"
-    assert np.mean(returns[2:]) > returns[0], f"no lasting improvement: {returns}"
+    assert returns == pytest.approx(want_learned, rel=RETURN_RTOL), \
+        "the graph must feed the learner the in-process loop's transitions, in order"
+    frozen = np.mean(want_frozen[-2:])
+    learned = np.mean(returns[-2:])
+    assert learned > frozen + LEARNING_GAIN * abs(frozen), \
+        f"learning did not pay: {returns} vs {frozen:.1f} with learning disabled"
+    assert np.mean(returns[2:]) > returns[0], f"no lasting improvement over the first: {returns}"
 
     client = probe.create_client(Trigger, "ems_agent/save_checkpoint")
     assert client.wait_for_service(timeout_sec=10.0)

@@ -174,3 +174,18 @@ def test_agent_core_train_rejects_incompatible_checkpoint(tmp_path):
     assert np.isfinite(before) and np.isfinite(core.act(1, 0.6, 5.0, 0.0))
     saved = core.save(str(tmp_path / "out.pt"))
     assert Path(saved).exists()
+
+
+@pytest.mark.parametrize("learn", [True, False])
+def test_run_lockstep_hands_every_transition_over_or_none(learn):
+    from hev_ems_agent.agent_core import run_lockstep
+    from hev_sim.node_core import SimCore
+    learner = _Learner()
+    core = AgentCore(EmsAgentConfig(mode="train"), learner=learner)
+    ref = load_reference("ECE15")
+    returns = run_lockstep(core, SimCore(VehicleSimConfig()), ref, episodes=2, learn=learn)
+    assert len(returns) == 2 and returns[0] == pytest.approx(returns[1])   # fixed 0.25 actor
+    assert len(learner.seen) == (2 * ref.n_steps if learn else 0)
+    if learn:
+        assert [t[4] for t in learner.seen].count(True) == 2               # one done per episode
+        assert sum(t[2] for t in learner.seen) == pytest.approx(sum(returns))

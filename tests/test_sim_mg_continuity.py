@@ -125,3 +125,20 @@ def test_reported_efficiency_is_derived_from_powers():
         np.testing.assert_allclose(eff, expect, rtol=1e-12)
         assert np.all((eff >= 0.0) & (eff < 1.0))
     assert r.eff_mg2[0] > 0.5 and r.eff_mg2[2] > 0.5        # motoring and regenerating
+
+
+def test_no_load_loss_is_iron_and_mechanical_only():
+    # field weakening costs only under load: at T = 0 the loss is the speed (spin) loss alone,
+    # below 2 % of MG2's rating at 3000 rpm and below 5 % at 6000 rpm (was 2.7 % and 11 %)
+    from hev_sim import loss_models
+    pt = Powertrain()
+    for mg in (pt.mg1, pt.mg2):
+        p = mg.params
+        w = np.array([0.5, 0.9]) * p.speed_max_rad_s
+        s = loss_models.machine_loss_scale(p, lambda x: mg.torque_max(O, x))
+        spin = s * p.power_max_w * (p.loss_iron_frac * (w / p.speed_max_rad_s) ** 1.5
+                                    + p.loss_mech_frac * w / p.speed_max_rad_s)
+        np.testing.assert_allclose(mg.loss(O, w, np.zeros(2)), spin, rtol=1e-9)
+        assert np.all(mg.loss(O, w, np.full(2, 0.2 * p.torque_max_nm)) > spin)
+    no_load_w = pt.mg2.loss(O, np.array([3000.0, 6000.0]) * np.pi / 30.0, np.zeros(2))
+    assert no_load_w[0] < 0.02 * pt.mg2.params.power_max_w and no_load_w[1] < 0.05 * pt.mg2.params.power_max_w

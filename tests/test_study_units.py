@@ -250,3 +250,21 @@ def test_phase_fingerprint_tracks_the_protocol_only():
     assert base != fingerprint(TrainerConfig(episodes=7), [r.spec(ck_a) for r in runs])
     other = grid.target_runs(scfg.profile("tiny", target_ou_variance=0.2))
     assert base != fingerprint(TrainerConfig(), [r.spec(ck_a) for r in other])
+
+
+def test_conclusions_report_ties_not_winners():
+    cells = _cells(np.random.default_rng(4))
+    for d in cells.values():
+        d["TT"] = np.array([4.0, 4.0, 4.0])
+    w = conclusions.per_exploration_winners(cells, "TT")
+    assert all(best == conclusions.TIE for best, _ in w.values())
+    text = "\n".join(conclusions.conclusions(cells, {}, 3))
+    assert "tie in 5 of 5" in text
+
+
+def test_conclusions_name_the_best_fuel_cell():
+    cells = _cells(np.random.default_rng(5))
+    pct = {k: [90.0, 91.0] for k in cells}
+    pct[("ou_as", "APS")] = [97.0, 98.0]
+    text = "\n".join(conclusions.conclusions(cells, pct, 2))
+    assert "OU AS × APS at 97.5" in text

@@ -267,3 +267,48 @@ class AgentCore:
         self.last_obs, self.episode_return, self.steps = None, 0.0, 0
         if self.learner is not None and hasattr(self.learner, "reset"):
             self.learner.reset()
+
+
+def run_lockstep(agent: AgentCore, sim: Any, reference: Any, episodes: int,
+                 learn: bool = True) -> list[float]:
+    """The graph's lock-step loop in one process, in the nodes' call order (no ROS).
+
+    Per step: ``act(k)`` (which completes transition k−1), ``learn()``, the sim applies the
+    command, ``on_energy(k)``; after an episode's last step ``learn()`` runs before the next
+    ``act(0)`` — the order vehicle_sim and ems_agent follow, so a seeded graph run in train mode
+    reproduces these returns exactly. Used by ``scripts/bench_graph.py`` and the graph tests.
+
+    Args:
+        agent: the agent core (its learner, if any, trains unless ``learn`` is False).
+        sim: a :class:`hev_sim.node_core.SimCore`.
+        reference: a :class:`hev_sim.node_core.Reference` played once per episode.
+        episodes: number of episodes.
+        learn: False drops the transitions (same actor, same noise, no updates): the baseline.
+
+    Returns:
+        The agent's per-episode returns (paper reward, computed agent-side).
+    """
+    start = len(agent.returns)
+    for ep in range(episodes):
+        sim.begin(ep, reference.name, reference.n_steps, reference.dt_s)
+        for k in range(reference.n_steps):
+            sim.add_ref(k, float(reference.speed_mps[k]), float(reference.accel_mps2[k]))
+        while sim.active:
+            st = sim.state()
+            cmd_w = agent.act(st.step, st.soc, st.speed_mps, st.accel_mps2)
+            _hand_over(agent, learn)
+            rec = sim.apply(cmd_w)
+            agent.on_energy(rec["step"], rec["fuel_g"], rec["power_batt_w"], rec["soc"],
+                            rec["power_eng_w"], rec["done"])
+        _hand_over(agent, learn)
+    return agent.returns[start:]
+
+
+def _hand_over(agent: AgentCore, learn: bool) -> None:
+    """``agent.learn()``, or drop the completed transitions when learning is disabled."""
+    if agent.learner is None:
+        return
+    if learn:
+        agent.learn()
+    else:
+        agent.ready.clear()

@@ -40,7 +40,7 @@ class StackedAdam:
 
     def _fused(self, params, grads, ms, vs, t: float) -> None:
         """torch's fused Adam kernel on tensors of agents that all share step count ``t``."""
-        steps = [torch.tensor(t, device=self.t.device) for _ in params]
+        steps = [torch.tensor(t, device=self.t.device)] * len(params)   # read-only in the kernel
         torch._fused_adam_(params, grads, ms, vs, [], steps, lr=self.lr, beta1=ADAM_BETAS[0],
                            beta2=ADAM_BETAS[1], weight_decay=0.0, eps=self.eps, amsgrad=False,
                            maximize=False)
@@ -54,9 +54,9 @@ class StackedAdam:
         (every agent learning, same step count, nothing frozen) is a single fused call.
         """
         self.t += learners.to(self.t.dtype)
-        t_vals = self.t.unique()
-        if bool(learners.all()) and t_vals.numel() == 1 and all(bool(tr.all()) for tr in self.trainable):
-            self._fused(self.params, grads, self.m, self.v, float(t_vals[0]))
+        if (bool(learners.all()) and bool((self.t == self.t[0]).all())
+                and bool(torch.stack(self.trainable).all())):
+            self._fused(self.params, grads, self.m, self.v, float(self.t[0]))
             return
         for p, g, m, v, tr in zip(self.params, grads, self.m, self.v, self.trainable):
             mask = learners & tr
@@ -86,6 +86,9 @@ def polyak_update(targets: list[torch.Tensor], sources: list[torch.Tensor],
                   tau: torch.Tensor) -> None:
     """target ← target + τ (source − target), τ of shape (K,) (0 leaves an agent unchanged)."""
     with torch.no_grad():
+        if bool((tau == tau[0]).all()):        # every agent learnt: one fused multi-tensor lerp
+            torch._foreach_lerp_(targets, [s.detach() for s in sources], float(tau[0]))
+            return
         for t, s in zip(targets, sources):
             t.lerp_(s, tau.view((-1,) + (1,) * (t.dim() - 1)))
 
@@ -126,7 +129,8 @@ class StackedDDPG:
             q_next = mlp_forward(self.critic_t, torch.cat([b.next_obs, a_next], dim=-1))
             y = cfg.reward_scale * b.reward + cfg.gamma * (1.0 - b.done) * q_next
         # 2. Critic: minimise the per-agent mean squared TD error.
-        q = self.critic(torch.cat([b.obs, b.action], dim=-1))
+        sa = b.obs_action if b.obs_action is not None else torch.cat([b.obs, b.action], dim=-1)
+        q = self.critic(sa)
         critic_loss = ((q - y) ** 2).mean(dim=(1, 2))
         grads = torch.autograd.grad(critic_loss.sum(), critic_p)
         self.critic_opt.step(list(grads), learners)

@@ -88,13 +88,24 @@ def mlp_forward(params: list[torch.Tensor], x: torch.Tensor,
     n_layers = len(params) // 2
     use_ln = ln_mask is not None and bool(ln_mask.any())
     h = x
-    for i in range(n_layers):
+    for i in range(n_layers - 1):
         h = torch.baddbmm(params[2 * i + 1], h, params[2 * i])
-        if i < n_layers - 1:
-            if use_ln:
-                h = torch.where(ln_mask, layer_norm(h), h)
-            h = torch.relu(h)
-    return h
+        if use_ln:
+            h = torch.where(ln_mask, layer_norm(h), h)
+        h = h.relu_()           # in place: baddbmm's backward does not need its output
+    return linear_out(h, params[-2], params[-1])
+
+
+def linear_out(h: torch.Tensor, w: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Output layer ``h @ w + b`` of K stacked nets, (K, B, in) → (K, B, out).
+
+    A single output unit is a multiply and a row sum: a (64 × 50)·(50 × 1) bmm runs at
+    ~2 GFLOP/s on CPU (matrix-vector through the GEMM path) and is ~8× slower than the
+    elementwise form, forward and backward (scripts/bench_trainer.py, docs/algorithm.md).
+    """
+    if w.shape[-1] != 1:
+        return torch.baddbmm(b, h, w)
+    return (h * w.transpose(1, 2)).sum(dim=-1, keepdim=True) + b
 
 
 class StackedMLP(torch.nn.Module):

@@ -31,6 +31,8 @@ class Batch(NamedTuple):
     """Next normalised states (K, B, 3)."""
     done: torch.Tensor
     """1.0 where the episode terminated (K, B, 1)."""
+    obs_action: torch.Tensor | None = None
+    """Optional (K, B, 4) view of [obs, action] (the critic's input), saving a concatenation."""
 
 
 class StackedReplay:
@@ -67,11 +69,12 @@ class StackedReplay:
         idx = np.zeros((self.k, batch_size), dtype=np.int64)
         for k in np.flatnonzero(learners):
             idx[k] = rngs[k].integers(0, self.size[k], size=batch_size)
-        ar = torch.arange(self.k, device=self.data.device).view(-1, 1)
-        rows = self.data[ar, torch.as_tensor(idx, device=self.data.device)]
+        idx += np.arange(self.k, dtype=np.int64)[:, None] * self.capacity    # one flat gather
+        flat = torch.from_numpy(idx.reshape(-1)).to(self.data.device)
+        rows = self.data.view(-1, ROW_WIDTH).index_select(0, flat).view(self.k, batch_size, ROW_WIDTH)
         o = OBS_DIM
         return Batch(rows[..., :o], rows[..., o:o + 1], rows[..., o + 1:o + 2],
-                     rows[..., o + 2:2 * o + 2], rows[..., 2 * o + 2:2 * o + 3])
+                     rows[..., o + 2:2 * o + 2], rows[..., 2 * o + 2:2 * o + 3], rows[..., :o + 1])
 
     def agent_state(self, k: int) -> dict[str, torch.Tensor]:
         """Agent k's filled rows in insertion order plus its cursor, for a resume file."""

@@ -10,7 +10,8 @@
     soc_init: 0.6
     # Lock-step: wait this long (wall s) for the command of step k, then apply the fallback.
     cmd_timeout_s: 0.25
-    # Before step 0 of an episode, wait this long for an engine-command publisher to appear.
+    # Step-0 handshake of every episode (wall s): wait this long for the agent to be matched and
+    # to answer step 0 (re-sent every cmd_timeout_s); then run on the fallback.
     agent_wait_s: 10.0
     # Fallback when no valid command: constant (fallback_power_eng_w) or hold the last valid one.
     fallback: constant

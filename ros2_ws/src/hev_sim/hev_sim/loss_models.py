@@ -12,9 +12,12 @@ the published figure (≈ 224 g/kWh for the Prius 1NZ-FXE Atkinson engine, ≈ 3
 Electric machines — copper, iron, mechanical and inverter losses (Guzzella & Sciarretta §4.3;
 Hendershot & Miller, *Design of Brushless PM Motors*):
 
-    L(ω, T) = s·P_rated·(a_cu·(T/T_max)² + a_fe·(ω/ω_max)^1.5 + a_m·(ω/ω_max) + a_sw·|T|/T_max + a_fw·φ²),
+    L(ω, T) = s·P_rated·(a_cu·(T/T_max)² + a_fe·(ω/ω_max)^1.5 + a_m·(ω/ω_max) + a_sw·|T|/T_max
+                         + a_fw·φ²·λ),
 
 with φ = (|ω| − ω_b)/(ω_max − ω_b) above base speed ω_b = P_max/T_max (field weakening), else 0,
+load λ = |T|·max(|ω|, ω_b)/P_max (the d-axis current grows with load; at no load the boosted bus
+covers the back-EMF, so no-load loss is iron + mechanical only),
 and inverter switching loss ∝ phase current ∝ |T| (so a machine at rest with no torque loses nothing);
 
 used directly as the machine's loss map (P_elec = T·ω + L, continuous through T = 0). The scale s
@@ -74,9 +77,10 @@ def machine_loss_shape(speed_rad_s, torque_nm, p) -> np.ndarray:
     wr = np.abs(speed_rad_s) / p.speed_max_rad_s
     w_base = p.power_max_w / p.torque_max_nm
     fw = np.maximum(np.abs(speed_rad_s) - w_base, 0.0) / max(p.speed_max_rad_s - w_base, 1e-9)
+    load = np.abs(torque_nm) * np.maximum(np.abs(speed_rad_s), w_base) / p.power_max_w
     return p.power_max_w * (p.loss_copper_frac * tr * tr + p.loss_iron_frac * wr ** 1.5
                             + p.loss_mech_frac * wr + p.loss_const_frac * tr
-                            + p.loss_field_weakening_frac * fw * fw)
+                            + p.loss_field_weakening_frac * fw * fw * load)
 
 
 def machine_loss_scale(p, torque_max_fn) -> float:

@@ -51,7 +51,9 @@ class _NumpyOps:
     @staticmethod
     def clip(x, lo, hi):
         """Clamp x to [lo, hi] elementwise."""
-        return np.minimum(np.maximum(x, lo), hi)
+        r = np.maximum(x, lo)                      # a fresh float array is clamped in place
+        in_place = type(r) is np.ndarray and r.dtype == np.float64
+        return np.minimum(r, hi, out=r) if in_place else np.minimum(r, hi)
 
     @staticmethod
     def logical_not(b):
@@ -74,8 +76,8 @@ class _NumpyOps:
         """Bilinear interpolation of a :class:`Map2D` (clamped, mirrored if a quarter map)."""
         if m.mirror:
             x, y = np.abs(x), np.abs(y)
-        fx = np.asarray((x - m.x0) * m.inv_dx)
-        fy = np.asarray((y - m.y0) * m.inv_dy)
+        fx = np.asarray((x - m.x0) * m.inv_dx if m.x0 else x * m.inv_dx, dtype=float)
+        fy = np.asarray((y - m.y0) * m.inv_dy if m.y0 else y * m.inv_dy, dtype=float)
         if not m.nonneg:                          # a mirrored map at the origin needs no lower clamp
             np.maximum(fx, 0.0, out=fx)
             np.maximum(fy, 0.0, out=fy)
@@ -89,13 +91,16 @@ class _NumpyOps:
         fy -= iy
         ix *= m.ny - 1
         ix += iy
-        c0, c1, c2, c3 = m.cell_cols
-        return c0.take(ix) + c1.take(ix) * fy + (c2.take(ix) + c3.take(ix) * fy) * fx
+        c = m.cells.take(ix, axis=0)              # one gather of the 4 cell coefficients per point
+        out = (c[..., 3] * fy + c[..., 2]) * fx   # a + b·fy + (c + d·fy)·fx, with few temporaries
+        out += c[..., 1] * fy
+        out += c[..., 0]
+        return out
 
     @staticmethod
     def any(b):
         """True if any element is true."""
-        return bool(np.any(b))
+        return bool(b.any()) if type(b) is np.ndarray else bool(np.any(b))
 
     @staticmethod
     def select(values: dict, mask):

@@ -62,15 +62,18 @@ class MotorGeneratorParams:
     loss_copper_frac: float = field(default=1.0, metadata={"range": (0.0, 100.0)})
     """Copper-loss weight at peak torque, relative units (typical PMSM split, assumed)."""
     loss_iron_frac: float = field(default=0.12, metadata={"range": (0.0, 100.0)})
-    """Iron-loss weight at maximum speed (∝ ω^1.5, Steinmetz), relative units (assumed)."""
+    """Iron-loss weight at maximum speed (∝ ω^1.5, Steinmetz), relative units (assumed; lower values
+    raise the copper loss through the peak-η calibration, see docs/model.md)."""
     loss_mech_frac: float = field(default=0.05, metadata={"range": (0.0, 100.0)})
     """Friction/windage weight at maximum speed (∝ ω), relative units (assumed)."""
     loss_const_frac: float = field(default=0.002, metadata={"range": (0.0, 100.0)})
     """Inverter switching-loss weight at peak torque, ∝ |T|/T_max (∝ phase current; zero for a machine
     at rest with no torque; name kept for config compatibility), relative units (assumed)."""
     loss_field_weakening_frac: float = field(default=0.3, metadata={"range": (0.0, 100.0)})
-    """Field-weakening (d-axis copper) loss weight at maximum speed, ∝ ((ω−ω_b)/(ω_max−ω_b))² above
-    base speed ω_b = P_max/T_max, relative units (assumed)."""
+    """Field-weakening (d-axis copper) loss weight at maximum speed and rated power,
+    ∝ φ²·|T|·max(|ω|, ω_b)/P_max with φ = (|ω|−ω_b)/(ω_max−ω_b) above base speed ω_b = P_max/T_max;
+    zero at no load (THS-II's boosted 500 V bus covers the no-load back-EMF, Staunton et al.,
+    ORNL/TM-2006/423), relative units (assumed)."""
     map_speed_points: int = field(default=61, metadata={"range": (2, 10000)})
     """Speed grid points of the generated efficiency map, –."""
     map_torque_points: int = field(default=41, metadata={"range": (2, 10000)})

@@ -1,9 +1,9 @@
 """Pure (rclpy-free) logic behind the ``cycle_player`` and ``vehicle_sim`` nodes.
 
 The nodes only map messages to these objects and back; everything that can be tested without a
-ROS graph lives here: the node configs, loading a reference (named cycle, CSV or MCAP bag),
-command sanitising (NaN/inf → fallback, out of range → clamp) and the lock-step bookkeeping of the
-simulator.
+ROS graph lives here: the node configs, command sanitising (NaN/inf → fallback, out of range →
+clamp) and the lock-step bookkeeping of the simulator; loading a reference (named cycle, CSV or
+MCAP bag) lives in :mod:`hev_sim.node_reference` and is re-exported here.
 
 Lock-step protocol (one cross-process round trip per step)::
 
@@ -12,25 +12,18 @@ Lock-step protocol (one cross-process round trip per step)::
     ems_agent    --(ems/engine_cmd for step k)--> vehicle_sim --(vehicle/energy step k, state k+1)
 
 The simulator advances step k when the command stamped k arrives, or after ``cmd_timeout_s`` with
-the fallback command (logged and counted). Episode boundaries travel on ``episode/events`` as JSON.
+the fallback command (logged and counted). Step 0 is a handshake: the episode's lock-step clock
+starts only once the agent has answered it (the state is re-sent every ``cmd_timeout_s`` for up to
+``agent_wait_s``), so a late endpoint match or a warming-up agent costs no fallback.
+Episode boundaries travel on ``episode/events`` as JSON.
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Literal
 
-import numpy as np
-
-EVENT_CYCLE_START = "cycle_start"
-"""Player → sim: a new episode's reference is about to stream (carries cycle, n_steps, dt_s)."""
-EVENT_EPISODE_START = "episode_start"
-"""Sim → all: the sim reset its state (SoC) and is about to publish step 0."""
-EVENT_EPISODE_END = "episode_end"
-"""Sim → all: the last step was applied; carries the episode summary."""
-EVENT_DONE = "done"
-"""Player → all: every loop was played; the graph may shut down."""
+from hev_sim.node_reference import Reference, ReferenceLoadError, load_reference  # noqa: F401
 
 
 @dataclass(frozen=True)
@@ -70,106 +63,14 @@ class VehicleSimConfig:
     cmd_timeout_s: float = field(default=0.25, metadata={"range": (1e-4, 60.0)})
     """Lock-step: wait this long (wall s) for the command of step k, then apply the fallback."""
     agent_wait_s: float = field(default=10.0, metadata={"range": (0.0, 3600.0)})
-    """Before step 0 of an episode, wait this long (wall s) for the agent (its command publisher
-    and state subscriptions) to appear; then run on the fallback."""
+    """Step-0 handshake of every episode (wall s): wait this long for the agent to be matched and
+    to answer step 0 (re-sent every cmd_timeout_s); then run on the fallback."""
     fallback: Literal["constant", "hold"] = "constant"
     """Fallback when no valid command: constant (fallback_power_eng_w) or hold the last valid one."""
     fallback_power_eng_w: float = field(default=0.0, metadata={"range": (0.0, 1e6)})
     """Engine power (W) of the constant fallback; 0 = electric drive, the battery limits still hold."""
     publish_clock: bool = True
     """Publish /clock (cycle time) so use_sim_time nodes follow the simulation."""
-
-
-class ReferenceLoadError(ValueError):
-    """The requested reference (cycle name, CSV or bag) cannot be loaded; the message says why."""
-
-
-@dataclass(frozen=True, eq=False)
-class Reference:
-    """What a player streams: per-step speed and acceleration (the :class:`Cycle` convention)."""
-
-    name: str
-    """Cycle name (or ``bag:<file>`` for a bag)."""
-    dt_s: float
-    """Step length, s."""
-    speed_mps: np.ndarray
-    """(N,) speed of step k (Cycle.speed_mps), m/s."""
-    accel_mps2: np.ndarray
-    """(N,) acceleration of step k (Cycle.accel_mps2), m/s²."""
-
-    @property
-    def n_steps(self) -> int:
-        """Number of steps N."""
-        return int(self.speed_mps.size)
-
-    @classmethod
-    def from_cycle(cls, cycle) -> "Reference":
-        """The reference of a :class:`hev_sim.cycles.Cycle`."""
-        return cls(cycle.name, float(cycle.dt_s), np.asarray(cycle.speed_mps),
-                   np.asarray(cycle.accel_mps2))
-
-
-def load_reference(source: str, bag_topic: str = "cycle/speed_ref",
-                   bag_accel_topic: str = "cycle/accel_ref") -> Reference:
-    """Load the reference a player streams.
-
-    Args:
-        source: a built-in cycle name (case-insensitive), a ``.csv`` file in the cycles CSV format,
-            or an MCAP bag (``.mcap`` file or rosbag2 folder) holding ``bag_topic``.
-        bag_topic: TwistStamped topic whose ``twist.linear.x`` (m/s) is the speed, for bags.
-        bag_accel_topic: AccelStamped topic with the per-step acceleration; when the bag lacks
-            it (or it is empty) the speed samples are taken as the trace and differentiated.
-
-    Raises:
-        ReferenceLoadError: unknown name, unreadable file, or a bag without the topic.
-    """
-    from hev_sim import cycles
-    path = Path(source)
-    try:
-        if path.suffix.lower() == ".csv":
-            return Reference.from_cycle(cycles.load_cycle_csv(path))
-        if path.suffix.lower() == ".mcap" or (path / "metadata.yaml").exists():
-            return _reference_from_bag(path, bag_topic, bag_accel_topic)
-        return Reference.from_cycle(cycles.get_cycle(source))
-    except cycles.CycleError as exc:
-        raise ReferenceLoadError(f"cycle '{source}': {exc}") from None
-
-
-def _read_topic(reader, topic: str) -> tuple[list[float], list[float]]:
-    """(stamps s, x values) of a Twist/AccelStamped topic (matched by suffix, so namespaced)."""
-    want = topic.strip("/")
-    conns = [c for c in reader.connections if c.topic.strip("/").endswith(want)]
-    stamps, values = [], []
-    for conn, _t_ns, raw in reader.messages(connections=conns[:1]):
-        msg = reader.deserialize(raw, conn.msgtype)
-        vec = msg.twist.linear if hasattr(msg, "twist") else msg.accel.linear
-        stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
-        values.append(float(vec.x))
-    return stamps, values
-
-
-def _reference_from_bag(path: Path, topic: str, accel_topic: str) -> Reference:
-    """Rebuild a reference from a bag's speed (and, if present, acceleration) topic."""
-    from rosbags.highlevel import AnyReader
-    from hev_sim import cycles
-    try:
-        with AnyReader([path]) as reader:
-            stamps, speeds = _read_topic(reader, topic)
-            _, accels = _read_topic(reader, accel_topic) if accel_topic else ([], [])
-            topics = sorted({c.topic for c in reader.connections})
-    except Exception as exc:  # rosbags raises several unrelated types for unreadable bags
-        raise ReferenceLoadError(f"bag {path} cannot be read: {exc}; give an MCAP file or a "
-                                 f"rosbag2 folder with metadata.yaml") from None
-    if len(speeds) < 2:
-        raise ReferenceLoadError(f"bag {path}: topic '{topic}' has {len(speeds)} samples "
-                                 f"(need ≥ 2); topics in the bag: {topics}")
-    dt_s = round(float(np.median(np.diff(stamps))), 6) or 1.0
-    if len(accels) == len(speeds):
-        return Reference(f"bag:{path.name}", dt_s, np.asarray(speeds), np.asarray(accels))
-    t_s = np.asarray(stamps) - stamps[0]
-    cyc = cycles.cycle_from_samples(f"bag:{path.name}", t_s, np.asarray(speeds), dt_s=dt_s,
-                                    source=f"bag {path} topic {topic}")
-    return Reference.from_cycle(cyc)
 
 
 def sanitize_command(power_w: float, power_max_w: float) -> tuple[float | None, str]:

@@ -7,7 +7,9 @@ report (the episode's last one is read from ``vehicle/energy``); ``episode/event
 
 Transfer is a parameter reload: ``ros2 param set /ems_agent policy_path new.pt`` (with
 ``transfer_mode`` full | all-but-output) loads the checkpoint between two steps; a bad path or an
-incompatible checkpoint is rejected with the reason and the old policy keeps running.
+incompatible checkpoint is rejected with the reason and the old policy keeps running; the first
+step served with the new weights is logged (``policy swap: <path> in effect from step k (last
+step with the previous policy: m)``).
 Services (std_srvs/Trigger): ``~/save_checkpoint`` (to ``save_path``), ``~/reset``.
 Logic: :class:`hev_ems_agent.agent_core.AgentCore`. Run ``ems_agent --help`` for parameters.
 """
@@ -32,7 +34,6 @@ from hev_sim.nodes.graph_runtime import unused_callback, declare_config, run_nod
 
 NODE_NAME = "ems_agent"
 """Default node name."""
-
 
 
 class EmsAgent(Node):
@@ -60,6 +61,9 @@ class EmsAgent(Node):
         self.create_service(Trigger, "~/save_checkpoint", self._on_save)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.wall = {"act_s": 0.0, "total_s": 0.0}   # per-episode wall time in the fast path
+        self.served: tuple[int, float] | None = None   # (step, t_s) of the last command sent
+        self.last_cmd = None                           # that command (re-sent on a duplicate)
+        self.swap: dict | None = None                  # a loaded policy not yet used for a step
         self.get_logger().info(f"ems_agent ready: mode={self.cfg.mode}, "
                                f"policy={self.cfg.policy_path or '(fresh)'}")
 
@@ -81,7 +85,10 @@ class EmsAgent(Node):
             except PolicyLoadError as exc:
                 self.get_logger().error(str(exc))
                 return SetParametersResult(successful=False, reason=str(exc))
-            self.get_logger().info(f"policy swapped to {new['policy_path']} ({mode})")
+            last = self.served[0] if self.served else -1
+            self.swap = {"path": new["policy_path"], "mode": mode, "after_step": last}
+            self.get_logger().info(f"policy swapped to {new['policy_path']} ({mode}); in effect "
+                                   f"from the next state served (the last was step {last})")
         changes = {k: v for k, v in new.items() if k in ("policy_path", "transfer_mode",
                                                          "explore", "save_path")}
         self.cfg = configtools.replace(self.cfg, **changes)
@@ -97,17 +104,31 @@ class EmsAgent(Node):
             self.get_logger().warn(f"step record rejected ({exc}); no command",
                                    throttle_duration_sec=1.0)
             return
+        if (state.step, state.t_s) == self.served and self.swap is None:
+            self.pub_cmd.publish(self.last_cmd)      # the sim re-sent step 0 (handshake)
+            return
         if state.step == 0:
             self.drain_done()               # the previous episode's last outcome comes first
+            if self.core.learner is not None:
+                self.core.learn()           # ... and reaches the learner before act(0)
         if energy is not None:
             self._energy(energy)
         power_w = self.core.act(state.step, state.soc, state.speed_mps, state.accel_mps2)
-        self.pub_cmd.publish(cv.engine_command_to_msg(cv.EngineCommand(
-            state.step, state.t_s, power_w)))
+        self.last_cmd = cv.engine_command_to_msg(cv.EngineCommand(state.step, state.t_s, power_w))
+        self.pub_cmd.publish(self.last_cmd)
+        self.served = (state.step, state.t_s)
         self.wall["act_s"] += time.monotonic() - t0
+        if self.swap is not None:
+            self._log_swap(state.step)
         if self.core.learner is not None:
             self.core.learn()                # gradient steps overlap with the sim's step
         self.wall["total_s"] += time.monotonic() - t0
+
+    def _log_swap(self, step: int) -> None:
+        """Record where a policy swap took effect (the tests read this line)."""
+        self.get_logger().info(f"policy swap: {self.swap['path']} in effect from step {step} "
+                               f"(last step with the previous policy: {self.swap['after_step']})")
+        self.swap = None
 
     def _energy(self, rep) -> None:
         self.core.on_energy(rep.step, rep.fuel_g, rep.power_batt_w, rep.soc, rep.power_eng_w,

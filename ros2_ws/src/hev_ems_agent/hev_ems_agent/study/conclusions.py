@@ -16,6 +16,8 @@ from .stats import SeedStat, seed_stat
 
 #: Metric → True when larger is better.
 HIGHER_IS_BETTER = {"JP": True, "AP": True, "TT": False, "pct_of_dp": True}
+TIE = "tie"
+"""Winner label when several initialisations share the best mean."""
 PARAM_INITS = ("Gaussian_PS", "APS")
 """The initialisations whose source used parameter-space noise (the paper's claim)."""
 
@@ -45,6 +47,10 @@ def per_exploration_winners(cells: Mapping[tuple[str, str], Mapping[str, Sequenc
                  if (expl, i) in cells}
         best = _best(stats, metric)
         if best is None:
+            continue
+        tied = [k for k, v in stats.items() if v.n > 0 and v.mean == stats[best].mean]
+        if len(tied) > 1:               # equal means: no winner (e.g. TT equal to the run length)
+            out[expl] = (TIE, False)
             continue
         others = {k: v for k, v in stats.items() if k != best}
         runner = _best(others, metric) if others else None

@@ -11,6 +11,7 @@ is recomputed on every invocation instead of cached; DP solutions are cached on 
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 from hev_sim.configtools import atomic_write_text
@@ -142,6 +143,7 @@ def write_figures(cfg: StudyConfig, paths, facts: dict, ev: dict) -> dict:
 
 def write_outputs(cfg: StudyConfig, paths, facts: dict, paper_file: Path, log=print) -> Path:
     """Evaluate, then write tables, figures, bags and REPORT.md; returns the report path."""
+    t0 = time.perf_counter()
     ev = evaluate_all(cfg, paths, facts, log)
     table_files, available = write_tables(cfg, paths, facts, ev, paper_file)
     figure_files, pct = write_figures(cfg, paths, facts, ev)
@@ -153,7 +155,8 @@ def write_outputs(cfg: StudyConfig, paths, facts: dict, paper_file: Path, log=pr
                        projection=facts.get("projection"), selection=facts["choices"],
                        tables=table_files, figures=figure_files,
                        conclusions=conclusions(facts["cells"], pct, cfg.target_seeds),
-                       bags=bag_dirs, paper_values_available=available, wall=facts.get("wall"))
+                       bags=bag_dirs, paper_values_available=available,
+                       wall={**facts.get("wall", {}), "outputs_s": time.perf_counter() - t0})
     path = write_report(inp)
     log(f"[study] report: {path}")
     return path

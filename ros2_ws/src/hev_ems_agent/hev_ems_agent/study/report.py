@@ -61,7 +61,7 @@ class ReportInputs:
     paper_values_available: bool = False
     """Whether any published Table III value was given."""
     wall: Mapping[str, float] | None = None
-    """{previous_s, this_s, invocations} wall times of the study."""
+    """{previous_s, invocations, outputs_s} wall times of the study."""
 
 
 def config_deviations(cfg: StudyConfig) -> list[str]:
@@ -105,9 +105,11 @@ def _timing_lines(inp: ReportInputs) -> list[str]:
                      f"{int(t.get('agent_steps', 0))} | {t.get('agent_steps_per_s', float('nan')):.0f} |")
     if inp.wall:
         w = inp.wall
-        lines += ["", f"Wall time of this invocation up to the outputs: {w['this_s']:.0f} s "
-                      f"(invocation {w['invocations']}; earlier completed invocations: "
-                      f"{w['previous_s']:.0f} s; a killed invocation is not counted)."]
+        train = sum(t.get("wall_s", 0.0) for t in inp.timings.values())
+        lines += ["", f"Training wall time (phases, summed over the invocations that ran them): "
+                      f"{train:.0f} s. This invocation's evaluation, DP and outputs up to this "
+                      f"report: {w['outputs_s']:.0f} s; earlier completed invocations of this "
+                      f"study: {w['invocations'] - 1} ({w['previous_s']:.0f} s)."]
     if inp.projection:
         p = inp.projection
         lines += ["", f"Projected paper profile at the measured throughput: "
@@ -155,6 +157,11 @@ def write_report(inp: ReportInputs) -> Path:
                   "`--paper-values FILE`) to show them.", ""]
     for title, path in inp.tables.items():
         lines += [Path(path).read_text().strip(), "", f"([CSV]({_rel(Path(path).with_suffix('.csv'), out)}))", ""]
+    if not cfg.extra_cycles:
+        lines += ["No generalisation table: no `--extra-cycles` were given (every built-in cycle "
+                  "is a source cycle or part of NEDC); pass cycle names or CSV files "
+                  "(`time_s,speed_kmh` columns) to evaluate the final target policies on cycles "
+                  "no agent trained on.", ""]
     lines += ["## Figures", ""]
     for caption, path in inp.figures.items():
         lines += [f"**{caption}**", "", f"![{caption}]({_rel(Path(path), out)})", ""]

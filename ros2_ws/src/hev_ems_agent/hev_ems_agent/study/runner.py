@@ -162,7 +162,7 @@ def run_study(cfg: StudyConfig, log=print) -> Path:
     facts["projection"] = projection(profile("paper"), facts["timings"])
     paper_values = Path(cfg.paper_values) if cfg.paper_values else \
         package_config_dir() / "study_paper_table3.yaml"
-    facts["wall"] = _wall_times(paths, time.perf_counter() - t0)
+    facts["wall"] = _wall_times(paths)
     report = write_outputs(cfg, paths, facts, paper_values, log)
     wall = time.perf_counter() - t0
     _record_invocation(paths, wall)
@@ -170,10 +170,10 @@ def run_study(cfg: StudyConfig, log=print) -> Path:
     return report
 
 
-def _wall_times(paths: StudyPaths, so_far_s: float) -> dict:
-    """{previous_s, this_s, invocations}: wall time of earlier invocations and of this one."""
+def _wall_times(paths: StudyPaths) -> dict:
+    """{previous_s, invocations}: wall time of the earlier completed invocations, and count."""
     prev = _read_invocations(paths)
-    return {"previous_s": sum(prev), "this_s": so_far_s, "invocations": len(prev) + 1}
+    return {"previous_s": sum(prev), "invocations": len(prev) + 1}
 
 
 def _read_invocations(paths: StudyPaths) -> list:

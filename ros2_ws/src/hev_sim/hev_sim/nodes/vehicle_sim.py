@@ -42,8 +42,9 @@ class VehicleSim(Node):
         # per-step entities: the command wakes the fast executor; references are taken
         self.io = Node(NODE_NAME + "_io", start_parameter_services=False)
         self.refs = Node(NODE_NAME + "_refs", start_parameter_services=False)
-        self.io.create_subscription(topics.topic(topics.EMS_ENGINE_CMD).msg_type,
-                                    topics.EMS_ENGINE_CMD, self._on_cmd, qos.COMMAND_QOS)
+        self.sub_cmd = self.io.create_subscription(topics.topic(topics.EMS_ENGINE_CMD).msg_type,
+                                                   topics.EMS_ENGINE_CMD, self._on_cmd,
+                                                   qos.COMMAND_QOS)
         self.sub_speed_ref = self.refs.create_subscription(
             topics.topic(topics.CYCLE_SPEED_REF).msg_type, topics.CYCLE_SPEED_REF, unused_callback, REF_QOS)
         self.sub_accel_ref = self.refs.create_subscription(
@@ -114,8 +115,14 @@ class VehicleSim(Node):
 
     # -- stepping -------------------------------------------------------------------------
     def _agent_present(self) -> bool:
-        return (self.count_publishers(topics.EMS_ENGINE_CMD) > 0
+        """Both directions matched (not just discovered): commands in, step records out."""
+        return (self.sub_cmd.get_publisher_count() > 0
                 and self.pub_step.get_subscription_count() > 0)
+
+    def _in_handshake(self) -> bool:
+        """Step 0 not yet answered and the episode's agent_wait_s not yet spent."""
+        return (self.core.k == 0
+                and time.monotonic() - self.episode_wall < self.cfg.agent_wait_s)
 
     def _maybe_publish_state(self) -> None:
         core = self.core
@@ -123,8 +130,7 @@ class VehicleSim(Node):
             self.drain_refs()
         if not core.ready or self.published_k == core.k:
             return
-        if (core.k == 0 and not self._agent_present()
-                and time.monotonic() - self.episode_wall < self.cfg.agent_wait_s):
+        if self._in_handshake() and not self._agent_present():
             return                       # poll() retries until the agent shows up
         st = core.state()
         state = cv.VehicleState(st.step, st.t_s, st.speed_mps, st.accel_mps2,
@@ -182,7 +188,14 @@ class VehicleSim(Node):
             return
         if self.published_k != self.core.k:
             self._maybe_publish_state()
-        elif time.monotonic() - self.sent_wall > self.cfg.cmd_timeout_s:
+        elif time.monotonic() - self.sent_wall <= self.cfg.cmd_timeout_s:
+            return
+        elif self._in_handshake():           # step 0 unanswered: re-send, the clock waits
+            self.get_logger().info("no answer to step 0 yet; re-sending it (handshake)",
+                                   throttle_duration_sec=1.0)
+            self.published_k = -1
+            self._maybe_publish_state()
+        else:
             self.get_logger().warn(f"no command for step {self.core.k} within "
                                    f"{self.cfg.cmd_timeout_s} s; fallback",
                                    throttle_duration_sec=1.0)
