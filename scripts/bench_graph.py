@@ -44,6 +44,7 @@ def graph_rate(args: argparse.Namespace, mode: str) -> dict:
     """Run the graph in ``mode`` for ``args.loops`` episodes; per-episode wall rates."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
     from ros_helpers import RosDomain
+    from test_graph_helpers import wait_graph_up
     from hev_msgs_py import conversions as cv, qos, topics
     from std_msgs.msg import String
     work = Path(tempfile.mkdtemp(prefix=f"hev_bench_{mode}_"))
@@ -54,6 +55,7 @@ def graph_rate(args: argparse.Namespace, mode: str) -> dict:
         agent += ["--policy-path", args.checkpoint] if mode == "infer" else []
         dom.start(agent, name="ems_agent")
         dom.start(["-m", "hev_sim.nodes.vehicle_sim"], name="vehicle_sim")
+        wait_graph_up(dom, probe)        # else the probe may get the first events in a burst
         dom.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", args.cycle,
                    "--loops", str(args.loops)], name="cycle_player")
 

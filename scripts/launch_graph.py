@@ -29,6 +29,9 @@ STOP_TIMEOUTS_S = (10.0, 3.0, 3.0)
 """Seconds to wait after SIGINT, SIGTERM and SIGKILL before escalating."""
 POLL_S = 0.1
 """How often the launcher checks its children, s."""
+RECORDER_DRAIN_S = 2.0
+"""After the player finished, the other nodes are stopped first and the recorder gets this long
+to write what is still queued (it lags the lock-step pair on a loaded machine) before SIGINT."""
 RECORDER_MODULE = "hev_msgs_py.nodes.bag_recorder"
 """Module of the bag recorder node (hev_msgs_py)."""
 RECORDER_READY_TIMEOUT_S = 60.0
@@ -149,6 +152,7 @@ def run(args: argparse.Namespace) -> int:
         stop["signal"] = signum
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     started = time.monotonic()
+    reason = "start-up interrupted"
     try:
         watch = None
         for name, cmd in node_commands(args):
@@ -181,6 +185,10 @@ def run(args: argparse.Namespace) -> int:
                 break
             time.sleep(POLL_S)
     finally:
+        recorder = [(n, p) for n, p in procs if n == "bag_recorder"]
+        if recorder and reason == "player finished":
+            stop_all([(n, p) for n, p in procs if n != "bag_recorder"])
+            time.sleep(RECORDER_DRAIN_S)
         codes = stop_all(procs)
         for s, handler in old.items():
             signal.signal(s, handler)

@@ -103,3 +103,27 @@ def test_replay_ring_buffer_and_per_agent_sampling():
     assert torch.equal(rb2.data[0], rb.data[0]) and rb2.ptr[0] == rb.ptr[0]
     with pytest.raises(ValueError, match="capacity"):
         StackedReplay(1, 2).load_agent_state(0, st)
+
+
+def test_fast_paths_match_their_reference_forms():
+    """Speed paths (elementwise output layer, fused Polyak, flat replay gather) equal the plain ops."""
+    from hev_ems_agent.ddpg import polyak_update
+    from hev_ems_agent.networks import linear_out
+    g = torch.Generator().manual_seed(3)
+    h, w, b = torch.randn(4, 64, 50, generator=g), torch.randn(4, 50, 1, generator=g), torch.randn(4, 1, 1, generator=g)
+    torch.testing.assert_close(linear_out(h, w, b), torch.baddbmm(b, h, w), rtol=1e-5, atol=1e-5)
+    src = [torch.randn(3, 5, 2, generator=g)]
+    fused, loop = [torch.zeros(3, 5, 2)], [torch.zeros(3, 5, 2)]
+    polyak_update(fused, src, torch.full((3,), 0.01))                        # fused branch
+    polyak_update(loop, src, torch.tensor([0.01, 0.01, 0.0]))                # per-agent branch
+    torch.testing.assert_close(fused[0][:2], loop[0][:2], rtol=0, atol=0)
+    assert bool((loop[0][2] == 0).all()) and not bool((fused[0][2] == 0).all())
+    rb, rng = StackedReplay(2, 10), np.random.default_rng(0)
+    for i in range(7):
+        rb.add(np.array([0, 1]), np.array([[i] * 3, [i + 100] * 3]), np.full(2, i), np.full(2, -i),
+               np.full((2, 3), i + 1), np.zeros(2))
+    batch = rb.sample(5, [np.random.default_rng(1), np.random.default_rng(2)], np.array([True, True]))
+    for k, seed in ((0, 1), (1, 2)):                     # agent k reads its own rows only
+        idx = np.random.default_rng(seed).integers(0, 7, size=5)
+        np.testing.assert_array_equal(batch.obs[k, :, 0].numpy(), (idx + 100 * k).astype(np.float32))
+    torch.testing.assert_close(batch.obs_action, torch.cat([batch.obs, batch.action], dim=-1))

@@ -30,7 +30,7 @@ from hev_msgs_py.errors import ConversionError
 from hev_msgs_py.params import make_validator
 from hev_sim import configtools
 from hev_sim.node_core import cli_overrides, event_source, take_all
-from hev_sim.nodes.graph_runtime import unused_callback, declare_config, run_node
+from hev_sim.nodes.graph_runtime import declare_config, deep_qos, run_node, unused_callback
 
 NODE_NAME = "ems_agent"
 """Default node name."""
@@ -47,7 +47,7 @@ class EmsAgent(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         st = qos.STATE_QOS
         self.pub_cmd = self.create_publisher(topics.topic(topics.EMS_ENGINE_CMD).msg_type,
-                                             topics.EMS_ENGINE_CMD, qos.COMMAND_QOS)
+                                             topics.EMS_ENGINE_CMD, deep_qos(qos.COMMAND_QOS))
         # per-step entities: vehicle/step (state k + outcome of k−1) wakes the fast path; the
         # last step's outcome (done) is taken from vehicle/energy, read by no executor
         self.io = Node(NODE_NAME + "_io", start_parameter_services=False)

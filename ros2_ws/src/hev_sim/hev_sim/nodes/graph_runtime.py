@@ -28,6 +28,18 @@ every STATE_QOS endpoint (depth is not part of the compatibility check)."""
 REF_QOS.depth = REF_STREAM_DEPTH
 
 
+def deep_qos(profile, depth: int = REF_STREAM_DEPTH):
+    """``profile`` with a deeper keep-last history (depth is not part of QoS compatibility).
+
+    The per-step publishers use it: a reliable keep-last writer overwrites samples a slow
+    subscriber (bag recorder, test probe) has not acknowledged yet, so depth 10 loses messages
+    under load while the lock-step pair itself never lags.
+    """
+    out = copy.copy(profile)
+    out.depth = depth
+    return out
+
+
 def unused_callback(_msg) -> None:
     """Callback of subscriptions read with take_all (never spun)."""
 

@@ -30,7 +30,7 @@ class VehicleSim(Node):
         super().__init__(NODE_NAME)
         self.cfg: VehicleSimConfig = declare_config(self, VehicleSimConfig, overrides)
         self.core = SimCore(self.cfg)
-        st, ev = qos.STATE_QOS, qos.EVENTS_QOS
+        st, ev = REF_QOS, qos.EVENTS_QOS      # STATE_QOS, deep history for slow recorders
         self.pub_speed, self.pub_accel, self.pub_batt, self.pub_energy = (
             make_pub(self, name, st) for name in (topics.VEHICLE_SPEED, topics.VEHICLE_ACCEL,
                                                   topics.VEHICLE_BATTERY, topics.VEHICLE_ENERGY))
