@@ -10,14 +10,8 @@ from hev_ems_agent.config import DDPGConfig, NoiseConfig
 from hev_ems_agent.online import OnlineDDPG
 from hev_ems_agent.transfer import transfer_layers
 
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """Tiny networks gain nothing from threads; one thread keeps timings stable on a busy box."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 NORM = {"mean": [0.6, 10.0, 0.0], "scale": [0.2, 8.0, 0.6]}
 SMALL = DDPGConfig(hidden_sizes=(16, 8), batch_size=8, learning_starts=10, buffer_size=200)

@@ -7,14 +7,7 @@ from hev_ems_agent.config import DDPGConfig
 from hev_ems_agent.ddpg import StackedAdam, StackedDDPG
 from hev_ems_agent.replay import Batch, StackedReplay
 
-
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """Tiny networks gain nothing from threads; one thread keeps timings stable on a busy box."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def gens(k, base=0):

@@ -10,14 +10,7 @@ from hev_ems_agent.noise import (GaussianActionNoise, NoActionNoise, OUActionNoi
                                  make_action_noise, ou_stationary_variance)
 from hev_ems_agent.param_noise import StackedParamNoise
 
-
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """Tiny networks gain nothing from threads; one thread keeps timings stable on a busy box."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.mark.parametrize("var", [0.02, 0.06])

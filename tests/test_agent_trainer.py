@@ -12,14 +12,8 @@ from hev_ems_agent.config import AgentSpec, DDPGConfig, NoiseConfig, TrainerConf
 from hev_ems_agent.envs import StepOut
 from hev_ems_agent.trainer import BatchedTrainer
 
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """Tiny networks gain nothing from threads; one thread keeps timings stable on a busy box."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 SMALL = DDPGConfig(hidden_sizes=(16, 8), buffer_size=500, batch_size=8, learning_starts=10)
 NORM = {"mean": [0.6, 5.0, 0.0], "scale": [0.2, 5.0, 1.0]}
