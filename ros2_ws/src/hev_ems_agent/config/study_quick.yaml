@@ -12,9 +12,9 @@ source_order: shuffled
 # Target-domain cycle (paper: NEDC).
 target_cycle: NEDC
 # Episodes per source run (paper: 1000).
-source_episodes: 5
+source_episodes: 10
 # Episodes per target run (paper: 300).
-target_episodes: 4
+target_episodes: 8
 # Seeds per target cell (the paper reports one run; ≥ 3 gives a confidence interval).
 target_seeds: 1
 # Seed offset; run i of a phase uses base_seed + a fixed per-run offset.
@@ -42,13 +42,13 @@ target_mix_gaussian_variance: 0.06
 # Parameter-noise variant: adaptive (Plappert et al. 2018) or legacy (the paper's code).
 param_noise_kind: adaptive
 # Source selection: last W episodes over which stability (reward variance) is measured.
-selection_window: 2
+selection_window: 3
 # A source run is 'converged' when its last-W mean differs from the W before by at most this fraction of its learning range (max−min of the smoothed curve).
 selection_converged_tol: 0.05
 # Jumpstart JP = mean reward over the first this many target episodes (paper: 50).
 jp_episodes: 2
 # Asymptotic performance AP = mean over the last this many target episodes (the convergence interval).
-ap_episodes: 2
+ap_episodes: 3
 # Time to threshold: moving average stays within this fraction of |AP| of AP.
 tt_band: 0.05
 # Moving-average window (episodes) of the time-to-threshold test.
@@ -60,9 +60,9 @@ buffer_size: 50000
 # Episodes between trainer checkpoints (resume granularity).
 checkpoint_every: 1
 # DP state-of-charge grid step (issue 3 default 0.001).
-dp_soc_step: 0.002
+dp_soc_step: 0.001
 # DP engine-power grid step, W (issue 3 default 1 kW).
-dp_power_step_w: 2000.0
+dp_power_step_w: 1000.0
 # Generalisation cycles no agent trained on: names (get_cycle) or CSV paths.
 extra_cycles: []
 # Write MCAP bags of the final NEDC evaluation episodes.

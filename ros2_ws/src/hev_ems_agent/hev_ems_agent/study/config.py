@@ -149,9 +149,9 @@ def _check_pair(name: str, value: tuple) -> None:
 PROFILE_OVERRIDES: dict[str, dict[str, Any]] = {
     "paper": {},
     "quick": {
-        "name": "quick", "source_episodes": 5, "target_episodes": 4, "target_seeds": 1,
-        "selection_window": 2, "jp_episodes": 2, "ap_episodes": 2, "tt_window": 2,
-        "checkpoint_every": 1, "dp_soc_step": 0.002, "dp_power_step_w": 2000.0,
+        "name": "quick", "source_episodes": 10, "target_episodes": 8, "target_seeds": 1,
+        "selection_window": 3, "jp_episodes": 2, "ap_episodes": 3, "tt_window": 2,
+        "checkpoint_every": 1,
     },
     "tiny": {
         "name": "tiny", "source_cycles": ("ECE15",), "target_cycle": "ECE15",
