@@ -30,7 +30,8 @@ from hev_msgs_py.errors import ConversionError
 from hev_msgs_py.params import make_validator
 from hev_sim import configtools
 from hev_sim.node_core import cli_overrides, event_source, take_all
-from hev_sim.nodes.graph_runtime import declare_config, deep_qos, run_node, unused_callback
+from hev_sim.nodes.graph_runtime import (declare_config, deep_qos, run_node, try_shutdown,
+                                         unused_callback)
 
 NODE_NAME = "ems_agent"
 """Default node name."""
@@ -193,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         pass
     finally:
-        rclpy.try_shutdown()
+        try_shutdown()
     return 0
 
 

@@ -23,7 +23,8 @@ from hev_msgs_py import qos, topics
 from hev_msgs_py.errors import ConversionError
 from hev_sim.node_core import (CyclePlayerConfig, ReferenceLoadError, cli_overrides, event_source,
                                load_reference, take_all)
-from hev_sim.nodes.graph_runtime import REF_QOS, unused_callback, declare_config, run_node
+from hev_sim.nodes.graph_runtime import (REF_QOS, declare_config, run_node, try_shutdown,
+                                         unused_callback)
 
 NODE_NAME = "cycle_player"
 """Default node name."""
@@ -147,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         pass
     finally:
-        rclpy.try_shutdown()
+        try_shutdown()
     return 0
 
 

@@ -89,6 +89,22 @@ def run_node(node: Node, fast_timeout_s: float, should_stop=None) -> None:
     spin_loop(fast, slow, node.poll, fast_timeout_s, should_stop=should_stop)
 
 
+def try_shutdown() -> None:
+    """``rclpy.try_shutdown()`` that tolerates rclpy's own SIGINT handler shutting down first.
+
+    ``try_shutdown`` checks ``ok()`` and then shuts down, not atomically: a SIGINT landing in
+    between (the launcher stops every node with one) raised ``RCLError: rcl_shutdown already
+    called`` and turned a clean stop into exit code 1.
+    """
+    import rclpy
+    from rclpy._rclpy_pybind11 import RCLError
+    try:
+        rclpy.try_shutdown()
+    except RCLError as exc:
+        if "already called" not in str(exc):
+            raise
+
+
 def make_pub(node: Node, name: str, profile):
     """A publisher of contract topic ``name`` (type from hev_msgs_py.topics) on ``node``."""
     return node.create_publisher(topics.topic(name).msg_type, name, profile)

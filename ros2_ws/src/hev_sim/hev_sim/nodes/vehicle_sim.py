@@ -19,7 +19,8 @@ from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_msgs_py.errors import ConversionError
 from hev_sim.node_core import SimCore, VehicleSimConfig, cli_overrides, event_source, take_all
-from hev_sim.nodes.graph_runtime import REF_QOS, unused_callback, declare_config, make_pub, run_node
+from hev_sim.nodes.graph_runtime import (REF_QOS, declare_config, make_pub, run_node,
+                                         try_shutdown, unused_callback)
 
 NODE_NAME = "vehicle_sim"
 """Default node name."""
@@ -219,7 +220,7 @@ def main(argv: list[str] | None = None) -> None:
     except KeyboardInterrupt:
         pass
     finally:
-        rclpy.try_shutdown()
+        try_shutdown()
 
 
 if __name__ == "__main__":
