@@ -8,7 +8,8 @@ domain, localhost discovery), times every episode from the sim's ``start`` to it
 (wall clock, seen by a probe node) and reports the median episode rate, the missed/fallback
 steps, and the in-process rate of the same work: the sim core stepped with the checkpoint's
 actor (infer), and the same core + :class:`hev_ems_agent.online.OnlineDDPG` act/observe
-(train). Goals (issue 5): graph infer ≥ 2000 steps/s; graph train ≥ 85 % of in-process train.
+(train). Each mode runs twice: the default graph (every topic every step) and the lean
+setting (``--lean-every N``: vehicle_sim's ``state_topics_every``). Goals (issue 5): graph infer ≥ 2000 steps/s; graph train ≥ 85 % of in-process train.
 Figures depend heavily on machine load; print them with the load average.
 """
 from __future__ import annotations
@@ -40,8 +41,12 @@ def inprocess_rate(cycle: str, ckpt: str, mode: str, episodes: int, seed: int) -
     return episodes * ref.n_steps / (time.perf_counter() - t0)
 
 
-def graph_rate(args: argparse.Namespace, mode: str) -> dict:
-    """Run the graph in ``mode`` for ``args.loops`` episodes; per-episode wall rates."""
+def graph_rate(args: argparse.Namespace, mode: str, every: int = 1) -> dict:
+    """Run the graph in ``mode`` for ``args.loops`` episodes; per-episode wall rates.
+
+    ``every`` is vehicle_sim's ``state_topics_every`` (1 = the default graph, every topic every
+    step; N = the lean setting, standard-typed per-vehicle topics every N steps).
+    """
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
     from ros_helpers import RosDomain
     from test_graph_helpers import wait_graph_up
@@ -54,7 +59,8 @@ def graph_rate(args: argparse.Namespace, mode: str) -> dict:
         agent = ["-m", "hev_ems_agent.nodes.ems_agent", "--mode", mode, "--seed", str(args.seed)]
         agent += ["--policy-path", args.checkpoint] if mode == "infer" else []
         dom.start(agent, name="ems_agent")
-        dom.start(["-m", "hev_sim.nodes.vehicle_sim"], name="vehicle_sim")
+        dom.start(["-m", "hev_sim.nodes.vehicle_sim", "--state-topics-every", str(every)],
+                  name="vehicle_sim")
         wait_graph_up(dom, probe)        # else the probe may get the first events in a burst
         dom.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", args.cycle,
                    "--loops", str(args.loops)], name="cycle_player")
@@ -67,12 +73,14 @@ def graph_rate(args: argparse.Namespace, mode: str) -> dict:
         events = [(cv.episode_event_from_msg(m), t) for m, t in zip(got.msgs, got.recv_ns)]
         starts = {e.episode: t for e, t in events
                   if e.kind == "start" and e.info.get("source") == "vehicle_sim"}
-        rates, fallbacks = [], 0
+        rates, fallbacks, walls = [], 0, []
         for e, t in events:
             if e.kind == "end" and e.info.get("source") == "vehicle_sim":
                 rates.append(e.n_steps / ((t - starts[e.episode]) * 1e-9))
                 fallbacks += sum(v for k, v in e.info["commands"].items() if k != "ok")
-    return {"rates": rates, "median": statistics.median(rates), "fallback_steps": fallbacks}
+                walls.append(e.info.get("wall", {}))
+    return {"rates": rates, "median": statistics.median(rates), "fallback_steps": fallbacks,
+            "sim_wall_s": walls}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -83,6 +91,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--checkpoint", default="", help="infer checkpoint (default: a random one)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--modes", default="infer,train")
+    p.add_argument("--lean-every", type=int, default=10,
+                   help="vehicle_sim state_topics_every of the lean run (the default run uses 1)")
     p.add_argument("--json", default="", help="also write the figures to this file")
     args = p.parse_args(argv)
     if not args.checkpoint:
@@ -92,14 +102,17 @@ def main(argv: list[str] | None = None) -> int:
     out = {"load_avg": os.getloadavg(), "cycle": args.cycle, "cpus": os.cpu_count()}
     for mode in args.modes.split(","):
         inproc = inprocess_rate(args.cycle, args.checkpoint, mode, args.loops, args.seed)
-        graph = graph_rate(args, mode)
-        out[mode] = {"graph_steps_per_s": graph["median"], "graph_episode_rates": graph["rates"],
-                     "inprocess_steps_per_s": inproc, "ratio": graph["median"] / inproc,
-                     "fallback_steps": graph["fallback_steps"]}
-        print(f"{mode:5s}: graph {graph['median']:8.0f} steps/s (episodes "
-              f"{[round(r) for r in graph['rates']]}, fallback steps {graph['fallback_steps']}) | "
-              f"in-process {inproc:8.0f} steps/s | graph/in-process {out[mode]['ratio']:.2f}",
-              flush=True)
+        for label, every in (("default", 1), (f"lean{args.lean_every}", args.lean_every)):
+            graph = graph_rate(args, mode, every)
+            out[f"{mode}_{label}"] = {
+                "graph_steps_per_s": graph["median"], "graph_episode_rates": graph["rates"],
+                "state_topics_every": every, "inprocess_steps_per_s": inproc,
+                "ratio": graph["median"] / inproc, "fallback_steps": graph["fallback_steps"],
+                "sim_wall_s": graph["sim_wall_s"]}
+            print(f"{mode:5s} {label:8s}: graph {graph['median']:8.0f} steps/s (episodes "
+                  f"{[round(r) for r in graph['rates']]}, fallback steps "
+                  f"{graph['fallback_steps']}) | in-process {inproc:8.0f} steps/s | "
+                  f"graph/in-process {graph['median'] / inproc:.2f}", flush=True)
     print(f"load average {out['load_avg']}, {out['cpus']} CPUs (shared machine: figures vary)")
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2))

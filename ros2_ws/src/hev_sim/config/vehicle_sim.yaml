@@ -19,3 +19,6 @@
     fallback_power_eng_w: 0.0
     # Publish /clock (cycle time) so use_sim_time nodes follow the simulation.
     publish_clock: true
+    # Lock-step speed: publish vehicle/speed|accel|battery|energy every N steps (1 = every step;
+    # episode ends always); vehicle/step, /clock and the command path are unaffected.
+    state_topics_every: 1

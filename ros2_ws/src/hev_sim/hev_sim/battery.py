@@ -123,10 +123,18 @@ class Battery:
         self.r_dis_map = Map1D.from_points("battery r_dis", s, rd)
         self.r_chg_map = Map1D.from_points("battery r_chg", s, rc)
         self._q = p.capacity_c
+        maps = (self.voc_map, self.r_dis_map, self.r_chg_map)
+        shared = all((m.x0, m.dx, m.values.size) == (maps[0].x0, maps[0].dx, maps[0].values.size) for m in maps)
+        # the three tables share their SoC axis: one cell lookup and one gather serve all three
+        self._cells = tuple(np.stack([m.cell_cols[k] for m in maps]) for k in (0, 1)) if shared else None
 
     def tables(self, o, soc):
         """(Voc V, R_dis Ω, R_chg Ω) at a state of charge."""
-        return self.voc_map(o, soc), self.r_dis_map(o, soc), self.r_chg_map(o, soc)
+        if o.is_scalar or self._cells is None:
+            return self.voc_map(o, soc), self.r_dis_map(o, soc), self.r_chg_map(o, soc)
+        i, f = o.interp1_cell(self.voc_map, soc)
+        out = self._cells[0].take(i, axis=-1) + self._cells[1].take(i, axis=-1) * f
+        return out[0], out[1], out[2]
 
     def power_limits(self, o, soc, dt_s, tables=None):
         """Feasible terminal power range for one step (``tables`` = :meth:`tables`, if known).

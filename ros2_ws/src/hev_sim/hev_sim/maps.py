@@ -1,4 +1,4 @@
-"""Grid maps on uniform axes, the array namespaces the physics is written over, and the CSV map format.
+"""Grid maps on uniform axes and the array namespaces the physics is written over.
 
 One implementation of the physics serves both a single vehicle and N vehicles: every component
 function takes an *ops* namespace first — :data:`NUMPY_OPS` (numpy arrays of any broadcast shape)
@@ -9,33 +9,22 @@ Maps are stored on **uniform** axes so a lookup is index arithmetic (no search).
 CSV file with non-uniform spacing is resampled onto a uniform grid of its smallest spacing
 (bilinear; exact at the original nodes on uniform sub-grids). Lookups clamp to the grid edges.
 
-CSV map format (documented in docs/model.md):
-
-* 2-D "matrix" map: optional ``#`` comment lines, then a header row whose first cell is
-  ``<row-axis>_<unit>\\<column-axis>_<unit>`` (e.g. ``speed_rpm\\torque_nm``) followed by the column
-  axis values, then one row per row-axis value: the axis value, then the map values.
-  Row-axis units: ``rpm`` or ``rad_s`` (also ``radps``); column-axis unit ``nm``.
-* 1-D "table": optional ``#`` comment lines, a header of column names (case-insensitive), one row
-  per point; the caller names the x and y columns it needs.
+The CSV map format (docs/model.md) is read by :mod:`hev_sim.map_csv`; its names are re-exported here.
 """
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-RPM_TO_RAD_S = math.pi / 30.0
-"""Conversion factor rpm → rad/s (2π/60)."""
+from hev_sim.map_csv import RPM_TO_RAD_S, MapError, load_matrix_csv, load_table_csv, speed_column
+
+__all__ = ["NUMPY_OPS", "SCALAR_OPS", "Map1D", "Map2D", "MapError", "RPM_TO_RAD_S", "load_matrix_csv",
+           "load_table_csv", "speed_column"]
 
 _UNIFORM_RTOL = 1e-6
 """Relative tolerance on axis spacing below which an axis counts as uniform."""
-
-
-class MapError(ValueError):
-    """A map file or grid is malformed; the message names the file/field and the fix."""
 
 
 class _NumpyOps:
@@ -63,35 +52,53 @@ class _NumpyOps:
     @staticmethod
     def interp1(m: "Map1D", x):
         """Linear interpolation of a :class:`Map1D` (clamped at the ends)."""
-        f = np.asarray((x - m.x0) * m.inv_dx)
+        i, f = _NumpyOps.interp1_cell(m, x)
+        return m.cell_cols[0].take(i) + m.cell_cols[1].take(i) * f
+
+    @staticmethod
+    def interp1_cell(m: "Map1D", x):
+        """Cell index and fraction of x on a :class:`Map1D`'s axis (clamped; see Map1D.cell_cols)."""
+        f = np.asarray((x - m.x0) * m.inv_dx if m.x0 else x * m.inv_dx, dtype=float)
         np.maximum(f, 0.0, out=f)
         np.minimum(f, m.top, out=f)
-        i = f.astype(np.intp)
-        np.minimum(i, m.n_cells - 1, out=i)
+        i = f.astype(np.intp)                      # = n_cells at the top end: the padding cell
         f -= i
-        return m.cell_cols[0].take(i) + m.cell_cols[1].take(i) * f
+        return i, f
 
     @staticmethod
     def interp2(m: "Map2D", x, y):
         """Bilinear interpolation of a :class:`Map2D` (clamped, mirrored if a quarter map)."""
+        return _NumpyOps.interp2_y(m, _NumpyOps.interp2_x(m, x), y)
+
+    @staticmethod
+    def interp2_x(m: "Map2D", x):
+        """The x part of :meth:`interp2` (cell row offset, fraction), reusable for many y at one x."""
         if m.mirror:
-            x, y = np.abs(x), np.abs(y)
+            x = np.abs(x)
         fx = np.asarray((x - m.x0) * m.inv_dx if m.x0 else x * m.inv_dx, dtype=float)
-        fy = np.asarray((y - m.y0) * m.inv_dy if m.y0 else y * m.inv_dy, dtype=float)
         if not m.nonneg:                          # a mirrored map at the origin needs no lower clamp
             np.maximum(fx, 0.0, out=fx)
-            np.maximum(fy, 0.0, out=fy)
         np.minimum(fx, m.x_top, out=fx)
-        np.minimum(fy, m.y_top, out=fy)
         ix = fx.astype(np.intp)
-        iy = fy.astype(np.intp)
         np.minimum(ix, m.nx - 2, out=ix)
-        np.minimum(iy, m.ny - 2, out=iy)
         fx -= ix
-        fy -= iy
         ix *= m.ny - 1
-        ix += iy
-        c = m.cells.take(ix, axis=0)              # one gather of the 4 cell coefficients per point
+        return ix, fx
+
+    @staticmethod
+    def interp2_y(m: "Map2D", x_part, y):
+        """Finish :meth:`interp2` at y from :meth:`interp2_x`'s result (which it leaves unchanged)."""
+        ix, fx = x_part
+        if m.mirror:
+            y = np.abs(y)
+        fy = np.asarray((y - m.y0) * m.inv_dy if m.y0 else y * m.inv_dy, dtype=float)
+        if not m.nonneg:
+            np.maximum(fy, 0.0, out=fy)
+        np.minimum(fy, m.y_top, out=fy)
+        iy = fy.astype(np.intp)
+        np.minimum(iy, m.ny - 2, out=iy)
+        fy -= iy
+        c = m.cells.take(ix + iy, axis=0)              # one gather of the 4 cell coefficients per point
         out = (c[..., 3] * fy + c[..., 2]) * fx   # a + b·fy + (c + d·fy)·fx, with few temporaries
         out += c[..., 1] * fy
         out += c[..., 0]
@@ -113,8 +120,10 @@ class _NumpyOps:
         """Write a :meth:`select`-ed subset back into copies of the full arrays."""
         out = {}
         for k, v in values.items():
-            full = np.array(v, dtype=np.result_type(v, subset[k]))
-            full[idx] = subset[k]
+            sub = subset[k]
+            same = type(v) is np.ndarray and v.dtype == getattr(sub, "dtype", None)
+            full = v.copy() if same else np.array(v, dtype=np.result_type(v, sub))
+            full[idx] = sub
             out[k] = full
         return out
 
@@ -183,6 +192,29 @@ class _ScalarOps:
         c0, c1, c2, c3 = m.cells_list[ix * (m.ny - 1) + iy]
         return c0 + c1 * fy + (c2 + c3 * fy) * (fx - ix)
 
+    @staticmethod
+    def interp2_x(m: "Map2D", x):
+        """The x part of :meth:`interp2` at a float: (cell row offset, fraction)."""
+        fx = ((abs(x) if m.mirror else x) - m.x0) * m.inv_dx
+        fx = 0.0 if fx < 0.0 else (m.x_top if fx > m.x_top else fx)
+        ix = int(fx)
+        if ix > m.nx - 2:
+            ix = m.nx - 2
+        return ix * (m.ny - 1), fx - ix
+
+    @staticmethod
+    def interp2_y(m: "Map2D", x_part, y):
+        """Finish :meth:`interp2` at the float y from :meth:`interp2_x`'s result."""
+        row, fx = x_part
+        fy = ((abs(y) if m.mirror else y) - m.y0) * m.inv_dy
+        fy = 0.0 if fy < 0.0 else (m.y_top if fy > m.y_top else fy)
+        iy = int(fy)
+        if iy > m.ny - 2:
+            iy = m.ny - 2
+        fy -= iy
+        c0, c1, c2, c3 = m.cells_list[row + iy]
+        return c0 + c1 * fy + (c2 + c3 * fy) * fx
+
 
 NUMPY_OPS = _NumpyOps()
 """Array namespace for N vehicles."""
@@ -222,8 +254,10 @@ class Map1D:
     def __post_init__(self):
         v = np.ascontiguousarray(self.values, dtype=float)
         cells = np.stack([v[:-1], np.diff(v)], axis=1)          # value and step per cell
+        # one padding cell for x at the top end, holding the last cell's value there (same rounding)
+        padded = np.vstack([cells, [cells[-1, 0] + cells[-1, 1] * 1.0, 0.0]])
         for name, val in (("values", v), ("cells", cells), ("cells_list", cells.tolist()),
-                          ("cell_cols", tuple(np.ascontiguousarray(col) for col in cells.T)),
+                          ("cell_cols", tuple(np.ascontiguousarray(col) for col in padded.T)),
                           ("inv_dx", 1.0 / self.dx), ("top", float(v.size - 1)),
                           ("axis", self.x0 + self.dx * np.arange(v.size)),
                           ("n_cells", v.size - 1)):
@@ -319,82 +353,3 @@ def _resample(x, y, z, xn, yn) -> np.ndarray:
     """Bilinear resampling of z(x, y) onto the axes xn, yn."""
     rows = np.array([np.interp(yn, y, row) for row in z])
     return np.array([np.interp(xn, x, col) for col in rows.T]).T
-
-
-def _read_rows(path: Path) -> list[list[str]]:
-    """Non-comment, non-empty CSV rows of a file, with a clear error if it is missing."""
-    try:
-        text = Path(path).read_text()
-    except FileNotFoundError:
-        raise MapError(f"map file {path} does not exist; check the path") from None
-    lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    return [[c.strip() for c in row] for row in csv.reader(lines)]
-
-
-def _floats(path, where: str, cells) -> np.ndarray:
-    try:
-        return np.array([float(c) for c in cells])
-    except ValueError:
-        raise MapError(f"map file {path}: {where} has a non-numeric cell {cells!r}") from None
-
-
-def _axis_scale(path, label: str, kind: str) -> float:
-    """Factor converting an axis label's unit to SI, e.g. 'speed_rpm' → π/30."""
-    unit = label.strip().lower().rsplit("_", 1)[-1] if "_" in label else ""
-    if kind == "speed":
-        if label.lower().endswith(("rad_s", "radps")):
-            return 1.0
-        if unit == "rpm":
-            return RPM_TO_RAD_S
-    elif kind == "torque" and unit == "nm":
-        return 1.0
-    raise MapError(f"map file {path}: axis label '{label}' must name a {kind} with unit "
-                   f"({'speed_rpm or speed_rad_s' if kind == 'speed' else 'torque_nm'})")
-
-
-def load_matrix_csv(path, name: str | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Read a 2-D CSV map: returns (speed_rad_s axis, torque_nm axis, values (n_speed, n_torque)).
-
-    Raises:
-        MapError: missing file, bad header, ragged rows, non-numeric cells, unknown units.
-    """
-    rows = _read_rows(path)
-    if len(rows) < 3 or "\\" not in rows[0][0]:
-        raise MapError(f"map file {path}: first row must be 'speed_<unit>\\torque_nm,<torques…>' "
-                       f"followed by at least 2 data rows")
-    row_label, col_label = rows[0][0].split("\\", 1)
-    sx, sy = _axis_scale(path, row_label, "speed"), _axis_scale(path, col_label, "torque")
-    y = _floats(path, "header", rows[0][1:]) * sy
-    for i, r in enumerate(rows[1:], start=2):
-        if len(r) != len(rows[0]):
-            raise MapError(f"map file {path}: data row {i} has {len(r)} cells, header has "
-                           f"{len(rows[0])}; every row needs one value per column")
-    body = np.array([_floats(path, f"row {i}", r) for i, r in enumerate(rows[1:], 2)])
-    return body[:, 0] * sx, y, body[:, 1:]
-
-
-def load_table_csv(path, columns: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """Read named columns (case-insensitive) from a 1-D CSV table.
-
-    Raises:
-        MapError: missing file, missing column (lists those present), non-numeric cell.
-    """
-    rows = _read_rows(path)
-    header = [h.lower() for h in rows[0]] if rows else []
-    out = {}
-    for col in columns:
-        if col.lower() not in header:
-            raise MapError(f"map file {path}: column '{col}' missing; columns present: {header}")
-        j = header.index(col.lower())
-        out[col] = _floats(path, f"column '{col}'", [r[j] for r in rows[1:]])
-    return out
-
-
-def speed_column(path) -> np.ndarray:
-    """Speed column of a 1-D table in rad/s, accepting speed_rad_s, speed_radps or speed_rpm."""
-    for name, scale in (("speed_rad_s", 1.0), ("speed_radps", 1.0), ("speed_rpm", RPM_TO_RAD_S)):
-        try:
-            return load_table_csv(path, (name,))[name] * scale
-        except MapError:  # try the next spelling
-            continue
-    raise MapError(f"{path}: needs a speed column named speed_rad_s, speed_radps or speed_rpm")

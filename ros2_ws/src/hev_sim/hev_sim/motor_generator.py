@@ -152,18 +152,25 @@ class MotorGenerator:
         """Machine + inverter loss map at (ω, T), W (≥ 0, continuous through T = 0)."""
         return self.loss_map(o, speed_rad_s, torque_nm)
 
-    def electrical_power(self, o, speed_rad_s, torque_nm, power_mech_w=None):
+    def speed_part(self, o, speed_rad_s):
+        """Speed-only part of the loss-map lookup at ω, for :meth:`electrical_power` at many torques."""
+        return None if self.legacy else o.interp2_x(self.loss_map, speed_rad_s)
+
+    def electrical_power(self, o, speed_rad_s, torque_nm, power_mech_w=None, speed_part=None):
         """DC-bus power at (ω rad/s, T Nm), W (positive = motoring): T·ω + P_loss(ω, T).
 
         Args:
             power_mech_w: T·ω if the caller has it, W (saves a multiplication).
+            speed_part: :meth:`speed_part` at ``speed_rad_s`` if the caller has it (same result).
         """
         if power_mech_w is None:
             power_mech_w = torque_nm * speed_rad_s
         if self.legacy:
             eff = self.eff_map(o, speed_rad_s, torque_nm)
             return o.where(power_mech_w > 0.0, power_mech_w / eff, power_mech_w * eff)
-        return power_mech_w + self.loss_map(o, speed_rad_s, torque_nm)
+        if speed_part is None:
+            return power_mech_w + self.loss_map(o, speed_rad_s, torque_nm)
+        return power_mech_w + o.interp2_y(self.loss_map, speed_part, torque_nm)
 
     def efficiency(self, o, speed_rad_s, torque_nm):
         """Efficiency at (ω, T) derived from the powers, – (see :func:`efficiency_from_powers`)."""
@@ -193,16 +200,17 @@ class MotorGenerator:
         scaled = t0 * power_elec_w / o.where(same_sign, power_elec_now_w, 1.0)
         t1 = o.clip(o.where(same_sign, scaled, t0 - f0 / speed_rad_s), -torque_cap_nm, torque_cap_nm)
         best_t, best_f, live = t0, o.abs(f0), active
+        neg_cap, at_speed = -torque_cap_nm, self.speed_part(o, speed_rad_s)
         for _ in range(_INVERSE_ITERATIONS):
-            f1 = self.electrical_power(o, speed_rad_s, t1) - power_elec_w
-            better = live & (o.abs(f1) < best_f)              # keep the best iterate (safeguard)
-            best_t, best_f = o.where(better, t1, best_t), o.where(better, o.abs(f1), best_f)
+            f1 = self.electrical_power(o, speed_rad_s, t1, None, at_speed) - power_elec_w
+            abs_f1 = o.abs(f1)
+            better = live & (abs_f1 < best_f)                 # keep the best iterate (safeguard)
+            best_t, best_f = o.where(better, t1, best_t), o.where(better, abs_f1, best_f)
             df = f1 - f0
             ok = o.abs(df) > _TINY_POWER_W
-            t2 = o.clip(o.where(ok, t1 - f1 * (t1 - t0) / o.where(ok, df, 1.0), t1),
-                        -torque_cap_nm, torque_cap_nm)
+            t2 = o.clip(o.where(ok, t1 - f1 * (t1 - t0) / o.where(ok, df, 1.0), t1), neg_cap, torque_cap_nm)
             # a converged element freezes, so its result does not depend on the others in the batch
-            live = live & (o.abs(t2 - t1) > _INVERSE_TOL_NM) & (o.abs(f1) > _INVERSE_TOL_W)
+            live = live & (o.abs(t2 - t1) > _INVERSE_TOL_NM) & (abs_f1 > _INVERSE_TOL_W)
             t0, f0, t1 = t1, f1, o.where(live, t2, t1)
             if not o.any(live):
                 break

@@ -50,6 +50,17 @@ class CyclePlayerConfig:
     """Wait this long for min_subscribers before playing; then play anyway."""
 
 
+STATE_TOPICS_EVERY_MAX = 100
+"""Largest ``state_topics_every``: cycle_player's flow control reads ``vehicle/speed`` and keeps
+``window`` (default 200) steps ahead of the last one it saw, so N must stay below the window."""
+
+
+def publishes_state_topics(step: int, every: int, done: bool = False) -> bool:
+    """True when step ``step``'s standard-typed topics go out (every ``every`` steps, and the
+    episode's last energy report, which the agent needs as its ``done`` signal)."""
+    return done or step % every == 0
+
+
 @dataclass(frozen=True)
 class VehicleSimConfig:
     """Parameters of the vehicle_sim node (also its CLI flags and YAML)."""
@@ -71,6 +82,9 @@ class VehicleSimConfig:
     """Engine power (W) of the constant fallback; 0 = electric drive, the battery limits still hold."""
     publish_clock: bool = True
     """Publish /clock (cycle time) so use_sim_time nodes follow the simulation."""
+    state_topics_every: int = field(default=1, metadata={"range": (1, STATE_TOPICS_EVERY_MAX)})
+    """Lock-step speed: publish vehicle/speed|accel|battery|energy every N steps (1 = every step;
+    episode ends always); vehicle/step, /clock and the command path are unaffected."""
 
 
 def sanitize_command(power_w: float, power_max_w: float) -> tuple[float | None, str]:

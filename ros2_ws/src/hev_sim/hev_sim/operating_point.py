@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import enum
 
+import numpy as np
+
 
 class Limit(enum.IntFlag):
     """Bits of ``StepResult.limit_flags``: which bound changed the command this step."""
@@ -41,18 +43,23 @@ _RING_KEYS = ("w_ring", "t_ring", "w_lo", "w_hi", "t2_cap", "plateau", "moving")
 """Operating-point entries fixed by the cycle (unchanged by engine corrections)."""
 _UNCHANGED_KEYS = frozenset(_RING_KEYS + ("allowed", "p_wheel", "p_in", "p_road", "limit_flags"))
 """Entries the battery projection never changes (not merged back)."""
+_SUBSET_SKIP = frozenset(("p_wheel", "p_in", "p_road", "limit_flags"))
+"""Entries the battery projection neither reads nor changes (not gathered for the subset)."""
 _BATT_KIND_MAX = (Limit.BATT_POWER, Limit.BATT_CURRENT, Limit.SOC_LOW, Limit.BATT_POWER)
 """Flag per ``kind_max`` of Battery.power_limits: power, current, SoC window, Voc²/4R."""
 _BATT_KIND_MIN = (Limit.BATT_POWER, Limit.BATT_CURRENT, Limit.SOC_HIGH)
 """Flag per ``kind_min`` of Battery.power_limits: power, current, SoC window."""
+_KIND_BIT_ARRAYS = {t: np.array([int(b) for b in t], dtype=np.int64) for t in (_BATT_KIND_MAX, _BATT_KIND_MIN)}
+"""The kind → bit tables as arrays (one gather per lookup)."""
 
 
-def drive(o, parts, p_req, on, ring):
+def drive(o, parts, p_req, on, ring, mg2_at_ring=None):
     """Engine point, gear, MG1 and MG2 for an engine power request (no battery limits).
 
     Args:
         ring: dict of the ring-side quantities fixed by the cycle (w_ring, t_ring, the engine
             speed band w_lo/w_hi allowed by MG1, MG2's torque cap t2_cap and plateau flag).
+        mg2_at_ring: ``parts.mg2.speed_part(o, ring["w_ring"])`` if the caller has it (same result).
 
     Returns:
         dict of the operating point (speeds rad/s, torques Nm, powers W, flags); includes ring.
@@ -78,7 +85,7 @@ def drive(o, parts, p_req, on, ring):
     flags = flags | o.where(moving & (t2 != t2_req), mg2_bit, 0)
     p1_elec = mg1.electrical_power(o, w_s, t_s, p1_mech)
     p2_mech = t2 * w_ring
-    p2_elec = mg2.electrical_power(o, w_ring, t2, p2_mech)
+    p2_elec = mg2.electrical_power(o, w_ring, t2, p2_mech, mg2_at_ring)
     d = dict(ring, w_e=w_e, t_e=t_e, on=on, w_s=w_s, t_s=t_s, p1_mech=p1_mech,
              p1_elec=p1_elec, t2=t2, p2_mech=p2_mech, p2_elec=p2_elec, flags=flags,
              p_req=p_req)
@@ -128,7 +135,8 @@ def project_battery(o, parts, d, soc, dt_s, tables=None):
     over0, under0 = d["power_bus_w"] > p_hi, d["power_bus_w"] < p_lo
     viol = over0 | under0
     if o.any(viol):
-        sub, idx = o.select({**d, "p_lo": p_lo, "p_hi": p_hi}, viol)
+        need = {k: v for k, v in d.items() if k not in _SUBSET_SKIP}
+        sub, idx = o.select({**need, "p_lo": p_lo, "p_hi": p_hi}, viol)
         sub = _project_subset(o, parts, sub)
         changed = [k for k in d if k not in _UNCHANGED_KEYS]
         d = {**d, **o.merge({k: d[k] for k in changed}, {k: sub[k] for k in changed}, idx)}
@@ -140,7 +148,7 @@ def project_battery(o, parts, d, soc, dt_s, tables=None):
 
 def _project_subset(o, parts, d):
     """Engine corrections, then the exact residual step, for vehicles violating a battery bound."""
-    p_lo, p_hi, prev = d["p_lo"], d["p_hi"], None
+    p_lo, p_hi, prev, at_ring = d["p_lo"], d["p_hi"], None, None
     tol_hi = p_hi + _ENGINE_TOL_REL * o.abs(p_hi) + _ENGINE_TOL_W
     tol_lo = p_lo - _ENGINE_TOL_REL * o.abs(p_lo) - _ENGINE_TOL_W
     for _ in range(parts.params.projection_iterations):
@@ -151,9 +159,11 @@ def _project_subset(o, parts, d):
         if not o.any(p_new != d["p_req"]):
             break                                   # the engine cannot help any further
         prev = (d["power_eng_w"], d["power_bus_w"])
-        keep = {k: d[k] for k in ("allowed", "p_wheel", "p_in", "p_road", "p_lo", "p_hi", "limit_flags")}
+        keep = {k: d[k] for k in ("allowed", "p_lo", "p_hi")}
         flags = d["flags"]
-        d = drive(o, parts, p_new, on_new, {k: d[k] for k in _RING_KEYS})
+        if at_ring is None:                         # MG2's speed, hence its map column, stays put
+            at_ring = parts.mg2.speed_part(o, d["w_ring"])
+        d = drive(o, parts, p_new, on_new, {k: d[k] for k in _RING_KEYS}, at_ring)
         d.update(keep, flags=flags | d["flags"])
     target = o.clip(d["power_bus_w"], p_lo, p_hi)
     if o.any(target != d["power_bus_w"]):
@@ -163,10 +173,7 @@ def _project_subset(o, parts, d):
 
 def _kind_bits(o, kind, table):
     """Map a limit-kind code (0, 1, …) to its Limit bit via ``table``."""
-    out = int(table[0])
-    for i, bit in enumerate(table[1:], start=1):
-        out = o.where(kind == i, int(bit), out)
-    return out
+    return int(table[kind]) if o.is_scalar else _KIND_BIT_ARRAYS[table].take(kind)
 
 
 def _absorb_residual(o, parts, d, target):

@@ -172,20 +172,26 @@ class Powertrain:
             vals = list(map(np.float64, out))
             vals[_I_ENG_ON], vals[_I_FLAGS] = np.bool_(out[_I_ENG_ON]), np.int64(out[_I_FLAGS])
             return _result(vals)
-        arrs = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in args))
+        scalar_grade = np.ndim(grade_rad) == 0
+        if scalar_grade:                            # one grade for all: kept a scalar (no cos/sin of N)
+            arrs, grade = _broadcast(args[:4]), float(grade_rad)
+        else:
+            *arrs, grade = _broadcast(args)
         shape = arrs[0].shape
         if arrs[0].size == 1:                       # one vehicle in an array: the fast scalar path
-            out = self._scalar(*(a.reshape(-1)[0] for a in arrs), dt_s)
+            out = self._scalar(*(a.reshape(-1)[0] for a in arrs), grade if scalar_grade else grade.reshape(-1)[0],
+                               dt_s)
             block = np.array(out, dtype=float).reshape((len(out),) + shape)
             vals = list(block)
             vals[_I_ENG_ON], vals[_I_FLAGS] = block[_I_ENG_ON] != 0, block[_I_FLAGS].astype(np.int64)
             return _result(vals)
-        v, _, _, s, _ = arrs
-        if not (v.min() >= 0.0 and s.min() >= 0.0 and s.max() <= 1.0 and np.isfinite(sum(x.sum() for x in arrs))):
-            _check_inputs(*arrs)
-        flat = [a.reshape(-1) for a in arrs]
-        out = _physics(NUMPY_OPS, self._parts, *flat[:4], float(dt_s), flat[4])
-        return _result([v.reshape(shape) for v in out])
+        v, a, p, s = arrs
+        total = v.sum() + a.sum() + p.sum() + s.sum() + (grade if scalar_grade else grade.sum())
+        if not (v.min() >= 0.0 and s.min() >= 0.0 and s.max() <= 1.0 and np.isfinite(total)):
+            _check_inputs(v, a, p, s, grade)
+        flat = [x.reshape(-1) for x in arrs]
+        out = _physics(NUMPY_OPS, self._parts, *flat, float(dt_s), grade if scalar_grade else grade.reshape(-1))
+        return _result(out if len(shape) == 1 else [x.reshape(shape) for x in out])
 
     def _scalar(self, speed_mps, accel_mps2, power_eng_cmd_w, soc, grade_rad, dt_s) -> tuple:
         """One vehicle through the scalar namespace; raw outputs in StepResult field order."""
@@ -210,6 +216,15 @@ class Powertrain:
         d["fuel_rate_g_s"] = fuel_rate(NUMPY_OPS, self._parts, d)
         keys = ("power_bus_w", "fuel_rate_g_s", "power_eng_w", "power_brake_w", "power_unmet_w", "limit_flags")
         return {k: d[k].reshape(arrs[0].shape) for k in keys}
+
+
+def _broadcast(args) -> list:
+    """Float arrays of the step inputs in their broadcast shape (views; no copy if already so)."""
+    arrs = [np.asarray(a, dtype=float) for a in args]
+    shape = arrs[0].shape
+    if all(x.shape == shape for x in arrs):
+        return arrs
+    return np.broadcast_arrays(*arrs)
 
 
 def _check_inputs(speed_mps, accel_mps2, power_eng_cmd_w, soc, grade_rad) -> None:

@@ -73,10 +73,13 @@ class VehicleBody:
         moving = speed_mps > 0.0
         if o.is_scalar:
             cos_g, sin_g = math.cos(grade_rad), math.sin(grade_rad)
+            f_road = (o.where(moving, self._f_roll_n * cos_g, 0.0)
+                      + self._k_aero * speed_mps * speed_mps + self._mg * sin_g)
         else:
             cos_g, sin_g = np.cos(grade_rad), np.sin(grade_rad)
-        f_road = (o.where(moving, self._f_roll_n * cos_g, 0.0)
-                  + self._k_aero * speed_mps * speed_mps + self._mg * sin_g)
+            f_road = o.where(moving, self._f_roll_n * cos_g, 0.0) + self._k_aero * speed_mps * speed_mps
+            if np.ndim(sin_g) or sin_g != 0.0:     # (level road: the sum is ≥ +0, adding 0 changes nothing)
+                f_road = f_road + self._mg * sin_g
         return self.params.mass_kg * accel_mps2, f_road
 
     def wheel_demand(self, o, speed_mps, accel_mps2, grade_rad=0.0):

@@ -5,6 +5,8 @@ Subscribes ``cycle/speed_ref`` + ``cycle/accel_ref`` (the player streams them ah
 start of step k), ``vehicle/energy`` (outcome of step k), ``episode/events`` and ``/clock``.
 Lock-step: step k advances when the command stamped k arrives, or after ``cmd_timeout_s`` with
 the fallback command (logged). Real-time: a timer at dt/rate applies the latest command (ZOH).
+``state_topics_every`` N > 1 thins the standard-typed topics to every Nth step (lean lock-step;
+the agent's inputs, ``vehicle/step`` and the last ``vehicle/energy``, are unchanged).
 All logic is in :class:`hev_sim.node_core.SimCore`; run ``vehicle_sim --help`` for parameters.
 """
 from __future__ import annotations
@@ -18,7 +20,8 @@ from rclpy.node import Node
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_msgs_py.errors import ConversionError
-from hev_sim.node_core import SimCore, VehicleSimConfig, cli_overrides, event_source, take_all
+from hev_sim.node_core import (SimCore, VehicleSimConfig, cli_overrides, event_source,
+                               publishes_state_topics, take_all)
 from hev_sim.nodes.graph_runtime import (REF_QOS, declare_config, make_pub, run_node,
                                          try_shutdown, unused_callback)
 
@@ -138,10 +141,12 @@ class VehicleSim(Node):
                                 min(max(st.soc, 0.0), 1.0), self.voltage_v, self.current_a)
         if self.cfg.publish_clock:
             self.pub_clock.publish(cv.clock_msg(st.t_s))
-        speed, accel, batt = cv.vehicle_state_to_msgs(state)
-        self.pub_speed.publish(speed)
-        self.pub_accel.publish(accel)
-        self.pub_batt.publish(batt)
+        if publishes_state_topics(st.step, self.cfg.state_topics_every):
+            speed, accel, batt = cv.vehicle_state_to_msgs(state)
+            self.pub_speed.publish(speed)
+            self.pub_accel.publish(accel)
+            self.pub_batt.publish(batt)
+        # the agent's trigger last (publishing it first measured slower on the loaded machine)
         self.pub_step.publish(cv.step_record_to_msg(state, self.last_report if core.k else None))
         self.published_k, self.sent_wall = core.k, time.monotonic()
 
@@ -162,7 +167,8 @@ class VehicleSim(Node):
         report = cv.EnergyReport(rec["step"], rec["t_s"], rec["fuel_rate_g_s"], rec["fuel_g"],
                                  rec["power_batt_w"], rec["power_eng_w"], rec["soc"],
                                  rec["limit_flags"], rec["episode"], rec["done"], extras)
-        self.pub_energy.publish(cv.energy_to_msg(report))
+        if publishes_state_topics(report.step, self.cfg.state_topics_every, report.done):
+            self.pub_energy.publish(cv.energy_to_msg(report))   # the last one: the agent's done
         self.last_report = report
         self.wall["sim_s"] += time.monotonic() - t_cmd
         if rec["done"]:
