@@ -18,7 +18,6 @@ from __future__ import annotations
 import sys
 import time
 
-import rclpy
 from rclpy.node import Node
 from rcl_interfaces.msg import SetParametersResult
 from std_srvs.srv import Trigger
@@ -29,9 +28,8 @@ from hev_msgs_py import qos, topics
 from hev_msgs_py.errors import ConversionError
 from hev_msgs_py.params import make_validator
 from hev_sim import configtools
-from hev_sim.node_core import cli_overrides, event_source, take_all
-from hev_sim.nodes.graph_runtime import (declare_config, deep_qos, run_node, try_shutdown,
-                                         unused_callback)
+from hev_sim.node_core import event_source, take_all
+from hev_sim.nodes.graph_runtime import declare_config, deep_qos, node_main, unused_callback
 
 NODE_NAME = "ems_agent"
 """Default node name."""
@@ -182,20 +180,7 @@ class EmsAgent(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Console entry point: ``ems_agent [--flags] [--ros-args ...]`` (``--help`` needs no ROS)."""
-    argv = list(sys.argv if argv is None else argv)
-    overrides, ros_argv = cli_overrides(argv, EmsAgentConfig, NODE_NAME, __doc__)
-    rclpy.init(args=ros_argv)
-    try:
-        node = EmsAgent(overrides)
-        run_node(node, fast_timeout_s=0.01)
-    except PolicyLoadError as exc:
-        print(f"ems_agent: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        pass
-    finally:
-        try_shutdown()
-    return 0
+    return node_main(argv, EmsAgentConfig, NODE_NAME, __doc__, EmsAgent, (PolicyLoadError,))
 
 
 if __name__ == "__main__":

@@ -15,16 +15,14 @@ from __future__ import annotations
 import sys
 import time
 
-import rclpy
 from rclpy.node import Node
 
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_msgs_py.errors import ConversionError
-from hev_sim.node_core import (CyclePlayerConfig, ReferenceLoadError, cli_overrides, event_source,
+from hev_sim.node_core import (CyclePlayerConfig, ReferenceLoadError, event_source,
                                load_reference, take_all)
-from hev_sim.nodes.graph_runtime import (REF_QOS, declare_config, run_node, try_shutdown,
-                                         unused_callback)
+from hev_sim.nodes.graph_runtime import REF_QOS, declare_config, node_main, unused_callback
 
 NODE_NAME = "cycle_player"
 """Default node name."""
@@ -136,20 +134,9 @@ class CyclePlayer(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Console entry point: ``cycle_player [--flags] [--ros-args ...]``; returns 0 when done."""
-    argv = list(sys.argv if argv is None else argv)
-    overrides, ros_argv = cli_overrides(argv, CyclePlayerConfig, NODE_NAME, __doc__)
-    rclpy.init(args=ros_argv)
-    try:
-        node = CyclePlayer(overrides)
-        run_node(node, fast_timeout_s=0.01, should_stop=lambda: node.finished)
-    except ReferenceLoadError as exc:
-        print(f"cycle_player: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        pass
-    finally:
-        try_shutdown()
-    return 0
+    return node_main(argv, CyclePlayerConfig, NODE_NAME, __doc__, CyclePlayer,
+                     (ReferenceLoadError,),
+                     lambda node: {"fast_timeout_s": 0.01, "should_stop": lambda: node.finished})
 
 
 if __name__ == "__main__":

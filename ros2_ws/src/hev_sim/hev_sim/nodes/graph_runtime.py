@@ -17,7 +17,7 @@ from rclpy.node import Node
 from hev_msgs_py import qos, topics
 from hev_msgs_py.params import add_validator, declare_from_specs
 from hev_sim import configtools
-from hev_sim.node_core import spin_loop, take_all
+from hev_sim.node_core import cli_overrides, spin_loop, take_all
 
 REF_STREAM_DEPTH = 4096
 """History depth of the streamed cycle references (cycle_player → vehicle_sim): the player runs
@@ -87,6 +87,34 @@ def run_node(node: Node, fast_timeout_s: float, should_stop=None) -> None:
     slow = SingleThreadedExecutor()
     slow.add_node(node)
     spin_loop(fast, slow, node.poll, fast_timeout_s, should_stop=should_stop)
+
+
+def node_main(argv, cls: type, name: str, doc: str | None, build, load_errors=(),
+              run_kwargs=lambda node: {"fast_timeout_s": 0.01}) -> int:
+    """The shared console entry point of the graph nodes.
+
+    Parses ``--flags`` of config ``cls`` (``--help`` works without ROS), initialises rclpy with the
+    remaining ``--ros-args``, builds the node with ``build(overrides)`` and spins it with
+    :func:`run_node` (``run_kwargs(node)`` gives its arguments). Returns 0 on a clean stop, 2 when
+    ``build`` raises one of ``load_errors`` (printed as ``<name>: <reason>``).
+    """
+    import sys
+
+    import rclpy
+    argv = list(sys.argv if argv is None else argv)
+    overrides, ros_argv = cli_overrides(argv, cls, name, doc)
+    rclpy.init(args=ros_argv)
+    try:
+        node = build(overrides)
+        run_node(node, **run_kwargs(node))
+    except tuple(load_errors) as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        pass
+    finally:
+        try_shutdown()
+    return 0
 
 
 def try_shutdown() -> None:

@@ -14,16 +14,15 @@ from __future__ import annotations
 import sys
 import time
 
-import rclpy
 from rclpy.node import Node
 
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_msgs_py.errors import ConversionError
-from hev_sim.node_core import (SimCore, VehicleSimConfig, cli_overrides, event_source,
-                               publishes_state_topics, take_all)
-from hev_sim.nodes.graph_runtime import (REF_QOS, declare_config, make_pub, run_node,
-                                         try_shutdown, unused_callback)
+from hev_sim.node_core import (SimCore, VehicleSimConfig, event_source, publishes_state_topics,
+                               take_all)
+from hev_sim.nodes.graph_runtime import (REF_QOS, declare_config, make_pub, node_main,
+                                         unused_callback)
 
 NODE_NAME = "vehicle_sim"
 """Default node name."""
@@ -215,19 +214,11 @@ class VehicleSim(Node):
         self.pub_events.publish(cv.episode_event_to_msg(event))
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> int:
     """Console entry point: ``vehicle_sim [--flags] [--ros-args ...]`` (``--help`` needs no ROS)."""
-    argv = list(sys.argv if argv is None else argv)
-    overrides, ros_argv = cli_overrides(argv, VehicleSimConfig, NODE_NAME, __doc__)
-    rclpy.init(args=ros_argv)
-    try:
-        node = VehicleSim(overrides)
-        run_node(node, fast_timeout_s=min(0.005, node.cfg.cmd_timeout_s / 4))
-    except KeyboardInterrupt:
-        pass
-    finally:
-        try_shutdown()
+    return node_main(argv, VehicleSimConfig, NODE_NAME, __doc__, VehicleSim, (),
+                     lambda node: {"fast_timeout_s": min(0.005, node.cfg.cmd_timeout_s / 4)})
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
