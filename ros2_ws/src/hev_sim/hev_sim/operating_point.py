@@ -53,13 +53,15 @@ _KIND_BIT_ARRAYS = {t: np.array([int(b) for b in t], dtype=np.int64) for t in (_
 """The kind → bit tables as arrays (one gather per lookup)."""
 
 
-def drive(o, parts, p_req, on, ring, mg2_at_ring=None):
+def drive(o, parts, p_req, on, ring, mg2_at_ring=None, brake=True):
     """Engine point, gear, MG1 and MG2 for an engine power request (no battery limits).
 
     Args:
         ring: dict of the ring-side quantities fixed by the cycle (w_ring, t_ring, the engine
             speed band w_lo/w_hi allowed by MG1, MG2's torque cap t2_cap and plateau flag).
         mg2_at_ring: ``parts.mg2.speed_part(o, ring["w_ring"])`` if the caller has it (same result).
+        brake: also compute the brake and unmet powers (an intermediate projection pass, whose
+            point is superseded, leaves them to :func:`_finish_brake`).
 
     Returns:
         dict of the operating point (speeds rad/s, torques Nm, powers W, flags); includes ring.
@@ -89,15 +91,20 @@ def drive(o, parts, p_req, on, ring, mg2_at_ring=None):
     d = dict(ring, w_e=w_e, t_e=t_e, on=on, w_s=w_s, t_s=t_s, p1_mech=p1_mech,
              p1_elec=p1_elec, t2=t2, p2_mech=p2_mech, p2_elec=p2_elec, flags=flags,
              p_req=p_req)
-    return _finish(o, parts, d)
+    return _finish(o, parts, d, brake)
 
 
-def _finish(o, parts, d):
-    """Engine power, bus power, brake and unmet power of an operating point (in place)."""
-    w_ring, t_e = d["w_ring"], d["t_e"]
-    d["power_eng_w"] = t_e * d["w_e"]
+def _finish(o, parts, d, brake=True):
+    """Engine and bus power, and if ``brake`` brake and unmet power, of an operating point (in place)."""
+    d["power_eng_w"] = d["t_e"] * d["w_e"]
     d["power_bus_w"] = d["p1_elec"] + d["p2_elec"]
-    excess = d["t2"] + parts.gear.ring_torque(t_e) - d["t_ring"]
+    return _finish_brake(o, parts, d) if brake else d
+
+
+def _finish_brake(o, parts, d):
+    """Friction-brake power (ring torque in excess) and unmet traction power, W (in place)."""
+    w_ring = d["w_ring"]
+    excess = d["t2"] + parts.gear.ring_torque(d["t_e"]) - d["t_ring"]
     d["power_brake_w"] = o.maximum(excess, 0.0) * w_ring
     d["power_unmet_w"] = o.maximum(-excess, 0.0) * w_ring
     return d
@@ -148,7 +155,7 @@ def project_battery(o, parts, d, soc, dt_s, tables=None):
 
 def _project_subset(o, parts, d):
     """Engine corrections, then the exact residual step, for vehicles violating a battery bound."""
-    p_lo, p_hi, prev, at_ring = d["p_lo"], d["p_hi"], None, None
+    p_lo, p_hi, prev, at_ring, stale = d["p_lo"], d["p_hi"], None, None, False
     tol_hi = p_hi + _ENGINE_TOL_REL * o.abs(p_hi) + _ENGINE_TOL_W
     tol_lo = p_lo - _ENGINE_TOL_REL * o.abs(p_lo) - _ENGINE_TOL_W
     for _ in range(parts.params.projection_iterations):
@@ -163,12 +170,13 @@ def _project_subset(o, parts, d):
         flags = d["flags"]
         if at_ring is None:                         # MG2's speed, hence its map column, stays put
             at_ring = parts.mg2.speed_part(o, d["w_ring"])
-        d = drive(o, parts, p_new, on_new, {k: d[k] for k in _RING_KEYS}, at_ring)
+        d = drive(o, parts, p_new, on_new, {k: d[k] for k in _RING_KEYS}, at_ring, brake=False)
         d.update(keep, flags=flags | d["flags"])
+        stale = True                                # brake/unmet not yet computed for this point
     target = o.clip(d["power_bus_w"], p_lo, p_hi)
     if o.any(target != d["power_bus_w"]):
-        d = _absorb_residual(o, parts, d, target)
-    return d
+        return _absorb_residual(o, parts, d, target)  # recomputes brake/unmet
+    return _finish_brake(o, parts, d) if stale else d
 
 
 def _kind_bits(o, kind, table):
