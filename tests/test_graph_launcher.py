@@ -28,8 +28,14 @@ def test_launcher_runs_namespaced_graph_records_and_ends(tmp_path):
     from rosbags.highlevel import AnyReader
     with AnyReader([bag]) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
+        cmd_conns = [c for c in reader.connections if c.topic == "/car2/ems/engine_cmd"]
+        cmd_steps = [int(reader.deserialize(raw, c.msgtype).header.frame_id)
+                     for c, _, raw in reader.messages(connections=cmd_conns)]
     assert counts["/car2/vehicle/energy"] == 195
-    assert counts["/car2/ems/engine_cmd"] == 195
+    # One command per step; the step-0 handshake may legitimately repeat step 0's answer when the
+    # sim re-sends step 0 before the agent's first reply arrived (docs/architecture.md, graphfix).
+    assert sorted(set(cmd_steps)) == list(range(195))
+    assert all(k == 0 for k in cmd_steps if cmd_steps.count(k) > 1)
     assert counts["/car2/cycle/speed_ref"] == 195
     assert all(t.startswith("/car2/") or t == "/clock" for t in counts)
 
