@@ -252,15 +252,20 @@ def save_yaml(cfg: Any, path: str | os.PathLike) -> None:
     atomic_write_text(path, yaml.safe_dump(to_dict(cfg), sort_keys=False))
 
 
-def load_yaml(cls: type, path: str | os.PathLike, section: str | None = None) -> Any:
-    """Load ``cls`` from a YAML file (optionally one top-level section of it)."""
+def read_yaml(path: str | os.PathLike, what: str = "config file") -> Any:
+    """Parse a YAML file (empty → ``{}``); a missing or malformed file raises :class:`ConfigError`."""
     import yaml
     try:
-        data = yaml.safe_load(Path(path).read_text()) or {}
+        return yaml.safe_load(Path(path).read_text()) or {}
     except FileNotFoundError:
-        raise ConfigError(f"config file {path} does not exist; check the path") from None
+        raise ConfigError(f"{what} {path} does not exist; check the path") from None
     except yaml.YAMLError as exc:
-        raise ConfigError(f"config file {path} is not valid YAML: {exc}") from None
+        raise ConfigError(f"{what} {path} is not valid YAML: {exc}") from None
+
+
+def load_yaml(cls: type, path: str | os.PathLike, section: str | None = None) -> Any:
+    """Load ``cls`` from a YAML file (optionally one top-level section of it)."""
+    data = read_yaml(path)
     if section is not None:
         data = data.get(section, {})
     # ROS 2 parameter files nest values under <node>: ros__parameters:

@@ -119,11 +119,17 @@ def machine_loss_map(p, torque_max_fn) -> Map2D:
         p: :class:`hev_sim.motor_generator.MotorGeneratorParams`.
         torque_max_fn: callable ω (rad/s, array ≥ 0) → torque limit (Nm, array).
     """
+    w, t, _, _, loss = _quarter_loss_grid(p, torque_max_fn)
+    return Map2D.from_grid("machine loss (loss model)", w, t, loss)
+
+
+def _quarter_loss_grid(p, torque_max_fn):
+    """Speed axis, torque axis, their mesh (W, T) and the calibrated loss on it, W."""
     s = machine_loss_scale(p, torque_max_fn)
     w = np.linspace(0.0, p.speed_max_rad_s, p.map_speed_points)
     t = np.linspace(0.0, p.torque_max_nm, p.map_torque_points)
     W, T = np.meshgrid(w, t, indexing="ij")
-    return Map2D.from_grid("machine loss (loss model)", w, t, s * machine_loss_shape(W, T, p))
+    return w, t, W, T, s * machine_loss_shape(W, T, p)
 
 
 def machine_eff_map(p, torque_max_fn) -> Map2D:
@@ -133,12 +139,9 @@ def machine_eff_map(p, torque_max_fn) -> Map2D:
         p: :class:`hev_sim.motor_generator.MotorGeneratorParams`.
         torque_max_fn: callable ω (rad/s, array ≥ 0) → torque limit (Nm, array).
     """
-    s = machine_loss_scale(p, torque_max_fn)
-    w = np.linspace(0.0, p.speed_max_rad_s, p.map_speed_points)
-    t = np.linspace(0.0, p.torque_max_nm, p.map_torque_points)
-    W, T = np.meshgrid(w, t, indexing="ij")
+    w, t, W, T, loss = _quarter_loss_grid(p, torque_max_fn)
     mech = W * T
-    eff = np.where(mech > 0, mech / np.maximum(mech + s * machine_loss_shape(W, T, p), 1e-300), 0.0)
+    eff = np.where(mech > 0, mech / np.maximum(mech + loss, 1e-300), 0.0)
     return Map2D.from_grid("machine efficiency (loss model)", w, t, np.maximum(eff, p.eff_floor))
 
 

@@ -199,13 +199,7 @@ def load_study_config(path: str | Path | None, base: StudyConfig,
     """
     data = configtools.to_dict(base)
     if path is not None:
-        import yaml
-        try:
-            named = yaml.safe_load(Path(path).read_text()) or {}
-        except FileNotFoundError:
-            raise ConfigError(f"study config {path} does not exist; check the path") from None
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"study config {path} is not valid YAML: {exc}") from None
+        named = configtools.read_yaml(path, what="study config")
         if not isinstance(named, dict):
             raise ConfigError(f"study config {path} must be a mapping of StudyConfig fields")
         data.update(named)

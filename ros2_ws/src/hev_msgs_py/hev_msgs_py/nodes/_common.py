@@ -19,6 +19,27 @@ def split_ros_args(argv: Sequence[str] | None) -> tuple[list[str], list[str]]:
     return args, []
 
 
+def parse_node_args(argv: Sequence[str] | None, prog: str, doc: str | None,
+                    specs: Sequence[Any]) -> tuple[list[Any], list[str]]:
+    """Parse a node's own flags (``--help`` needs no ROS) and split off its ``--ros-args``.
+
+    Returns ``(parameter_overrides, rclpy_init_args)``; a bad flag exits with code 2 and the
+    reason before ROS starts.
+    """
+    import argparse
+
+    from hev_msgs_py.errors import ParamError
+    from hev_msgs_py.params import add_cli_flags, cli_overrides
+    own, ros_args = split_ros_args(argv)
+    parser = argparse.ArgumentParser(prog=prog, description=(doc or "").split("\n")[0])
+    add_cli_flags(parser, specs)
+    try:
+        overrides = cli_overrides(parser.parse_args(own), specs)
+    except ParamError as exc:
+        parser.error(str(exc))
+    return overrides, [sys.argv[0], *ros_args]
+
+
 def message_class(type_name: str) -> type:
     """``pkg/msg/Type`` → the rclpy message class (ValueError naming the type if unknown)."""
     try:

@@ -7,7 +7,6 @@ topics are renamed with ``--remap old:=new``. Each topic gets its recorded offer
 """
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from dataclasses import dataclass, field
@@ -19,9 +18,9 @@ from rosgraph_msgs.msg import Clock
 
 from hev_msgs_py.bag import bag_info, read_bag
 from hev_msgs_py.errors import HevMsgsError, ParamError
-from hev_msgs_py.nodes._common import (message_class, quiet_signals, spin_once_safe,
-                                       spin_until_shutdown, split_ros_args)
-from hev_msgs_py.params import add_cli_flags, cli_overrides, declare_from_specs, specs_of
+from hev_msgs_py.nodes._common import (message_class, parse_node_args, quiet_signals,
+                                       spin_once_safe, spin_until_shutdown)
+from hev_msgs_py.params import declare_from_specs, specs_of
 from hev_msgs_py.qos import CLOCK_QOS, STATE_QOS
 from hev_msgs_py.topics import CLOCK
 
@@ -163,15 +162,9 @@ def _clock(t_ns: int) -> Clock:
 
 def main(argv: list[str] | None = None) -> int:
     """Console entry point: ``bag_player [flags] [--ros-args …]``."""
-    own, ros_args = split_ros_args(argv)
-    parser = argparse.ArgumentParser(prog="bag_player", description=__doc__.split("\n")[0])
-    add_cli_flags(parser, SPECS)
-    try:
-        overrides = cli_overrides(parser.parse_args(own), SPECS)
-    except ParamError as exc:
-        parser.error(str(exc))                      # exit code 2, before ROS starts
+    overrides, init_args = parse_node_args(argv, "bag_player", __doc__, SPECS)
     quiet_signals()
-    rclpy.init(args=[sys.argv[0], *ros_args])
+    rclpy.init(args=init_args)
     try:
         node = BagPlayer(parameter_overrides=overrides)
         executor = SingleThreadedExecutor()

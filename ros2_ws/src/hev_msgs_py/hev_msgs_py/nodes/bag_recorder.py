@@ -8,7 +8,6 @@ profiles are written into the bag. Record time is the node clock (sim time with
 """
 from __future__ import annotations
 
-import argparse
 import sys
 from dataclasses import dataclass, field
 
@@ -18,10 +17,10 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from hev_msgs_py.bag import BagWriter
-from hev_msgs_py.errors import BagFormatError, HevMsgsError, ParamError
-from hev_msgs_py.nodes._common import (message_class, quiet_signals, spin_until_shutdown,
-                                       split_ros_args)
-from hev_msgs_py.params import add_cli_flags, cli_overrides, declare_from_specs, specs_of
+from hev_msgs_py.errors import BagFormatError, HevMsgsError
+from hev_msgs_py.nodes._common import (message_class, parse_node_args, quiet_signals,
+                                       spin_until_shutdown)
+from hev_msgs_py.params import declare_from_specs, specs_of
 
 SKIPPED_TOPICS = frozenset({"/rosout", "/parameter_events"})
 """Topics never recorded when recording 'all'."""
@@ -107,15 +106,9 @@ class BagRecorder(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Console entry point: ``bag_recorder [flags] [--ros-args …]``."""
-    own, ros_args = split_ros_args(argv)
-    parser = argparse.ArgumentParser(prog="bag_recorder", description=__doc__.split("\n")[0])
-    add_cli_flags(parser, SPECS)
-    try:
-        overrides = cli_overrides(parser.parse_args(own), SPECS)
-    except ParamError as exc:
-        parser.error(str(exc))                      # exit code 2, before ROS starts
+    overrides, init_args = parse_node_args(argv, "bag_recorder", __doc__, SPECS)
     quiet_signals()
-    rclpy.init(args=[sys.argv[0], *ros_args])
+    rclpy.init(args=init_args)
     node = None
     try:
         node = BagRecorder(parameter_overrides=overrides)
