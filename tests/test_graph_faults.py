@@ -11,6 +11,7 @@ from std_msgs.msg import String
 
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
+from hev_msgs_py.step_record import record_step
 from hev_msgs_py.stamps import set_header
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
 from test_graph_helpers import wait_graph_up, write_checkpoint
@@ -49,9 +50,9 @@ def test_bad_commands_and_states_are_rejected_or_clamped(ros_domain):
     energy = ros_domain.collect(probe, DiagnosticArray, topics.VEHICLE_ENERGY, deep)
     speeds = ros_domain.collect(probe, TwistStamped, topics.VEHICLE_SPEED, deep)
     ros_domain.collect(probe, AccelStamped, topics.VEHICLE_ACCEL, deep)
-    probe.create_subscription(DiagnosticArray, topics.VEHICLE_STEP, lambda m: pub_cmd.publish(
-        _raw_cmd(cv.step_of(m.header), BAD_COMMANDS.get(cv.step_of(m.header), GOOD_COMMAND_W))),
-        deep)
+    step_type = topics.topic(topics.VEHICLE_STEP).msg_type
+    probe.create_subscription(step_type, topics.VEHICLE_STEP, lambda m: pub_cmd.publish(
+        _raw_cmd(record_step(m), BAD_COMMANDS.get(record_step(m), GOOD_COMMAND_W))), deep)
     sim = ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim"], name="vehicle_sim")
     for pub in (pub_speed, pub_accel, pub_events, pub_cmd):   # volatile topics: match first
         ros_domain.wait_for_match(pub, 1, timeout_s=30.0)
@@ -129,11 +130,12 @@ def test_step0_handshake_waits_for_a_late_agent_instead_of_falling_back(ros_doma
     seen = []
 
     def late_agent(msg):
-        k = cv.step_of(msg.header)
+        k = record_step(msg)
         seen.append(k)
         if seen.count(0) > 1 or k > 0:                   # the first step-0 state goes unanswered
             pub_cmd.publish(_raw_cmd(k, GOOD_COMMAND_W))
-    probe.create_subscription(DiagnosticArray, topics.VEHICLE_STEP, late_agent, deep)
+    probe.create_subscription(topics.topic(topics.VEHICLE_STEP).msg_type, topics.VEHICLE_STEP,
+                              late_agent, deep)
     sim = ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim", "--cmd-timeout-s", "0.2"],
                            name="vehicle_sim")
     for pub in (pub_speed, pub_accel, pub_events, pub_cmd):

@@ -11,6 +11,7 @@ from std_msgs.msg import String
 
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
+from hev_msgs_py.step_record import record_step
 from hev_sim import configtools
 from hev_sim.node_core import STATE_TOPICS_EVERY_MAX, VehicleSimConfig, publishes_state_topics
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
@@ -51,7 +52,8 @@ def test_lean_sim_serves_every_step_and_thins_only_the_secondary_topics(ros_doma
     events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
     energy = ros_domain.collect(probe, DiagnosticArray, topics.VEHICLE_ENERGY, deep)
     speed = ros_domain.collect(probe, TwistStamped, topics.VEHICLE_SPEED, deep)
-    step = ros_domain.collect(probe, DiagnosticArray, topics.VEHICLE_STEP, deep)
+    step = ros_domain.collect(probe, topics.topic(topics.VEHICLE_STEP).msg_type,
+                              topics.VEHICLE_STEP, deep)
     ros_domain.start(["-m", "hev_ems_agent.nodes.ems_agent", "--policy-path", str(ckpt)],
                      name="ems_agent")
     sim = ros_domain.start([*SIM, "--state-topics-every", str(EVERY)], name="vehicle_sim")
@@ -71,7 +73,7 @@ def test_lean_sim_serves_every_step_and_thins_only_the_secondary_topics(ros_doma
     assert [r.step for r in reps] == want + [N_STEPS - 1], "every Nth report plus the last"
     assert reps[-1].done
     assert [cv.step_of(m.header) for m in speed.msgs] == want
-    assert [cv.step_of(m.header) for m in step.msgs] == list(range(N_STEPS))
+    assert [record_step(m) for m in step.msgs] == list(range(N_STEPS))
     ref = evaluate(ActorPolicy.from_checkpoint(ckpt), get_cycle(CYCLE), soc0=0.6)
     assert end.info["fuel_g"] == pytest.approx(ref.fuel_g, rel=5e-3)
     assert end.info["soc_final"] == pytest.approx(ref.soc_final, rel=5e-3)

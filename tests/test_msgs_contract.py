@@ -11,6 +11,7 @@ from std_msgs.msg import String
 
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
+from hev_msgs_py import step_record as sr
 from hev_msgs_py.errors import ConversionError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -87,8 +88,8 @@ def test_energy_command_event_step_roundtrips_exact():
     event = cv.EpisodeEvent("end", 2, "NEDC", 1181, 1180.0, {"fuel_g": 301.5})
     assert cv.episode_event_from_msg(cv.episode_event_to_msg(event)) == event
     state = _state(step=3)
-    assert cv.step_record_from_msg(cv.step_record_to_msg(state, energy)) == (state, energy)
-    assert cv.step_record_from_msg(cv.step_record_to_msg(state)) == (state, None)
+    assert sr.step_record_from_msg(sr.step_record_to_msg(state, energy)) == (state, energy)
+    assert sr.step_record_from_msg(sr.step_record_to_msg(state)) == (state, None)
     clock = cv.clock_msg(2.25)
     assert (clock.clock.sec, clock.clock.nanosec) == (2, 250_000_000)
 
@@ -144,3 +145,43 @@ def test_contract_modules_do_not_import_hev_sim_or_need_a_context():
             "from hev_msgs_py.conversions import EngineCommand, engine_command_to_msg\n"
             "engine_command_to_msg(EngineCommand(0, 0.0, 1.0))\n")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=60)
+
+
+def test_step_record_is_flat_and_self_describing():
+    msg = sr.step_record_to_msg(_state(step=3), _energy())
+    names = msg.layout.dim[0].label.split(":", 1)[1].split(",")
+    assert msg.layout.dim[0].label.startswith(sr.STEP_RECORD_SCHEMA + ":")
+    assert len(names) == len(msg.data) == msg.layout.dim[0].size
+    values = dict(zip(names, msg.data))
+    assert values["speed_mps"] == 12.5 and values["energy.power_brake_w"] == 12.5
+    assert values["energy.done"] == 1.0 and values["energy.limit_flags"] == 5.0
+    assert topics.topic(topics.VEHICLE_STEP).msg_type is type(msg)
+
+
+def test_step_record_rejects_foreign_or_broken_records():
+    good = sr.step_record_to_msg(_state(step=3), _energy())
+    foreign = sr.step_record_to_msg(_state(step=3))
+    foreign.layout.dim[0].label = "joint_states:a,b"
+    with pytest.raises(ConversionError, match="does not start with 'hev/step:'"):
+        sr.step_record_from_msg(foreign)
+    short = sr.step_record_to_msg(_state(step=3), _energy())
+    short.data = list(good.data)[:-1]
+    with pytest.raises(ConversionError, match="values for"):
+        sr.step_record_from_msg(short)
+    missing = sr.step_record_to_msg(_state(step=3))
+    missing.layout.dim[0].label = "hev/step:step,t_s,speed_mps,accel_mps2,soc,voltage_v,x"
+    with pytest.raises(ConversionError, match="current_a"):
+        sr.step_record_from_msg(missing)
+    for index, name in ((0, "step"), (4, "soc")):
+        bad = sr.step_record_to_msg(_state(step=3))
+        data = list(bad.data)
+        data[index] = 3.5 if name == "step" else math.nan
+        bad.data = data
+        with pytest.raises(ConversionError, match=name):
+            sr.step_record_from_msg(bad)
+    done = sr.step_record_to_msg(_state(step=3), _energy())
+    data = list(done.data)
+    data[len(sr.STATE_FIELDS) + sr.ENERGY_FIELDS.index("done")] = 2.0
+    done.data = data
+    with pytest.raises(ConversionError, match="energy.done"):
+        sr.step_record_from_msg(done)

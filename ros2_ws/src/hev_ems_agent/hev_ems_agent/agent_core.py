@@ -186,7 +186,7 @@ class AgentCore:
             if self.last_obs is None:
                 raise ValueError(f"state {values} is not finite and no earlier state exists")
             return self.last_obs
-        obs = self.obs_norm.normalise(min(max(soc, 0.0), 1.0), speed_mps, accel_mps2)
+        obs = self.obs_norm.normalise_scalar(min(max(soc, 0.0), 1.0), speed_mps, accel_mps2)
         self.last_obs = obs
         return obs
 

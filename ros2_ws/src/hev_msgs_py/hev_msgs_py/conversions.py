@@ -30,16 +30,14 @@ from .stamps import ns_from_t_s, t_s_from_ns  # noqa: F401  (re-exported)
 
 __all__ = ["CycleRef", "VehicleState", "EnergyReport", "EngineCommand", "EpisodeEvent",
            "cycle_ref_to_msgs", "cycle_ref_from_msgs", "vehicle_state_to_msgs",
-           "vehicle_state_from_msgs", "energy_to_msg", "energy_from_msg", "step_record_to_msg",
-           "step_record_from_msg", "engine_command_to_msg", "engine_command_from_msg",
+           "vehicle_state_from_msgs", "energy_to_msg", "energy_from_msg",
+           "engine_command_to_msg", "engine_command_from_msg",
            "episode_event_to_msg", "episode_event_from_msg", "clock_msg", "step_of", "t_s_of",
-           "ns_from_t_s", "t_s_from_ns", "ENERGY_STATUS_NAME", "STATE_STATUS_NAME",
+           "ns_from_t_s", "t_s_from_ns", "ENERGY_STATUS_NAME",
            "COMMAND_STATUS_NAME", "EVENT_KINDS"]
 
 ENERGY_STATUS_NAME = "hev/energy"
 """``DiagnosticStatus.name`` of the ``vehicle/energy`` record."""
-STATE_STATUS_NAME = "hev/state"
-"""``DiagnosticStatus.name`` of the state part of the ``vehicle/step`` record."""
 COMMAND_STATUS_NAME = "hev/engine_cmd"
 """``DiagnosticStatus.name`` of the ``ems/engine_cmd`` record."""
 EVENT_KINDS = ("start", "end")
@@ -278,37 +276,6 @@ def _energy_from_values(kv: dict[str, str]) -> EnergyReport:
 def energy_from_msg(msg: DiagnosticArray) -> EnergyReport:
     """Parse a ``vehicle/energy`` DiagnosticArray into an :class:`EnergyReport`."""
     return _energy_from_values(_values(msg, ENERGY_STATUS_NAME))
-
-
-_STATE_FLOATS = ("t_s", "speed_mps", "accel_mps2", "soc", "voltage_v", "current_a")
-
-
-def step_record_to_msg(state: VehicleState, energy: EnergyReport | None = None) -> DiagnosticArray:
-    """Return the ``vehicle/step`` record: ``state`` (step k) and optionally the outcome of k−1."""
-    values = [KeyValue(key="step", value=str(state.step))]
-    values += [KeyValue(key=k, value=_f(getattr(state, k))) for k in _STATE_FLOATS]
-    statuses = [DiagnosticStatus(name=STATE_STATUS_NAME, values=values)]
-    if energy is not None:
-        statuses.append(_energy_status(energy))
-    msg = DiagnosticArray(status=statuses)
-    set_header(msg.header, state.step, state.t_s)
-    return msg
-
-
-def step_record_from_msg(msg: DiagnosticArray) -> tuple[VehicleState, EnergyReport | None]:
-    """Parse a ``vehicle/step`` record into ``(state, energy or None)``."""
-    kv = _values(msg, STATE_STATUS_NAME)
-    try:
-        state = VehicleState(int(kv["step"]), *(float(kv[k]) for k in _STATE_FLOATS))
-    except KeyError as exc:
-        raise ConversionError(f"{STATE_STATUS_NAME} lacks key {exc.args[0]!r}") from None
-    except ValueError as exc:
-        raise ConversionError(f"{STATE_STATUS_NAME} has a non-numeric value: {exc}") from None
-    energy = None
-    for status in msg.status:
-        if status.name == ENERGY_STATUS_NAME:
-            energy = _energy_from_values({v.key: v.value for v in status.values})
-    return state, energy
 
 
 def engine_command_to_msg(cmd: EngineCommand) -> DiagnosticArray:

@@ -24,7 +24,12 @@ machines) fits the 2000 steps/s budget.
 Why ``vehicle/step`` exists next to the standard-typed state topics: an agent in lock-step needs
 SoC, speed, acceleration and the previous step's energy together. Four messages per step cost
 four executor wake-ups (the Python executor, not DDS, is the ceiling: ~3k callbacks/s), so the
-sim also publishes them as one record; generic consumers keep the standard types.
+sim also publishes them as one record; generic consumers keep the standard types. It is a flat
+``std_msgs/Float64MultiArray`` whose layout label names the values (:mod:`hev_msgs_py.step_record`)
+rather than a key/value DiagnosticArray: rclpy spends ~180 µs per step building, serialising and
+parsing the nested key/values, the flat array ~20 µs, and this record is on the lock-step
+critical path (two-process ping-pong here: 2.0k vs 2.9k round trips/s). It has no header; its
+first two values are the step and the sim time.
 """
 from __future__ import annotations
 
@@ -97,10 +102,10 @@ TOPICS: tuple[TopicSpec, ...] = (
               "power_supply_status CHARGING/DISCHARGING"),
     TopicSpec(VEHICLE_ENERGY, "diagnostic_msgs/msg/DiagnosticArray", "state", "vehicle_sim",
               "status[0] key/values: " + _ENERGY_KEYS + "; level WARN when a limit bound"),
-    TopicSpec(VEHICLE_STEP, "diagnostic_msgs/msg/DiagnosticArray", "state", "vehicle_sim",
-              "status 'hev/state' = VehicleState of step k (speed_mps, accel_mps2, soc, "
-              "voltage_v, current_a + discharging); status 'hev/energy' = EnergyReport of the "
-              "step before (absent at k = 0); header = step k"),
+    TopicSpec(VEHICLE_STEP, "std_msgs/msg/Float64MultiArray", "state", "vehicle_sim",
+              "data = VehicleState of step k, then (from k = 1) the EnergyReport of step k-1 "
+              "as energy.*; layout.dim[0].label = 'hev/step:' + the comma-separated names "
+              "(hev_msgs_py.step_record); no header (step, t_s are data[0:2])"),
     TopicSpec(EMS_ENGINE_CMD, "diagnostic_msgs/msg/DiagnosticArray", "command", "ems_agent",
               "status[0] key/values: power_eng_w = engine power command [W]"),
     TopicSpec(EPISODE_EVENTS, "std_msgs/msg/String", "events", "cycle_player / vehicle_sim",
@@ -112,8 +117,7 @@ TOPICS: tuple[TopicSpec, ...] = (
 """The authoritative topic table (also rendered into docs/topics.md)."""
 
 STEP_TOPICS = frozenset({CYCLE_SPEED_REF, CYCLE_ACCEL_REF, VEHICLE_SPEED, VEHICLE_ACCEL,
-                         VEHICLE_BATTERY, VEHICLE_ENERGY, VEHICLE_STEP,
-                         EMS_ENGINE_CMD})
+                         VEHICLE_BATTERY, VEHICLE_ENERGY, EMS_ENGINE_CMD})
 """Topics whose header carries sim time and the step index (see module docstring)."""
 
 _BY_NAME = {t.name: t for t in TOPICS}

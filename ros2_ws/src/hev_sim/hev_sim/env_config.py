@@ -84,6 +84,16 @@ class ObsNorm:
                                          np.asarray(accel_mps2, np.float64)), axis=-1)
         return ((x - self._mean) * self._inv).astype(np.float32)
 
+    def normalise_scalar(self, soc: float, speed_mps: float, accel_mps2: float) -> np.ndarray:
+        """Fast path of :meth:`normalise` for one state of Python floats: (3,) float32.
+
+        The same float64 arithmetic then one cast, so bit-identical to :meth:`normalise`, in
+        ~2 µs instead of ~30 µs (the ROS agent node calls it once per step).
+        """
+        m, inv = self.mean, self._inv
+        return np.array(((soc - m[0]) * inv[0], (speed_mps - m[1]) * inv[1],
+                         (accel_mps2 - m[2]) * inv[2]), dtype=np.float32)
+
     def normalise_1d(self, soc: np.ndarray, speed_mps: np.ndarray, accel_mps2: np.ndarray) -> np.ndarray:
         """Fast path of :meth:`normalise` for three (N,) float arrays: (N, 3) float32."""
         out = np.empty((soc.shape[0], 3), dtype=np.float32)

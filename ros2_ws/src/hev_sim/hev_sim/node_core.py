@@ -282,12 +282,16 @@ def take_all(subscription: Any) -> list:
     which measured ~4× cheaper per message on these machines (see docs/architecture.md, issue 5).
     """
     out = []
-    while True:
-        with subscription.handle:
-            taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
-        if taken is None:
-            return out
-        out.append(taken[0])
+    while (msg := take_one(subscription)) is not None:
+        out.append(msg)
+    return out
+
+
+def take_one(subscription: Any) -> Any:
+    """The oldest message waiting on ``subscription``, or None (rclpy's ``take_message``)."""
+    with subscription.handle:
+        taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+    return None if taken is None else taken[0]
 
 
 def spin_loop(fast: Any, slow: Any, poll: Any, fast_timeout_s: float,

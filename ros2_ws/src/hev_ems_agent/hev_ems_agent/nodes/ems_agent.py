@@ -27,6 +27,7 @@ from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_msgs_py.errors import ConversionError
 from hev_msgs_py.params import make_validator
+from hev_msgs_py.step_record import step_record_from_msg
 from hev_sim import configtools
 from hev_sim.node_core import event_source, take_all
 from hev_sim.nodes.graph_runtime import declare_config, deep_qos, node_main, unused_callback
@@ -98,7 +99,7 @@ class EmsAgent(Node):
     def _on_step(self, msg) -> None:
         t0 = time.monotonic()
         try:
-            state, energy = cv.step_record_from_msg(msg)
+            state, energy = step_record_from_msg(msg)
         except ConversionError as exc:
             self.get_logger().warn(f"step record rejected ({exc}); no command",
                                    throttle_duration_sec=1.0)

@@ -47,7 +47,7 @@ class ReportInputs:
     timings: Mapping[str, Mapping[str, float]]
     """Phase → {wall_s, agent_steps, agent_steps_per_s}."""
     projection: Mapping[str, float] | None
-    """Projected paper-profile time: {agent_steps, hours, hours_per_seed}."""
+    """Projected paper-profile time (``runner.projection``: hours, hours_one_seed, ...)."""
     selection: Mapping[str, Choice]
     """Initialisation → selected source run."""
     tables: Mapping[str, Path]
@@ -111,11 +111,11 @@ def _timing_lines(inp: ReportInputs) -> list[str]:
                       f"report: {w['outputs_s']:.0f} s; earlier completed invocations of this "
                       f"study: {w['invocations'] - 1} ({w['previous_s']:.0f} s)."]
     if inp.projection:
-        p = inp.projection
-        lines += ["", f"Projected paper profile at the measured throughput: "
-                      f"{int(p['agent_steps'])} agent-steps ≈ {p['hours']:.1f} h in all "
-                      f"({p['hours_per_seed']:.1f} h per target seed, source phase included); "
-                      "measured on a shared machine."]
+        from .runner import describe_projection
+        lines += ["", f"Projected at this run's measured throughput (training only, on a shared "
+                      f"machine; a rate measured at another K than the phase needs is marked) — "
+                      f"{describe_projection(inp.projection)} `scripts/bench_study.py` measures "
+                      "the rates at the paper profile's own K (docs/study.md)."]
     return lines + [""]
 
 

@@ -17,7 +17,7 @@ from rclpy.node import Node
 from hev_msgs_py import qos, topics
 from hev_msgs_py.params import add_validator, declare_from_specs
 from hev_sim import configtools
-from hev_sim.node_core import cli_overrides, spin_loop, take_all
+from hev_sim.node_core import cli_overrides, spin_loop, take_one
 
 REF_STREAM_DEPTH = 4096
 """History depth of the streamed cycle references (cycle_player → vehicle_sim): the player runs
@@ -26,6 +26,10 @@ REF_QOS = copy.copy(qos.STATE_QOS)
 """STATE_QOS (reliable, volatile, keep-last) with :data:`REF_STREAM_DEPTH`; QoS-compatible with
 every STATE_QOS endpoint (depth is not part of the compatibility check)."""
 REF_QOS.depth = REF_STREAM_DEPTH
+SLOW_PERIOD_S = 0.05
+"""Period of the main node's ``spin_once(0)`` (parameters, services, episode events), s. Each
+call rebuilds rclpy's wait set (~0.3–0.8 ms here), so 100 Hz cost 3–8 % of a lock-step graph's
+time; 20 Hz keeps a parameter set or service call within 50 ms of its arrival."""
 
 
 def deep_qos(profile, depth: int = REF_STREAM_DEPTH):
@@ -73,8 +77,9 @@ class SubscriptionWaiter:
         ready = ws.get_ready_entities("subscription")
         for sub in self.subs:
             if sub.handle.pointer in ready:
-                for msg in take_all(sub):
-                    sub.callback(msg)
+                msg = take_one(sub)         # the wait set is level-triggered: more waiting
+                if msg is not None:         # messages wake the next wait at once, so one
+                    sub.callback(msg)       # take per wake-up spares the empty take
 
 
 def run_node(node: Node, fast_timeout_s: float, should_stop=None) -> None:
@@ -86,7 +91,8 @@ def run_node(node: Node, fast_timeout_s: float, should_stop=None) -> None:
         fast = SubscriptionWaiter(node.io)
     slow = SingleThreadedExecutor()
     slow.add_node(node)
-    spin_loop(fast, slow, node.poll, fast_timeout_s, should_stop=should_stop)
+    spin_loop(fast, slow, node.poll, fast_timeout_s, slow_period_s=SLOW_PERIOD_S,
+              should_stop=should_stop)
 
 
 def node_main(argv, cls: type, name: str, doc: str | None, build, load_errors=(),

@@ -19,6 +19,7 @@ from rclpy.node import Node
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_msgs_py.errors import ConversionError
+from hev_msgs_py.step_record import step_record_to_msg
 from hev_sim.node_core import (SimCore, VehicleSimConfig, event_source, publishes_state_topics,
                                take_all)
 from hev_sim.nodes.graph_runtime import (REF_QOS, declare_config, make_pub, node_main,
@@ -138,6 +139,9 @@ class VehicleSim(Node):
         st = core.state()
         state = cv.VehicleState(st.step, st.t_s, st.speed_mps, st.accel_mps2,
                                 min(max(st.soc, 0.0), 1.0), self.voltage_v, self.current_a)
+        # the agent's trigger first: the other topics go out while the agent computes
+        self.pub_step.publish(step_record_to_msg(state, self.last_report if core.k else None))
+        self.published_k, self.sent_wall = core.k, time.monotonic()
         if self.cfg.publish_clock:
             self.pub_clock.publish(cv.clock_msg(st.t_s))
         if publishes_state_topics(st.step, self.cfg.state_topics_every):
@@ -145,9 +149,13 @@ class VehicleSim(Node):
             self.pub_speed.publish(speed)
             self.pub_accel.publish(accel)
             self.pub_batt.publish(batt)
-        # the agent's trigger last (publishing it first measured slower on the loaded machine)
-        self.pub_step.publish(cv.step_record_to_msg(state, self.last_report if core.k else None))
-        self.published_k, self.sent_wall = core.k, time.monotonic()
+        if core.k and self.last_report is not None:
+            self._publish_energy(self.last_report)
+
+    def _publish_energy(self, report: cv.EnergyReport) -> None:
+        """``vehicle/energy`` of a finished step (every step, or thinned; the last one always)."""
+        if publishes_state_topics(report.step, self.cfg.state_topics_every, report.done):
+            self.pub_energy.publish(cv.energy_to_msg(report))
 
     def _advance(self, power_w: float | None) -> None:
         t_cmd = time.monotonic()
@@ -166,11 +174,10 @@ class VehicleSim(Node):
         report = cv.EnergyReport(rec["step"], rec["t_s"], rec["fuel_rate_g_s"], rec["fuel_g"],
                                  rec["power_batt_w"], rec["power_eng_w"], rec["soc"],
                                  rec["limit_flags"], rec["episode"], rec["done"], extras)
-        if publishes_state_topics(report.step, self.cfg.state_topics_every, report.done):
-            self.pub_energy.publish(cv.energy_to_msg(report))   # the last one: the agent's done
         self.last_report = report
         self.wall["sim_s"] += time.monotonic() - t_cmd
         if rec["done"]:
+            self._publish_energy(report)         # the last one: the agent's done
             self._event("end", {**self.core.summary(), "wall": dict(self.wall)})
             self.get_logger().info(f"episode {rec['episode']} done: {self.core.summary()}, "
                                    f"wall {self.wall}")
