@@ -69,6 +69,11 @@ class BenchStudyArgs:
     """torch threads; -1 → the profile's threads (paper: 2); 0 → the torch default."""
     phases: tuple = PHASES
     """Phases to measure, a subset of source,target,target_one_seed."""
+    workers: int = field(default=-1, metadata={"range": (-1, 256)})
+    """Processes a phase's batch is split over, as the study does; -1 → the profile's workers
+    (paper: 2); the shards run concurrently and their rates add up."""
+    shard: str = ""
+    """Internal: "i/N" measures only group i of N (what one worker trains); set by the parent."""
     clock: Literal["wall", "cpu"] = "wall"
     """Rates per wall-clock second, or per CPU second of this process."""
     json: str = ""
@@ -186,9 +191,16 @@ def run_phase(cfg, phase: str, a: BenchStudyArgs, warm: int, tmp: Path) -> dict:
     from hev_ems_agent.envs import PowertrainBatchEnv
     from hev_ems_agent.study.runner import phase_workload
     from hev_ems_agent.trainer import BatchedTrainer
+    if cfg.workers > 1 and not a.shard:
+        return run_sharded(cfg, phase, a, warm)
     clock = CLOCKS[a.clock]
     t_setup = time.perf_counter()
     tcfg, specs = phase_setup(cfg, phase, tmp / f"{phase}_init")
+    if a.shard:
+        from hev_ems_agent.parallel import split_agents, worker_threads
+        i, n = (int(x) for x in a.shard.split("/"))
+        specs = split_agents(specs, n)[i]
+        tcfg = configtools.replace(tcfg, threads=worker_threads(tcfg.threads, n))
     env = TimedEnv(PowertrainBatchEnv(len(specs)), warm + a.steps, clock)
     tr = BatchedTrainer(tcfg, specs, tmp / phase, env=env, resume=False)
     setup_s = time.perf_counter() - t_setup
@@ -210,12 +222,39 @@ def run_phase(cfg, phase: str, a: BenchStudyArgs, warm: int, tmp: Path) -> dict:
             "agent_steps_per_s": agent_steps / elapsed, "setup_s": setup_s, **ckpt}
 
 
+def run_sharded(cfg, phase: str, a: BenchStudyArgs, warm: int) -> dict:
+    """Measure ``phase`` as the study trains it with ``cfg.workers`` processes: one shard per
+    worker, run concurrently (each its own group, threads/workers threads); rates add up."""
+    import subprocess
+    from hev_ems_agent.parallel import split_agents
+    with tempfile.TemporaryDirectory(prefix="bench_study_shards_") as tmp:
+        n = len(split_agents(phase_setup(cfg, phase, Path(tmp) / "init")[1], cfg.workers))
+        outs = [Path(tmp) / f"shard_{i}.json" for i in range(n)]
+        cmd = [sys.executable, __file__, "--profile", a.profile, "--steps", str(a.steps),
+               "--warm", str(warm), "--threads", str(cfg.threads), "--workers", str(n),
+               "--phases", phase, "--clock", a.clock]
+        procs = [subprocess.Popen(cmd + ["--shard", f"{i}/{n}", "--json", str(out)],
+                                  stdout=subprocess.DEVNULL) for i, out in enumerate(outs)]
+        if any(p.wait() != 0 for p in procs):
+            raise ConfigError(f"config field 'workers': a shard of the {phase} phase failed "
+                              "(rerun it alone with --shard i/N to see why)")
+        parts = [json.loads(out.read_text())["phases"][phase] for out in outs]
+    total = {k: sum(t[k] for t in parts) for k in ("agents", "agent_steps", "agent_steps_per_s",
+                                                   "checkpoint_bytes", "checkpoint_full_bytes")}
+    slowest = {k: max(t[k] for t in parts) for k in ("elapsed_s", "setup_s", "checkpoint_s",
+                                                     "checkpoint_measured_s")}
+    return {**parts[0], **total, **slowest, "workers": n,
+            "shard_rates": [t["agent_steps_per_s"] for t in parts]}
+
+
 def resolve(a: BenchStudyArgs):
     """(StudyConfig, warm steps) for the options; ConfigError naming the bad option."""
     from hev_ems_agent.study import profile
     cfg = profile(a.profile)
     if a.threads >= 0:
         cfg = configtools.replace(cfg, threads=a.threads)
+    if a.workers >= 0:
+        cfg = configtools.replace(cfg, workers=max(1, a.workers))
     cfg = configtools.replace(cfg, progress=False)
     warm = cfg.learning_starts + WARM_UPDATE_STEPS if a.warm < 0 else a.warm
     if warm < cfg.learning_starts:

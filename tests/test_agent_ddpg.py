@@ -120,3 +120,28 @@ def test_fast_paths_match_their_reference_forms():
         idx = np.random.default_rng(seed).integers(0, 7, size=5)
         np.testing.assert_array_equal(batch.obs[k, :, 0].numpy(), (idx + 100 * k).astype(np.float32))
     torch.testing.assert_close(batch.obs_action, torch.cat([batch.obs, batch.action], dim=-1))
+
+
+def test_layer_norm_actors_match_per_agent_reference():
+    """Stacked forward with a mixed layer-norm mask = each agent's own textbook forward."""
+    from hev_ems_agent.networks import LAYER_NORM_EPS, StackedMLP, actor_spec
+    gens = [torch.Generator().manual_seed(s) for s in range(3)]
+    net = StackedMLP(actor_spec((20, 10)), 3, gens)
+    x = torch.randn(3, 5, 3, generator=torch.Generator().manual_seed(9))
+    params = net.flat_params()
+    for mask in ([True, False, True], [True, True, True], [False, False, False]):
+        out = net(x, torch.tensor(mask).view(-1, 1, 1))
+        grads = torch.autograd.grad(out.square().sum(), params)
+        for k, use_ln in enumerate(mask):
+            h = x[k]
+            for i in range(len(params) // 2 - 1):
+                h = h @ params[2 * i][k] + params[2 * i + 1][k, 0]
+                if use_ln:
+                    mu, var = h.mean(-1, keepdim=True), h.var(-1, unbiased=False, keepdim=True)
+                    h = (h - mu) / torch.sqrt(var + LAYER_NORM_EPS)
+                h = torch.relu(h)
+            ref = (h * params[-2][k].t()).sum(-1, keepdim=True) + params[-1][k, 0]
+            torch.testing.assert_close(out[k], ref, rtol=1e-5, atol=1e-6)
+            ref_grads = torch.autograd.grad(ref.square().sum(), params)
+            for g, rg in zip(grads, ref_grads):
+                torch.testing.assert_close(g[k], rg[k], rtol=1e-4, atol=1e-6)

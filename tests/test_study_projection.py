@@ -135,7 +135,10 @@ def test_bench_study_smoke_tiny(tmp_path):
                                                            "target_one_seed": 25}
     for t in phases.values():
         assert t["agent_steps"] == 3 * t["agents"]               # every agent active, 3 steps
-        assert t["agent_steps_per_s"] == pytest.approx(t["agent_steps"] / t["elapsed_s"])
+        # tiny trains with 2 workers: two concurrent shards whose rates add up
+        assert t["workers"] == 2 and len(t["shard_rates"]) == 2
+        assert t["agent_steps_per_s"] == pytest.approx(sum(t["shard_rates"]))
+        assert min(t["shard_rates"]) * t["elapsed_s"] <= t["agent_steps"]
         assert t["checkpoint_bytes"] > 0 and t["checkpoint_s"] >= t["checkpoint_measured_s"] > 0
     # the script's projection is the study's formula applied to its own measurements
     again = projection(scfg.profile("tiny"), phases)

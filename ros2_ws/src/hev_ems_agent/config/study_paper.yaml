@@ -72,5 +72,8 @@ paper_values: ''
 device: cpu
 # torch.set_num_threads for training; 0 leaves the torch default.
 threads: 2
+# Processes each phase's batch is split over, each with threads/workers torch threads (1 = the
+# whole batch in this process).
+workers: 2
 # Show progress bars with ETA.
 progress: true

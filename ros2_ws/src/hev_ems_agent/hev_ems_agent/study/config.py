@@ -108,6 +108,10 @@ class StudyConfig:
     """Torch device of the trainer: cpu, or cuda when available."""
     threads: int = field(default=2, metadata={"range": (0, 1024)})
     """torch.set_num_threads for training; 0 leaves the torch default."""
+    workers: int = field(default=2, metadata={"range": (1, 256)})
+    """Processes each phase's batch is split over, each with threads/workers torch threads
+    (1 = the whole batch in this process); 2 single-threaded workers ran the source phase ~2×
+    faster than one 2-thread process on 2 cores."""
     progress: bool = True
     """Show progress bars with ETA."""
 

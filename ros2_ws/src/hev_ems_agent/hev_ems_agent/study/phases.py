@@ -64,8 +64,13 @@ def _agent_steps(run_dir: Path, names: Sequence[str]) -> dict[str, int]:
     return {n: len(episode_steps(run_dir, n)) for n in names}
 
 
-def run_phase(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, log=print) -> dict:
+def run_phase(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, log=print,
+              workers: int = 1) -> dict:
     """Train every agent of a phase (or skip it when its DONE marker matches).
+
+    ``workers`` > 1 splits the batch over that many single-threaded processes
+    (:func:`hev_ems_agent.parallel.train_split`); the results and files are the same as one
+    process's (to float32 rounding), so a phase may resume with another worker count.
 
     Returns:
         The phase timing {wall_s, agent_steps, agent_steps_per_s, agents, skipped}.
@@ -92,7 +97,10 @@ def run_phase(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, log=print
     log(f"[{phase}] training {len(specs)} agents × {trainer_cfg.episodes} episodes in one batch"
         + (f" (resuming at {sum(before.values())} finished episodes)" if any(before.values()) else ""))
     t0 = time.perf_counter()
-    BatchedTrainer(trainer_cfg, list(specs), run_dir).train()
+    if workers > 1 and len(specs) > 1:
+        _train_workers(phase, trainer_cfg, specs, run_dir, workers, before, log)
+    else:
+        BatchedTrainer(trainer_cfg, list(specs), run_dir).train()
     wall = time.perf_counter() - t0
     new_steps = sum(sum(episode_steps(run_dir, n)[before[n]:]) for n in names)
     timing = _accumulate(run_dir / "timing.json", wall, new_steps, len(specs))
@@ -101,6 +109,35 @@ def run_phase(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, log=print
     log(f"[{phase}] done: {new_steps} agent-steps in {wall:.1f} s this run "
         f"({new_steps / max(wall, 1e-9):.0f} agent-steps/s)")
     return {**timing, "skipped": False}
+
+
+def _train_workers(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, workers: int,
+                   before: dict, log) -> None:
+    """:func:`hev_ems_agent.parallel.train_split` with a progress bar over finished episodes
+    (read from the agents' metrics, so it moves at each checkpoint window)."""
+    from hev_ems_agent.parallel import split_agents, train_split
+    n = len(split_agents(specs, workers))
+    log(f"[{phase}] {n} worker processes, {trainer_cfg.threads // n or 1} torch thread(s) each")
+    names = [s.name for s in specs]
+    bar = None
+    if trainer_cfg.progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(specs) * trainer_cfg.episodes, initial=sum(before.values()),
+                   desc=f"{phase} ({n} workers)", unit="ep", dynamic_ncols=True)
+    last = [0.0]
+
+    def poll() -> None:
+        if bar is None or time.monotonic() - last[0] < 5.0:
+            return
+        last[0] = time.monotonic()
+        bar.n = sum(len(episode_steps(run_dir, name)) for name in names)
+        bar.refresh()
+    try:
+        train_split(trainer_cfg, list(specs), run_dir, workers, on_poll=poll)
+    finally:
+        if bar is not None:
+            bar.n = sum(len(episode_steps(run_dir, name)) for name in names)
+            bar.close()
 
 
 def _accumulate(path: Path, wall_s: float, agent_steps: int, agents: int) -> dict:

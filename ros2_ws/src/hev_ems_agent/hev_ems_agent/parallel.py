@@ -1,0 +1,138 @@
+"""Train one batch of agents over several single-threaded worker processes.
+
+Agent k's trajectory in :class:`hev_ems_agent.trainer.BatchedTrainer` does not depend on which
+other agents share its batch (module docstring there), so a batch can be split into groups that
+train in separate processes, each a ``BatchedTrainer`` of its group writing the same per-agent
+files under the same ``run_dir``. Results agree with one process to float32 batched-matmul
+rounding, and resume works per agent whatever the split.
+
+Why processes instead of torch threads: one 2-thread trainer pays an OpenMP hand-off per tensor
+operation (~150 per update). With ``OMP_WAIT_POLICY=PASSIVE`` (which this package sets, because
+spinning collapsed throughput 6× whenever two jobs shared the cores) each hand-off wakes a
+sleeping thread. On these 2-vCPU VMs that made the study's source phase (K = 15) run 2× slower
+than with spinning threads. Two 1-thread processes need no hand-off and lose nothing to
+contention (``scripts/bench_study.py --workers``, docs/study.md).
+
+Worker command: ``python -m hev_ems_agent.parallel JOB.json`` (written by :func:`train_split`).
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Sequence
+
+from hev_sim import configtools
+from hev_sim.configtools import atomic_write_text
+
+POLL_S = 0.5
+"""Seconds between checks of the worker processes."""
+STOP_TIMEOUT_S = 30.0
+"""Seconds a worker gets to stop after SIGTERM before it is killed."""
+LOG_TAIL_CHARS = 2000
+"""Characters of a failed worker's log quoted in the error."""
+
+
+def split_agents(specs: Sequence, workers: int) -> list[list]:
+    """Round-robin groups (agent i → group i mod n), at most one group per agent."""
+    n = max(1, min(int(workers), len(specs)))
+    return [list(specs[i::n]) for i in range(n)]
+
+
+def worker_threads(threads: int, workers: int) -> int:
+    """torch threads of each worker: the phase's ``threads`` shared out, at least 1."""
+    return max(1, threads // workers) if threads > 0 else 1
+
+
+def _write_job(path: Path, cfg, group: list, run_dir: Path) -> None:
+    job = {"trainer": configtools.to_dict(cfg), "run_dir": str(run_dir),
+           "agents": [configtools.to_dict(s) for s in group]}
+    atomic_write_text(path, json.dumps(job, indent=1))
+
+
+def _stop(procs: list) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.terminate()
+    deadline = time.monotonic() + STOP_TIMEOUT_S
+    for p in procs:
+        try:
+            p.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def train_split(cfg, specs: Sequence, run_dir: str | Path, workers: int,
+                on_poll: Callable[[], None] | None = None) -> None:
+    """Train ``specs`` (one phase, config ``cfg``) over ``workers`` processes; blocks until done.
+
+    Args:
+        cfg: the phase's TrainerConfig; each worker gets ``threads`` = :func:`worker_threads`
+            and no progress bar of its own.
+        specs: the agents (AgentSpecs), split with :func:`split_agents`.
+        run_dir: the phase folder (``<run_dir>/workers/`` holds the job files and worker logs).
+        workers: number of processes (1 still runs in a subprocess).
+        on_poll: called every :data:`POLL_S` while the workers run (e.g. a progress bar).
+
+    Raises:
+        RuntimeError: a worker failed; the others are stopped and its log tail is quoted.
+        KeyboardInterrupt: re-raised after stopping the workers (their last checkpoints stay).
+    """
+    run_dir = Path(run_dir)
+    wdir = run_dir / "workers"
+    wdir.mkdir(parents=True, exist_ok=True)
+    groups = split_agents(specs, workers)
+    wcfg = configtools.replace(cfg, threads=worker_threads(cfg.threads, len(groups)),
+                               progress=False)
+    procs, logs, failed = [], [], []
+    try:
+        for i, group in enumerate(groups):
+            job = wdir / f"job_{i}.json"
+            _write_job(job, wcfg, group, run_dir)
+            logs.append(wdir / f"worker_{i}.log")
+            with open(logs[-1], "ab") as log:
+                procs.append(subprocess.Popen([sys.executable, "-m", __name__, str(job)],
+                                              stdout=log, stderr=subprocess.STDOUT))
+        while any(p.poll() is None for p in procs):
+            failed = [i for i, p in enumerate(procs) if p.poll() not in (None, 0)]
+            if failed:               # stop the others; report the ones that failed on their own
+                break
+            if on_poll is not None:
+                on_poll()
+            time.sleep(POLL_S)
+    except BaseException:
+        _stop(procs)
+        raise
+    _stop(procs)
+    failed = failed or [i for i, p in enumerate(procs) if p.returncode != 0]
+    for i in failed:
+        p = procs[i]
+        if p.returncode != 0:
+            tail = logs[i].read_text(errors="replace")[-LOG_TAIL_CHARS:]
+            raise RuntimeError(f"training worker {i} ({len(groups[i])} agents) exited with "
+                               f"code {p.returncode}; its log {logs[i]} ends:\n{tail}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Worker entry point: train the job file's agents (``python -m hev_ems_agent.parallel``)."""
+    from hev_ems_agent.config import AgentSpec, TrainerConfig
+    from hev_ems_agent.trainer import BatchedTrainer
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 1:
+        print("usage: python -m hev_ems_agent.parallel JOB.json", file=sys.stderr)
+        return 2
+    job = json.loads(Path(argv[0]).read_text())
+    cfg = configtools.from_dict(TrainerConfig, job["trainer"])
+    specs = [configtools.from_dict(AgentSpec, s) for s in job["agents"]]
+    try:
+        BatchedTrainer(cfg, specs, job["run_dir"]).train()
+    except KeyboardInterrupt:
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
