@@ -6,7 +6,7 @@
 For each mode it starts ems_agent, vehicle_sim and cycle_player as separate processes (private
 domain, localhost discovery), times every episode from the sim's ``start`` to its ``end`` event
 (wall clock, seen by a probe node) and reports the median episode rate, the missed/fallback
-steps, and the in-process rate of the same work: the sim core stepped with the checkpoint's
+steps, and the median per-episode in-process rate of the same work: the sim core stepped with the checkpoint's
 actor (infer), and the same core + :class:`hev_ems_agent.online.OnlineDDPG` act/observe
 (train). Each mode runs twice: the default graph (every topic every step) and the lean
 setting (``--lean-every N``: vehicle_sim's ``state_topics_every``). Goals (issue 5): graph infer ≥ 2000 steps/s; graph train ≥ 85 % of in-process train.
@@ -28,17 +28,26 @@ STARTUP_TIMEOUT_S = 60.0
 """Longest wait for the graph's first episode, s."""
 
 
-def inprocess_rate(cycle: str, ckpt: str, mode: str, episodes: int, seed: int) -> float:
-    """Steps/s of the node's own cores (SimCore + AgentCore) in one process, no ROS."""
+def inprocess_rate(cycle: str, ckpt: str, mode: str, episodes: int, seed: int) -> dict:
+    """Steps/s of the node's own cores (SimCore + AgentCore) in one process, no ROS.
+
+    Timed per episode, and summarised by the median like the graph's episodes: in train mode the
+    first episode is mostly spent filling the replay buffer (no updates before
+    ``learning_starts``), so an all-episode average would mix it in and flatter the graph ratio's
+    denominator differently from the graph's median learning episode.
+    """
     from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig, run_lockstep
     from hev_sim.node_core import SimCore, VehicleSimConfig, load_reference
     ref = load_reference(cycle)
     sim = SimCore(VehicleSimConfig())
     agent = AgentCore(EmsAgentConfig(mode=mode, policy_path=ckpt if mode == "infer" else "",
                                      seed=seed))
-    t0 = time.perf_counter()
-    run_lockstep(agent, sim, ref, episodes)
-    return episodes * ref.n_steps / (time.perf_counter() - t0)
+    rates = []
+    for _ in range(episodes):
+        t0 = time.perf_counter()
+        run_lockstep(agent, sim, ref, 1)
+        rates.append(ref.n_steps / (time.perf_counter() - t0))
+    return {"median": statistics.median(rates), "rates": rates}
 
 
 def graph_rate(args: argparse.Namespace, mode: str, every: int = 1) -> dict:
@@ -101,18 +110,21 @@ def main(argv: list[str] | None = None) -> int:
         args.checkpoint = str(write_checkpoint(Path(tempfile.mkdtemp()) / "bench.pt", seed=1))
     out = {"load_avg": os.getloadavg(), "cycle": args.cycle, "cpus": os.cpu_count()}
     for mode in args.modes.split(","):
-        inproc = inprocess_rate(args.cycle, args.checkpoint, mode, args.loops, args.seed)
+        ip = inprocess_rate(args.cycle, args.checkpoint, mode, args.loops, args.seed)
+        inproc = ip["median"]
         for label, every in (("default", 1), (f"lean{args.lean_every}", args.lean_every)):
             graph = graph_rate(args, mode, every)
             out[f"{mode}_{label}"] = {
                 "graph_steps_per_s": graph["median"], "graph_episode_rates": graph["rates"],
                 "state_topics_every": every, "inprocess_steps_per_s": inproc,
+                "inprocess_episode_rates": ip["rates"],
                 "ratio": graph["median"] / inproc, "fallback_steps": graph["fallback_steps"],
                 "sim_wall_s": graph["sim_wall_s"]}
             print(f"{mode:5s} {label:8s}: graph {graph['median']:8.0f} steps/s (episodes "
                   f"{[round(r) for r in graph['rates']]}, fallback steps "
-                  f"{graph['fallback_steps']}) | in-process {inproc:8.0f} steps/s | "
-                  f"graph/in-process {graph['median'] / inproc:.2f}", flush=True)
+                  f"{graph['fallback_steps']}) | in-process {inproc:8.0f} steps/s (episodes "
+                  f"{[round(r) for r in ip['rates']]}) | graph/in-process "
+                  f"{graph['median'] / inproc:.2f}", flush=True)
     print(f"load average {out['load_avg']}, {out['cpus']} CPUs (shared machine: figures vary)")
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=2))

@@ -4,20 +4,20 @@ rosbag2_bagfile_information:
   custom_data:
     recorder: hev_msgs_py bag_recorder
   duration:
-    nanoseconds: 4527639484
+    nanoseconds: 2166873644
   files:
   - duration:
-      nanoseconds: 4527639484
+      nanoseconds: 2166873644
     message_count: 10624
     path: nedc_train_seed0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797192253282095164
+      nanoseconds_since_epoch: 1797202122355315760
   message_count: 10624
   relative_file_paths:
   - nedc_train_seed0.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797192253282095164
+    nanoseconds_since_epoch: 1797202122355315760
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 1180
@@ -132,9 +132,9 @@ rosbag2_bagfile_information:
           sec: 9223372036
         reliability: reliable
       serialization_format: cdr
-      type: diagnostic_msgs/msg/DiagnosticArray
+      type: std_msgs/msg/Float64MultiArray
       type_description_hash: 
-        RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
+        RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f
   - message_count: 4
     topic_metadata:
       name: /episode/events

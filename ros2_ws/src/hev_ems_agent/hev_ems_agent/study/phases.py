@@ -94,7 +94,8 @@ def run_phase(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, log=print
                                                           "agents": [s.name for s in specs]}))
     names = [s.name for s in specs]
     before = {n: len(episode_steps(run_dir, n)) for n in names}
-    log(f"[{phase}] training {len(specs)} agents × {trainer_cfg.episodes} episodes in one batch"
+    where = "in one batch" if workers <= 1 else f"split over {workers} worker processes"
+    log(f"[{phase}] training {len(specs)} agents × {trainer_cfg.episodes} episodes {where}"
         + (f" (resuming at {sum(before.values())} finished episodes)" if any(before.values()) else ""))
     t0 = time.perf_counter()
     if workers > 1 and len(specs) > 1:
@@ -115,9 +116,10 @@ def _train_workers(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, work
                    before: dict, log) -> None:
     """:func:`hev_ems_agent.parallel.train_split` with a progress bar over finished episodes
     (read from the agents' metrics, so it moves at each checkpoint window)."""
-    from hev_ems_agent.parallel import split_agents, train_split
+    from hev_ems_agent.parallel import split_agents, train_split, worker_threads
     n = len(split_agents(specs, workers))
-    log(f"[{phase}] {n} worker processes, {trainer_cfg.threads // n or 1} torch thread(s) each")
+    log(f"[{phase}] {n} worker processes, {worker_threads(trainer_cfg.threads, n)} torch "
+        f"thread(s) each; logs in {run_dir / 'workers'}")
     names = [s.name for s in specs]
     bar = None
     if trainer_cfg.progress:

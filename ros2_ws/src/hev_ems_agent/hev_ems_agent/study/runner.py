@@ -272,7 +272,7 @@ def _print_summary(facts: dict, wall_s: float, log) -> None:
     log(f"[study] wall time of this invocation: {wall_s:.1f} s")
     for phase, t in facts["timings"].items():
         log(f"[study] {phase}: {t['agent_steps']} agent-steps, {t['wall_s']:.1f} s training, "
-            f"{t['agent_steps_per_s']:.0f} agent-steps/s ({t['agents']} agents in one batch)")
+            f"{t['agent_steps_per_s']:.0f} agent-steps/s (K = {t['agents']} agents)")
     p = facts.get("projection")
     if p:
         log(f"[study] {describe_projection(p)}")
