@@ -71,7 +71,8 @@ class BenchStudyArgs:
     """Phases to measure, a subset of source,target,target_one_seed."""
     workers: int = field(default=-1, metadata={"range": (-1, 256)})
     """Processes a phase's batch is split over, as the study does; -1 → the profile's workers
-    (paper: 2); the shards run concurrently and their rates add up."""
+    (paper: 2); the shards run concurrently; the phase rate is all agents × the slowest
+    shard's per-agent rate (the phase ends with its slowest worker)."""
     shard: str = ""
     """Internal: "i/N" measures only group i of N (what one worker trains); set by the parent."""
     clock: Literal["wall", "cpu"] = "wall"
@@ -239,12 +240,17 @@ def run_sharded(cfg, phase: str, a: BenchStudyArgs, warm: int) -> dict:
             raise ConfigError(f"config field 'workers': a shard of the {phase} phase failed "
                               "(rerun it alone with --shard i/N to see why)")
         parts = [json.loads(out.read_text())["phases"][phase] for out in outs]
-    total = {k: sum(t[k] for t in parts) for k in ("agents", "agent_steps", "agent_steps_per_s",
-                                                   "checkpoint_bytes", "checkpoint_full_bytes")}
+    total = {k: sum(t[k] for t in parts) for k in ("agents", "agent_steps", "checkpoint_bytes",
+                                                   "checkpoint_full_bytes")}
     slowest = {k: max(t[k] for t in parts) for k in ("elapsed_s", "setup_s", "checkpoint_s",
                                                      "checkpoint_measured_s")}
-    return {**parts[0], **total, **slowest, "workers": n,
-            "shard_rates": [t["agent_steps_per_s"] for t in parts]}
+    rates = [t["agent_steps_per_s"] for t in parts]
+    # every agent of a phase trains the same episodes, so the phase ends with its slowest
+    # shard: effective rate = all agents × the lowest per-agent rate (not the plain sum, which
+    # would credit the idle core of a shard that finished first)
+    per_agent = min(r / t["agents"] for r, t in zip(rates, parts))
+    return {**parts[0], **total, **slowest, "workers": n, "shard_rates": rates,
+            "summed_rate": sum(rates), "agent_steps_per_s": total["agents"] * per_agent}
 
 
 def resolve(a: BenchStudyArgs):

@@ -13,6 +13,8 @@ from types import SimpleNamespace
 
 import pytest
 
+from hev_ems_agent.parallel import split_agents
+
 from hev_ems_agent.study import config as scfg
 from hev_ems_agent.study.runner import describe_projection, phase_workload, projection
 from hev_sim.cycles import get_cycle
@@ -137,8 +139,12 @@ def test_bench_study_smoke_tiny(tmp_path):
         assert t["agent_steps"] == 3 * t["agents"]               # every agent active, 3 steps
         # tiny trains with 2 workers: two concurrent shards whose rates add up
         assert t["workers"] == 2 and len(t["shard_rates"]) == 2
-        assert t["agent_steps_per_s"] == pytest.approx(sum(t["shard_rates"]))
-        assert min(t["shard_rates"]) * t["elapsed_s"] <= t["agent_steps"]
+        assert t["summed_rate"] == pytest.approx(sum(t["shard_rates"]))
+        # the phase ends with its slowest shard: agents × the lowest per-agent shard rate
+        k = split_agents(list(range(t["agents"])), 2)
+        slowest = min(r / len(g) for r, g in zip(t["shard_rates"], k))
+        assert t["agent_steps_per_s"] == pytest.approx(t["agents"] * slowest)
+        assert t["agent_steps_per_s"] <= t["summed_rate"] * (1 + 1e-9)
         assert t["checkpoint_bytes"] > 0 and t["checkpoint_s"] >= t["checkpoint_measured_s"] > 0
     # the script's projection is the study's formula applied to its own measurements
     again = projection(scfg.profile("tiny"), phases)
