@@ -4,6 +4,7 @@ from __future__ import annotations
 import pytest
 import torch
 
+from hev_sim import configtools
 from hev_ems_agent import runio
 from hev_ems_agent.checkpoint import load_checkpoint
 from hev_ems_agent.config import AgentSpec, DDPGConfig, NoiseConfig, TrainerConfig
@@ -50,3 +51,34 @@ def test_failed_worker_raises_with_its_log(tmp_path):
     bad = [AgentSpec("ok", seed=1), AgentSpec("broken", seed=2, cycles=("NOT_A_CYCLE",))]
     with pytest.raises(RuntimeError, match=r"(?s)worker 1 .*NOT_A_CYCLE"):
         train_split(CFG, bad, tmp_path, workers=2)
+
+
+def test_interrupted_split_resumes_to_the_uninterrupted_result(tmp_path):
+    """Stop the workers (as on Ctrl-C) after the first checkpoint; a rerun finishes the same."""
+    cfg = configtools.replace(CFG, episodes=3, keep_checkpoint_every=1)   # ep000001.pt, ...
+    split = tmp_path / "split"
+
+    def rows(name):
+        path = runio.agent_dir(split, name) / "metrics.csv"
+        return runio.read_metrics(path) if path.exists() else []
+
+    def interrupt_after_first_checkpoint():
+        if any(rows(s.name) for s in SPECS):
+            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt):
+        train_split(cfg, SPECS, split, workers=2, on_poll=interrupt_after_first_checkpoint)
+    assert any(len(rows(s.name)) < cfg.episodes for s in SPECS)    # really stopped mid-phase
+    done = {s.name: len(rows(s.name)) for s in SPECS}
+    first = {n: runio.agent_dir(split, n) / "checkpoints" / "ep000001.pt"
+             for n, k in done.items() if k >= 1}
+    stamps = {n: p.stat().st_mtime_ns for n, p in first.items()}
+    train_split(cfg, SPECS, split, workers=2)
+    # resumed, not redone: the episodes finished before the stop were not trained again
+    assert stamps and {n: p.stat().st_mtime_ns for n, p in first.items()} == stamps
+    BatchedTrainer(cfg, SPECS, tmp_path / "one").train()
+    for spec in SPECS:
+        ref = runio.read_metrics(runio.agent_dir(tmp_path / "one", spec.name) / "metrics.csv")
+        got = rows(spec.name)
+        assert len(got) == len(ref) == cfg.episodes
+        for ra, rb in zip(got, ref):
+            assert float(ra["mean_reward"]) == pytest.approx(float(rb["mean_reward"]), rel=1e-4)
