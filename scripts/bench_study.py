@@ -156,7 +156,8 @@ def init_checkpoints(cfg, init_dir: Path) -> dict[str, str]:
 
 
 def _file_states(folder: Path) -> dict[str, tuple[int, int, int]]:
-    """path → (inode, mtime ns, size) of every file under ``folder`` (atomic writes: new inode)."""
+    """path → (inode, mtime ns, size) of every file under ``folder`` (atomic writes: new
+    inode)."""
     out = {}
     for f in folder.rglob("*"):
         if f.is_file():
@@ -312,7 +313,8 @@ def main(argv: list[str] | None = None) -> int:
     else:
         print(describe_projection(proj, a.profile))
         print(f"hours_one_seed = {proj['hours_one_seed']:.2f} h, hours_per_seed_amortized = "
-              f"{proj['hours_per_seed_amortized']:.2f} h, hours (all seeds) = {proj['hours']:.2f} h")
+              f"{proj['hours_per_seed_amortized']:.2f} h, "
+              f"hours (all seeds) = {proj['hours']:.2f} h")
     if a.json:
         atomic_write_text(a.json, json.dumps(result, indent=1))
     return 0

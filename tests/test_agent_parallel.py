@@ -1,6 +1,8 @@
 """hev_ems_agent.parallel: a batch split over worker processes trains like one process."""
 from __future__ import annotations
 
+import json
+
 import pytest
 import torch
 
@@ -17,7 +19,8 @@ SMALL = DDPGConfig(hidden_sizes=(16, 8), buffer_size=500, batch_size=8, learning
 CFG = TrainerConfig(ddpg=SMALL, episodes=2, cycles=("ECE15",), norm_cycles=("ECE15",),
                     checkpoint_every=1, threads=1, progress=False)
 SPECS = [AgentSpec("gauss", seed=1, noise=NoiseConfig(action="gaussian", action_variance=0.01)),
-         AgentSpec("ps", seed=2, noise=NoiseConfig(action="none", param="adaptive", param_initial_variance=0.01)),
+         AgentSpec("ps", seed=2, noise=NoiseConfig(action="none", param="adaptive",
+                                                   param_initial_variance=0.01)),
          AgentSpec("plain", seed=3, noise=NoiseConfig(action="none"))]
 
 
@@ -63,12 +66,18 @@ def test_interrupted_split_resumes_to_the_uninterrupted_result(tmp_path):
         return runio.read_metrics(path) if path.exists() else []
 
     def interrupt_after_first_checkpoint():
-        if any(rows(s.name) for s in SPECS):
+        if any((runio.agent_dir(split, s.name) / "resume" / "state.json").exists()
+               for s in SPECS):
             raise KeyboardInterrupt
     with pytest.raises(KeyboardInterrupt):
         train_split(cfg, SPECS, split, workers=2, on_poll=interrupt_after_first_checkpoint)
-    assert any(len(rows(s.name)) < cfg.episodes for s in SPECS)    # really stopped mid-phase
-    done = {s.name: len(rows(s.name)) for s in SPECS}
+    # committed resume points (state.json is written last: a stop inside a checkpoint leaves
+    # that episode to be redone, correctly)
+    done = {}
+    for s in SPECS:
+        js = runio.agent_dir(split, s.name) / "resume" / "state.json"
+        done[s.name] = json.loads(js.read_text())["episode"] if js.exists() else 0
+    assert any(k < cfg.episodes for k in done.values())           # really stopped mid-phase
     first = {n: runio.agent_dir(split, n) / "checkpoints" / "ep000001.pt"
              for n, k in done.items() if k >= 1}
     stamps = {n: p.stat().st_mtime_ns for n, p in first.items()}

@@ -96,7 +96,8 @@ def run_phase(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, log=print
     before = {n: len(episode_steps(run_dir, n)) for n in names}
     where = "in one batch" if workers <= 1 else f"split over {workers} worker processes"
     log(f"[{phase}] training {len(specs)} agents × {trainer_cfg.episodes} episodes {where}"
-        + (f" (resuming at {sum(before.values())} finished episodes)" if any(before.values()) else ""))
+        + (f" (resuming at {sum(before.values())} finished episodes)"
+           if any(before.values()) else ""))
     t0 = time.perf_counter()
     if workers > 1 and len(specs) > 1:
         _train_workers(phase, trainer_cfg, specs, run_dir, workers, before, log)
