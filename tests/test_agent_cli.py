@@ -48,10 +48,12 @@ def test_cli_train_resume_transfer_evaluate(tmp_path, capsys):
     assert (src / "learning_curve.png").stat().st_size > 1000
     assert (src / "config.yaml").exists() and (src / "seed1" / "metrics.csv").exists()
     first = read_metrics(src / "seed0" / "metrics.csv")
-    # re-running with more episodes resumes: episode 1 is kept, episode 2 is added
+    # re-running with more episodes resumes: episode 1 is kept, episode 2 is added (this time
+    # split over two worker processes: the resume is per agent, whatever the split)
     assert cli.main(["train", "--name", "src", "--runs-dir", runs, "--episodes", "2",
                      "--agents", "2", "--noise.action", "ou", "--noise.action-variance", "0.09",
-                     "--checkpoint-every", "1"] + TINY) == 0
+                     "--checkpoint-every", "1", "--workers", "2"] + TINY) == 0
+    assert (src / "workers" / "job_1.json").exists()
     rows = read_metrics(src / "seed0" / "metrics.csv")
     same = [k for k in first[0] if k != "param_distance"]          # NaN without param noise
     assert [r["episode"] for r in rows] == [1, 2]

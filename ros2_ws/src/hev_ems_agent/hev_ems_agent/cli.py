@@ -9,7 +9,7 @@ checkpoints, resume state) and ``learning_curve.png``. Re-running the same comma
 Examples::
 
     hev-ems train --name src_udds --cycles UDDS --episodes 1000 --agents 3 --noise.action ou \\
-        --noise.action-variance 0.09
+        --noise.action-variance 0.09 --workers 2
     hev-ems transfer --name nedc --from runs/src_udds/seed0/checkpoints/latest.pt
     hev-ems evaluate runs/nedc/seed0/checkpoints/latest.pt --cycles NEDC,UDDS
 """
@@ -35,6 +35,10 @@ def _add_run_flags(p: argparse.ArgumentParser, base: TrainerConfig) -> None:
     p.add_argument("--config", default=None, help="YAML with 'trainer' and 'noise' sections")
     p.add_argument("--agents", type=int, default=1, help="number of agents (seeds seed … seed+N−1)")
     p.add_argument("--seed", type=int, default=0, help="seed of the first agent")
+    p.add_argument("--workers", type=int, default=1,
+                   help="processes the agents are split over, each with threads/workers torch "
+                        "threads (hev_ems_agent.parallel); 2 roughly doubles a multi-agent run "
+                        "on 2 cores (default: 1, all agents in this process)")
     configtools.add_arguments(p, TrainerConfig, defaults=base)
     configtools.add_arguments(p, NoiseConfig, prefix="noise.")
 
@@ -53,8 +57,8 @@ def _run(args: argparse.Namespace, base: TrainerConfig, init: str = "", mode: st
     from hev_ems_agent.plots import plot_learning_curves
     from hev_ems_agent.trainer import BatchedTrainer
     cfg, noise = _resolve(args, base)
-    if args.agents < 1:
-        raise configtools.ConfigError("--agents must be ≥ 1")
+    if args.agents < 1 or args.workers < 1:
+        raise configtools.ConfigError("--agents and --workers must be ≥ 1")
     specs = [AgentSpec(name=f"seed{args.seed + i}", seed=args.seed + i, noise=noise,
                        init_checkpoint=init, transfer_mode=mode, freeze=freeze)
              for i in range(args.agents)]
@@ -63,7 +67,14 @@ def _run(args: argparse.Namespace, base: TrainerConfig, init: str = "", mode: st
                 "agents": [configtools.to_dict(s) for s in specs]}
     import yaml
     configtools.atomic_write_text(run_dir / "config.yaml", yaml.safe_dump(resolved, sort_keys=False))
-    curves = BatchedTrainer(cfg, specs, run_dir).train()
+    if args.workers > 1 and len(specs) > 1:
+        from hev_ems_agent import runio
+        from hev_ems_agent.parallel import train_split
+        train_split(cfg, specs, run_dir, args.workers)
+        curves = {s.name: runio.read_metrics(runio.agent_dir(run_dir, s.name) / "metrics.csv")
+                  for s in specs}
+    else:
+        curves = BatchedTrainer(cfg, specs, run_dir).train()
     png = plot_learning_curves(curves, run_dir / "learning_curve.png", title=args.name)
     for name, rows in curves.items():
         last = rows[-1]
