@@ -226,18 +226,21 @@ def run_phase(cfg, phase: str, a: BenchStudyArgs, warm: int, tmp: Path) -> dict:
 
 def run_sharded(cfg, phase: str, a: BenchStudyArgs, warm: int) -> dict:
     """Measure ``phase`` as the study trains it with ``cfg.workers`` processes: one shard per
-    worker, run concurrently (each its own group, threads/workers threads); rates add up."""
+    worker, run concurrently (each its own group, threads/workers threads); the phase rate is
+    all agents × the slowest shard's per-agent rate."""
     import subprocess
     from hev_ems_agent.parallel import split_agents
+    from hev_ems_agent.study.runner import phase_workload
+    agents = phase_workload(cfg)[phase]["agents"]
+    n = len(split_agents(list(range(agents)), cfg.workers))
     with tempfile.TemporaryDirectory(prefix="bench_study_shards_") as tmp:
-        n = len(split_agents(phase_setup(cfg, phase, Path(tmp) / "init")[1], cfg.workers))
         outs = [Path(tmp) / f"shard_{i}.json" for i in range(n)]
         cmd = [sys.executable, __file__, "--profile", a.profile, "--steps", str(a.steps),
                "--warm", str(warm), "--threads", str(cfg.threads), "--workers", str(n),
                "--phases", phase, "--clock", a.clock]
         procs = [subprocess.Popen(cmd + ["--shard", f"{i}/{n}", "--json", str(out)],
                                   stdout=subprocess.DEVNULL) for i, out in enumerate(outs)]
-        if any(p.wait() != 0 for p in procs):
+        if any([p.wait() != 0 for p in procs]):          # wait for every shard, then judge
             raise ConfigError(f"config field 'workers': a shard of the {phase} phase failed "
                               "(rerun it alone with --shard i/N to see why)")
         parts = [json.loads(out.read_text())["phases"][phase] for out in outs]

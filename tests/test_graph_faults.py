@@ -40,33 +40,47 @@ def _raw_cmd(step: int, power_w: float) -> DiagnosticArray:
     return msg
 
 
-def test_bad_commands_and_states_are_rejected_or_clamped(ros_domain):
+def _fake_player(ros_domain):
+    """A probe node standing in for cycle_player and ems_agent: (probe, deep QoS, publishers of
+    speed refs, accel refs, events, commands, and the collector of vehicle/energy)."""
     probe = ros_domain.node("probe")
     deep = _deep(qos.STATE_QOS)
-    pub_speed = probe.create_publisher(TwistStamped, topics.CYCLE_SPEED_REF, deep)
-    pub_accel = probe.create_publisher(AccelStamped, topics.CYCLE_ACCEL_REF, deep)
-    pub_events = probe.create_publisher(String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
-    pub_cmd = probe.create_publisher(DiagnosticArray, topics.EMS_ENGINE_CMD, qos.COMMAND_QOS)
+    pubs = (probe.create_publisher(TwistStamped, topics.CYCLE_SPEED_REF, deep),
+            probe.create_publisher(AccelStamped, topics.CYCLE_ACCEL_REF, deep),
+            probe.create_publisher(String, topics.EPISODE_EVENTS, qos.EVENTS_QOS),
+            probe.create_publisher(DiagnosticArray, topics.EMS_ENGINE_CMD, qos.COMMAND_QOS))
     energy = ros_domain.collect(probe, DiagnosticArray, topics.VEHICLE_ENERGY, deep)
+    return probe, deep, pubs, energy
+
+
+def _play_episode(ros_domain, pubs, n_steps: int, speed_mps, accel_mps2: float) -> None:
+    """Once the sim matched every publisher: announce a 'fake' episode, stream its references."""
+    pub_speed, pub_accel, pub_events, _ = pubs
+    for pub in pubs:                                         # volatile topics: match first
+        ros_domain.wait_for_match(pub, 1, timeout_s=30.0)
+    pub_events.publish(String(data=json.dumps({"kind": "start", "episode": 0, "cycle": "fake",
+                                               "n_steps": n_steps, "t_s": 0.0,
+                                               "info": {"source": "cycle_player", "dt_s": 1.0}})))
+    for k in range(n_steps):
+        twist, accel = TwistStamped(), AccelStamped()
+        set_header(twist.header, k, float(k))
+        set_header(accel.header, k, float(k))
+        twist.twist.linear.x, accel.accel.linear.x = speed_mps(k), accel_mps2
+        pub_accel.publish(accel)
+        pub_speed.publish(twist)
+
+
+def test_bad_commands_and_states_are_rejected_or_clamped(ros_domain):
+    probe, deep, pubs, energy = _fake_player(ros_domain)
+    pub_cmd = pubs[3]
     speeds = ros_domain.collect(probe, TwistStamped, topics.VEHICLE_SPEED, deep)
     ros_domain.collect(probe, AccelStamped, topics.VEHICLE_ACCEL, deep)
     step_type = topics.topic(topics.VEHICLE_STEP).msg_type
     probe.create_subscription(step_type, topics.VEHICLE_STEP, lambda m: pub_cmd.publish(
         _raw_cmd(record_step(m), BAD_COMMANDS.get(record_step(m), GOOD_COMMAND_W))), deep)
     sim = ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim"], name="vehicle_sim")
-    for pub in (pub_speed, pub_accel, pub_events, pub_cmd):   # volatile topics: match first
-        ros_domain.wait_for_match(pub, 1, timeout_s=30.0)
-    pub_events.publish(String(data=json.dumps({"kind": "start", "episode": 0, "cycle": "fake",
-                                               "n_steps": N_STEPS, "t_s": 0.0,
-                                               "info": {"source": "cycle_player", "dt_s": 1.0}})))
-    for k in range(N_STEPS):
-        twist, accel = TwistStamped(), AccelStamped()
-        set_header(twist.header, k, float(k))
-        set_header(accel.header, k, float(k))
-        twist.twist.linear.x = float("nan") if k == NAN_SPEED_STEP else 5.0 + 0.5 * k
-        accel.accel.linear.x = 0.5
-        pub_accel.publish(accel)
-        pub_speed.publish(twist)
+    _play_episode(ros_domain, pubs, N_STEPS,
+                  lambda k: float("nan") if k == NAN_SPEED_STEP else 5.0 + 0.5 * k, 0.5)
     ros_domain.spin_until(lambda: len(energy) >= N_STEPS, 60.0, f"{N_STEPS} energy reports")
     reps = {r.step: r for r in map(cv.energy_from_msg, energy.msgs)}
     assert sorted(reps) == list(range(N_STEPS))
@@ -120,37 +134,20 @@ def test_killed_agent_leaves_sim_on_fallback_and_graph_recovers(ros_domain, tmp_
 
 def test_step0_handshake_waits_for_a_late_agent_instead_of_falling_back(ros_domain):
     """The agent ignores the first step-0 state (a lost reply / warming up): no fallback."""
-    probe = ros_domain.node("probe")
-    deep = _deep(qos.STATE_QOS)
-    pub_speed = probe.create_publisher(TwistStamped, topics.CYCLE_SPEED_REF, deep)
-    pub_accel = probe.create_publisher(AccelStamped, topics.CYCLE_ACCEL_REF, deep)
-    pub_events = probe.create_publisher(String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
-    pub_cmd = probe.create_publisher(DiagnosticArray, topics.EMS_ENGINE_CMD, qos.COMMAND_QOS)
-    energy = ros_domain.collect(probe, DiagnosticArray, topics.VEHICLE_ENERGY, deep)
+    probe, deep, pubs, energy = _fake_player(ros_domain)
     seen = []
 
     def late_agent(msg):
         k = record_step(msg)
         seen.append(k)
         if seen.count(0) > 1 or k > 0:                   # the first step-0 state goes unanswered
-            pub_cmd.publish(_raw_cmd(k, GOOD_COMMAND_W))
+            pubs[3].publish(_raw_cmd(k, GOOD_COMMAND_W))
     probe.create_subscription(topics.topic(topics.VEHICLE_STEP).msg_type, topics.VEHICLE_STEP,
                               late_agent, deep)
     sim = ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim", "--cmd-timeout-s", "0.2"],
                            name="vehicle_sim")
-    for pub in (pub_speed, pub_accel, pub_events, pub_cmd):
-        ros_domain.wait_for_match(pub, 1, timeout_s=30.0)
     n_steps = 3
-    pub_events.publish(String(data=json.dumps({"kind": "start", "episode": 0, "cycle": "fake",
-                                               "n_steps": n_steps, "t_s": 0.0,
-                                               "info": {"source": "cycle_player", "dt_s": 1.0}})))
-    for k in range(n_steps):
-        twist, accel = TwistStamped(), AccelStamped()
-        set_header(twist.header, k, float(k))
-        set_header(accel.header, k, float(k))
-        twist.twist.linear.x, accel.accel.linear.x = 5.0, 0.0
-        pub_accel.publish(accel)
-        pub_speed.publish(twist)
+    _play_episode(ros_domain, pubs, n_steps, lambda k: 5.0, 0.0)
     ros_domain.spin_until(lambda: len(energy) >= n_steps, 60.0, f"{n_steps} energy reports")
     reps = [cv.energy_from_msg(m) for m in energy.msgs]
     assert seen[:2] == [0, 0], "step 0 must be re-sent while unanswered"

@@ -55,7 +55,7 @@ def _resolve(args: argparse.Namespace, base: TrainerConfig) -> tuple[TrainerConf
 def _run(args: argparse.Namespace, base: TrainerConfig, init: str = "", mode: str = "all-but-output",
          freeze: bool = False) -> int:
     from hev_ems_agent.plots import plot_learning_curves
-    from hev_ems_agent.trainer import BatchedTrainer
+    from hev_ems_agent.parallel import train_agents
     cfg, noise = _resolve(args, base)
     if args.agents < 1 or args.workers < 1:
         raise configtools.ConfigError("--agents and --workers must be ≥ 1")
@@ -67,14 +67,7 @@ def _run(args: argparse.Namespace, base: TrainerConfig, init: str = "", mode: st
                 "agents": [configtools.to_dict(s) for s in specs]}
     import yaml
     configtools.atomic_write_text(run_dir / "config.yaml", yaml.safe_dump(resolved, sort_keys=False))
-    if args.workers > 1 and len(specs) > 1:
-        from hev_ems_agent import runio
-        from hev_ems_agent.parallel import train_split
-        train_split(cfg, specs, run_dir, args.workers)
-        curves = {s.name: runio.read_metrics(runio.agent_dir(run_dir, s.name) / "metrics.csv")
-                  for s in specs}
-    else:
-        curves = BatchedTrainer(cfg, specs, run_dir).train()
+    curves = train_agents(cfg, specs, run_dir, args.workers)
     png = plot_learning_curves(curves, run_dir / "learning_curve.png", title=args.name)
     for name, rows in curves.items():
         last = rows[-1]

@@ -116,6 +116,23 @@ def train_split(cfg, specs: Sequence, run_dir: str | Path, workers: int,
                                f"code {p.returncode}; its log {logs[i]} ends:\n{tail}")
 
 
+def train_agents(cfg, specs: Sequence, run_dir: str | Path, workers: int = 1,
+                 on_poll: Callable[[], None] | None = None) -> dict[str, list[dict]]:
+    """Train ``specs`` in this process (``workers`` ≤ 1 or one agent) or split over ``workers``.
+
+    Returns:
+        ``{agent name: metric rows}`` as :meth:`BatchedTrainer.train` returns them (read back
+        from each agent's metrics.csv after a split).
+    """
+    from hev_ems_agent import runio
+    from hev_ems_agent.trainer import BatchedTrainer
+    if workers <= 1 or len(specs) <= 1:
+        return BatchedTrainer(cfg, list(specs), run_dir).train()
+    train_split(cfg, specs, run_dir, workers, on_poll=on_poll)
+    return {s.name: runio.read_metrics(runio.agent_dir(Path(run_dir), s.name) / "metrics.csv")
+            for s in specs}
+
+
 def main(argv: list[str] | None = None) -> int:
     """Worker entry point: train the job file's agents (``python -m hev_ems_agent.parallel``)."""
     from hev_ems_agent.config import AgentSpec, TrainerConfig

@@ -22,6 +22,9 @@ from typing import Sequence
 from hev_sim import configtools
 from hev_sim.configtools import ConfigError, atomic_write_text
 
+PROGRESS_REFRESH_S = 5.0
+"""Seconds between re-reads of the agents' metrics for the worker-mode progress bar."""
+
 
 def fingerprint(trainer_cfg, specs: Sequence) -> str:
     """Hex digest of a phase's TrainerConfig and AgentSpecs.
@@ -78,7 +81,7 @@ def run_phase(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, log=print
     Raises:
         ConfigError: when ``run_dir`` holds the same phase started with another protocol.
     """
-    from hev_ems_agent.trainer import BatchedTrainer
+    from hev_ems_agent.parallel import train_agents
     run_dir = Path(run_dir)
     fp = fingerprint(trainer_cfg, specs)
     done = _read_json(run_dir / "DONE.json")
@@ -99,10 +102,11 @@ def run_phase(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, log=print
         + (f" (resuming at {sum(before.values())} finished episodes)"
            if any(before.values()) else ""))
     t0 = time.perf_counter()
-    if workers > 1 and len(specs) > 1:
-        _train_workers(phase, trainer_cfg, specs, run_dir, workers, before, log)
-    else:
-        BatchedTrainer(trainer_cfg, list(specs), run_dir).train()
+    poll, close = _worker_progress(phase, trainer_cfg, specs, run_dir, workers, before, log)
+    try:
+        train_agents(trainer_cfg, specs, run_dir, workers, on_poll=poll)
+    finally:
+        close()
     wall = time.perf_counter() - t0
     new_steps = sum(sum(episode_steps(run_dir, n)[before[n]:]) for n in names)
     timing = _accumulate(run_dir / "timing.json", wall, new_steps, len(specs))
@@ -113,34 +117,37 @@ def run_phase(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, log=print
     return {**timing, "skipped": False}
 
 
-def _train_workers(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, workers: int,
-                   before: dict, log) -> None:
-    """:func:`hev_ems_agent.parallel.train_split` with a progress bar over finished episodes
-    (read from the agents' metrics, so it moves at each checkpoint window)."""
-    from hev_ems_agent.parallel import split_agents, train_split, worker_threads
+def _worker_progress(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, workers: int,
+                     before: dict, log):
+    """(on_poll, close) for :func:`hev_ems_agent.parallel.train_agents`: with workers, a
+    progress bar over finished episodes (read from the agents' metrics, so it moves at each
+    checkpoint window); in one process the trainer draws its own bar: (None, no-op)."""
+    from hev_ems_agent.parallel import split_agents, worker_threads
+    if workers <= 1 or len(specs) <= 1:
+        return None, lambda: None
     n = len(split_agents(specs, workers))
     log(f"[{phase}] {n} worker processes, {worker_threads(trainer_cfg.threads, n)} torch "
         f"thread(s) each; logs in {run_dir / 'workers'}")
-    names = [s.name for s in specs]
-    bar = None
-    if trainer_cfg.progress:
-        from tqdm import tqdm
-        bar = tqdm(total=len(specs) * trainer_cfg.episodes, initial=sum(before.values()),
-                   desc=f"{phase} ({n} workers)", unit="ep", dynamic_ncols=True)
+    if not trainer_cfg.progress:
+        return None, lambda: None
+    from tqdm import tqdm
+    bar = tqdm(total=len(specs) * trainer_cfg.episodes, initial=sum(before.values()),
+               desc=f"{phase} ({n} workers)", unit="ep", dynamic_ncols=True)
     last = [0.0]
 
-    def poll() -> None:
-        if bar is None or time.monotonic() - last[0] < 5.0:
-            return
-        last[0] = time.monotonic()
-        bar.n = sum(len(episode_steps(run_dir, name)) for name in names)
+    def refresh() -> None:
+        bar.n = sum(len(episode_steps(run_dir, s.name)) for s in specs)
         bar.refresh()
-    try:
-        train_split(trainer_cfg, list(specs), run_dir, workers, on_poll=poll)
-    finally:
-        if bar is not None:
-            bar.n = sum(len(episode_steps(run_dir, name)) for name in names)
-            bar.close()
+
+    def poll() -> None:
+        if time.monotonic() - last[0] >= PROGRESS_REFRESH_S:
+            last[0] = time.monotonic()
+            refresh()
+
+    def close() -> None:
+        refresh()
+        bar.close()
+    return poll, close
 
 
 def _accumulate(path: Path, wall_s: float, agent_steps: int, agents: int) -> dict:

@@ -19,10 +19,10 @@ from rclpy.node import Node
 
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
-from hev_msgs_py.errors import ConversionError
 from hev_sim.node_core import (CyclePlayerConfig, ReferenceLoadError, event_source,
                                load_reference, take_all)
-from hev_sim.nodes.graph_runtime import REF_QOS, declare_config, node_main, unused_callback
+from hev_sim.nodes.graph_runtime import (REF_QOS, declare_config, episode_event_or_warn,
+                                         node_main, unused_callback)
 
 NODE_NAME = "cycle_player"
 """Default node name."""
@@ -113,10 +113,8 @@ class CyclePlayer(Node):
             self.next_k += 1
 
     def _on_event(self, msg) -> None:
-        try:
-            event = cv.episode_event_from_msg(msg)
-        except ConversionError as exc:
-            self.get_logger().warn(f"ignored episode event: {exc}")
+        event = episode_event_or_warn(self, msg)
+        if event is None:
             return
         if (event_source(event) != "vehicle_sim" or event.kind != "end"
                 or event.episode != self.episode or self.finished_wall is not None):

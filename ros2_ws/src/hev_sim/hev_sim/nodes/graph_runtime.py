@@ -14,7 +14,9 @@ import time
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
+from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
+from hev_msgs_py.errors import ConversionError
 from hev_msgs_py.params import add_validator, declare_from_specs
 from hev_sim import configtools
 from hev_sim.node_core import cli_overrides, spin_loop, take_one
@@ -42,6 +44,15 @@ def deep_qos(profile, depth: int = REF_STREAM_DEPTH):
     out = copy.copy(profile)
     out.depth = depth
     return out
+
+
+def episode_event_or_warn(node: Node, msg):
+    """The :class:`EpisodeEvent` of an ``episode/events`` message, or None (logged) if malformed."""
+    try:
+        return cv.episode_event_from_msg(msg)
+    except ConversionError as exc:
+        node.get_logger().warn(f"ignored episode event: {exc}")
+        return None
 
 
 def unused_callback(_msg) -> None:

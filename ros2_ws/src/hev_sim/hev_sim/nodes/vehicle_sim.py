@@ -22,8 +22,8 @@ from hev_msgs_py.errors import ConversionError
 from hev_msgs_py.step_record import step_record_to_msg
 from hev_sim.node_core import (SimCore, VehicleSimConfig, event_source, publishes_state_topics,
                                take_all)
-from hev_sim.nodes.graph_runtime import (REF_QOS, declare_config, make_pub, node_main,
-                                         unused_callback)
+from hev_sim.nodes.graph_runtime import (REF_QOS, declare_config, episode_event_or_warn,
+                                         make_pub, node_main, unused_callback)
 
 NODE_NAME = "vehicle_sim"
 """Default node name."""
@@ -68,10 +68,8 @@ class VehicleSim(Node):
 
     # -- inputs ---------------------------------------------------------------------------
     def _on_event(self, msg) -> None:
-        try:
-            event = cv.episode_event_from_msg(msg)
-        except ConversionError as exc:
-            self.get_logger().warn(f"ignored episode event: {exc}")
+        event = episode_event_or_warn(self, msg)
+        if event is None:
             return
         if event_source(event) == "cycle_player" and event.kind == "start":
             self.queued.append(event)
