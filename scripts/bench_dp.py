@@ -14,10 +14,10 @@ import argparse
 import sys
 import time
 
-from hev_sim.baselines import dp
-from hev_sim.cycles import get_cycle
-from hev_sim.evaluate import evaluate
-from hev_sim.powertrain import Powertrain
+from hev_sim.control.baselines.dp.solver import DPConfig, solve
+from hev_sim.control.evaluate import evaluate
+from hev_sim.cycles.library import get_cycle
+from hev_sim.model.powertrain import Powertrain
 
 GOAL_NEDC_S = 30.0
 """Issue-3 goal for NEDC at the default grid, s."""
@@ -27,17 +27,17 @@ def main(argv: list[str] | None = None) -> int:
     """Run the benchmark; returns 0 (1 if a solution is infeasible)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--cycles", default="NEDC", help="comma-separated cycle names")
-    p.add_argument("--soc-step", type=float, default=dp.DPConfig.soc_step, help="ΔSoC")
-    p.add_argument("--power-step-w", type=float, default=dp.DPConfig.power_step_w, help="W")
+    p.add_argument("--soc-step", type=float, default=DPConfig.soc_step, help="ΔSoC")
+    p.add_argument("--power-step-w", type=float, default=DPConfig.power_step_w, help="W")
     p.add_argument("--soc0", type=float, default=0.6, help="initial SoC")
     args = p.parse_args(argv)
     pt = Powertrain()
-    cfg = dp.DPConfig(soc_step=args.soc_step, power_step_w=args.power_step_w)
+    cfg = DPConfig(soc_step=args.soc_step, power_step_w=args.power_step_w)
     status = 0
     for name in args.cycles.split(","):
         cycle = get_cycle(name)
         t0 = time.perf_counter()
-        sol = dp.solve(cycle, pt, args.soc0, cfg)
+        sol = solve(cycle, pt, args.soc0, cfg)
         wall = time.perf_counter() - t0
         r = evaluate(sol.policy(), cycle, pt, args.soc0, name="DP")
         goal = f" (goal < {GOAL_NEDC_S:.0f} s)" if cycle.name == "NEDC" else ""

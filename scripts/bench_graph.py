@@ -37,7 +37,8 @@ def inprocess_rate(cycle: str, ckpt: str, mode: str, episodes: int, seed: int) -
     denominator differently from the graph's median learning episode.
     """
     from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig, run_lockstep
-    from hev_sim.node_core import SimCore, VehicleSimConfig, load_reference
+    from hev_sim.nodes.core import SimCore, VehicleSimConfig
+    from hev_sim.nodes.reference import load_reference
     ref = load_reference(cycle)
     sim = SimCore(VehicleSimConfig())
     agent = AgentCore(EmsAgentConfig(mode=mode, policy_path=ckpt if mode == "infer" else "",

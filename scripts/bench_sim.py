@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
-from hev_sim.cycles import get_cycle
-from hev_sim.powertrain import Powertrain
+from hev_sim.cycles.library import get_cycle
+from hev_sim.model.powertrain import Powertrain
 
 # CPU-second rates discount time the process spent waiting for a core on a shared machine.
 

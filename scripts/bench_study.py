@@ -23,7 +23,7 @@ timed step runs its DDPG update. A full phase also writes a checkpoint window ev
 ``checkpoint_every`` episodes, which ``steps`` batched steps rarely reach: the bench then
 checkpoints every agent once through the trainer's own checkpoint method (no public hook
 exists; it is called, not patched), times it, scales it to full replay buffers (linear in the
-bytes written) and hands it to :func:`hev_ems_agent.study.runner.projection` as
+bytes written) and hands it to :func:`hev_ems_agent.study.projection.projection` as
 ``checkpoint_s`` — the one projection formula the study also uses. (Profiles whose window is
 shorter than the timed steps — quick, tiny: every episode — then count a checkpoint twice.)
 
@@ -189,9 +189,9 @@ def measure_checkpoint(tr, run_dir: Path, rows_full: int, clock) -> dict:
 
 
 def run_phase(cfg, phase: str, a: BenchStudyArgs, warm: int, tmp: Path) -> dict:
-    """Measure one phase; returns its timing entry for ``runner.projection``."""
+    """Measure one phase; returns its timing entry for ``projection.projection``."""
     from hev_ems_agent.envs import PowertrainBatchEnv
-    from hev_ems_agent.study.runner import phase_workload
+    from hev_ems_agent.study.projection import phase_workload
     from hev_ems_agent.trainer import BatchedTrainer
     if cfg.workers > 1 and not a.shard:
         return run_sharded(cfg, phase, a, warm)
@@ -230,7 +230,7 @@ def run_sharded(cfg, phase: str, a: BenchStudyArgs, warm: int) -> dict:
     all agents × the slowest shard's per-agent rate."""
     import subprocess
     from hev_ems_agent.parallel import split_agents
-    from hev_ems_agent.study.runner import phase_workload
+    from hev_ems_agent.study.projection import phase_workload
     agents = phase_workload(cfg)[phase]["agents"]
     n = len(split_agents(list(range(agents)), cfg.workers))
     with tempfile.TemporaryDirectory(prefix="bench_study_shards_") as tmp:
@@ -276,7 +276,7 @@ def resolve(a: BenchStudyArgs):
 
 def measure(a: BenchStudyArgs) -> dict:
     """Run the selected phases and project the profile; returns the JSON-able result."""
-    from hev_ems_agent.study.runner import projection
+    from hev_ems_agent.study.projection import projection
     cfg, warm = resolve(a)
     timings: dict[str, dict] = {}
     with tempfile.TemporaryDirectory(prefix="bench_study_") as tmp:
@@ -301,7 +301,7 @@ def print_phase(phase: str, t: dict) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Parse the options, measure, print the projection (and write --json)."""
-    from hev_ems_agent.study.runner import describe_projection
+    from hev_ems_agent.study.projection import describe_projection
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     configtools.add_arguments(p, BenchStudyArgs)
     try:

@@ -48,7 +48,8 @@ def update_flops(hidden=HIDDEN, batch=BATCH) -> float:
 def short_cycle(steps: int):
     """The first ``steps`` seconds of US06 as a Cycle (repeated if needed)."""
     import numpy as np
-    from hev_sim.cycles import cycle_from_samples, get_cycle
+    from hev_sim.cycles.cycle import cycle_from_samples
+    from hev_sim.cycles.library import get_cycle
     c = get_cycle("US06")
     v = np.resize(c.speed_mps, steps + 1)
     return cycle_from_samples("US06_cut", np.arange(steps + 1, dtype=float), v)
@@ -120,13 +121,13 @@ def run_plain(steps: int, warm: int) -> float:
 
 
 def run_sb3(steps: int, warm: int) -> float | None:
-    """SB3 DDPG on hev_sim.env.HevEnv with the paper's networks; None if SB3 is not installed."""
+    """SB3 DDPG on hev_sim.envs.hev_env.HevEnv with the paper's networks; None if SB3 is not installed."""
     try:
         from stable_baselines3 import DDPG
         from stable_baselines3.common.callbacks import BaseCallback
     except ImportError:
         return None
-    from hev_sim.env import HevEnv
+    from hev_sim.envs.hev_env import HevEnv
     env = HevEnv(cycles=[short_cycle(warm + steps + 10)])
     stamps: list[float] = []
 

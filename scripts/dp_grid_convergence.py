@@ -12,18 +12,18 @@ from __future__ import annotations
 import argparse
 import sys
 
-from hev_sim.baselines import dp
-from hev_sim.cycles import get_cycle
-from hev_sim.evaluate import evaluate
-from hev_sim.powertrain import Powertrain
+from hev_sim.control.baselines.dp.solver import DPConfig, solve
+from hev_sim.control.evaluate import evaluate
+from hev_sim.cycles.library import get_cycle
+from hev_sim.model.powertrain import Powertrain
 
 TOLERANCE_PCT = 0.5
 """Largest acceptable fuel change when the grid is halved, % (issue 3)."""
 
 
-def corrected_fuel(cycle, pt, soc0: float, cfg: dp.DPConfig) -> tuple[float, float, float]:
+def corrected_fuel(cycle, pt, soc0: float, cfg: DPConfig) -> tuple[float, float, float]:
     """(SoC-corrected L/100 km, raw L/100 km, solve time s) of the DP solution on ``cfg``'s grid."""
-    sol = dp.solve(cycle, pt, soc0, cfg)
+    sol = solve(cycle, pt, soc0, cfg)
     r = evaluate(sol.policy(), cycle, pt, soc0, name="DP")
     return r.fuel_l_per_100km_corrected, r.fuel_l_per_100km, sol.solve_time_s
 
@@ -32,13 +32,13 @@ def main(argv: list[str] | None = None) -> int:
     """Print the convergence table; returns 0 when every cycle converged."""
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--cycles", default="NEDC", help="comma-separated cycle names")
-    p.add_argument("--soc-step", type=float, default=dp.DPConfig.soc_step, help="coarse ΔSoC")
-    p.add_argument("--power-step-w", type=float, default=dp.DPConfig.power_step_w, help="coarse W")
+    p.add_argument("--soc-step", type=float, default=DPConfig.soc_step, help="coarse ΔSoC")
+    p.add_argument("--power-step-w", type=float, default=DPConfig.power_step_w, help="coarse W")
     p.add_argument("--soc0", type=float, default=0.6, help="initial SoC")
     args = p.parse_args(argv)
     pt, worst = Powertrain(), 0.0
-    coarse = dp.DPConfig(soc_step=args.soc_step, power_step_w=args.power_step_w)
-    fine = dp.DPConfig(soc_step=args.soc_step / 2, power_step_w=args.power_step_w / 2)
+    coarse = DPConfig(soc_step=args.soc_step, power_step_w=args.power_step_w)
+    fine = DPConfig(soc_step=args.soc_step / 2, power_step_w=args.power_step_w / 2)
     print(f"grid A: ΔSoC {coarse.soc_step}, ΔP {coarse.power_step_w:.0f} W;  "
           f"grid B: ΔSoC {fine.soc_step}, ΔP {fine.power_step_w:.0f} W")
     for name in args.cycles.split(","):

@@ -21,10 +21,11 @@ import sys
 import tempfile
 from pathlib import Path
 
-from hev_sim.baselines import dp
-from hev_sim.cycles import get_cycle, load_cycle_csv
-from hev_sim.evaluate import evaluate
-from hev_sim.powertrain import Powertrain
+from hev_sim.control.baselines.dp.solver import DPConfig, solve
+from hev_sim.control.evaluate import evaluate
+from hev_sim.cycles.cycle import load_cycle_csv
+from hev_sim.cycles.library import get_cycle
+from hev_sim.model.powertrain import Powertrain
 
 DEFAULT_REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference"
 """../shared/reference relative to the repository."""
@@ -53,7 +54,7 @@ GAP_NOTES = (
 
 
 def _run(cycle, pt, cfg, published: float) -> str:
-    sol = dp.solve(cycle, pt, SOC0, cfg)
+    sol = solve(cycle, pt, SOC0, cfg)
     r = evaluate(sol.policy(), cycle, pt, SOC0, name="DP")
     gap = 100.0 * (r.fuel_l_per_100km_corrected - published) / published
     return (f"{r.fuel_l_per_100km:6.3f} raw {r.fuel_l_per_100km_corrected:6.3f} corr "
@@ -64,8 +65,8 @@ def main(argv: list[str] | None = None) -> int:
     """Print the comparison; 0 on success or when the reference data are absent."""
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--reference", type=Path, default=DEFAULT_REFERENCE, help="reference folder")
-    p.add_argument("--soc-step", type=float, default=dp.DPConfig.soc_step, help="DP ΔSoC")
-    p.add_argument("--power-step-w", type=float, default=dp.DPConfig.power_step_w, help="DP ΔP, W")
+    p.add_argument("--soc-step", type=float, default=DPConfig.soc_step, help="DP ΔSoC")
+    p.add_argument("--power-step-w", type=float, default=DPConfig.power_step_w, help="DP ΔP, W")
     args = p.parse_args(argv)
     if not (args.reference / "maps").is_dir():
         print(f"reference data not found at {args.reference}; nothing to compare (skipped)")
@@ -73,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from validate_reference import reference_params
 
-    cfg = dp.DPConfig(soc_step=args.soc_step, power_step_w=args.power_step_w)
+    cfg = DPConfig(soc_step=args.soc_step, power_step_w=args.power_step_w)
     ours = Powertrain()
     with tempfile.TemporaryDirectory() as tmp:
         ref_pt = Powertrain(reference_params(args.reference, Path(tmp)))

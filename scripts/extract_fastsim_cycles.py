@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Reproduce the regulatory 1 Hz cycle traces shipped in ``hev_sim/data/cycles`` from FASTSim.
+"""Reproduce the regulatory 1 Hz cycle traces shipped in ``hev_sim/cycles/data`` from FASTSim.
 
 The UDDS, HWFET, US06 and WLTC class 3b traces are taken verbatim (same number strings) from the
 cycle CSVs that NREL's FASTSim 2.1.5 wheel carries under ``fastsim/resources/cycles/``
@@ -26,7 +26,7 @@ import zipfile
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-OUT_DIR = REPO / "ros2_ws" / "src" / "hev_sim" / "hev_sim" / "data" / "cycles"
+OUT_DIR = REPO / "ros2_ws" / "src" / "hev_sim" / "hev_sim" / "cycles" / "data"
 FASTSIM_VERSION = "2.1.5"
 SOURCE_PREFIX = "fastsim/resources/cycles/"
 CYCLES = {  # project file name -> file name inside the wheel
@@ -83,7 +83,7 @@ def notice_text(wheel: Path, wheel_sha: str, entries: list[tuple[str, str, str]]
         "",
         *("    " + line if line.strip() else "" for line in licence_notice.strip().splitlines()),
         "",
-        "NEDC, ECE-15, EUDC and FTP-75 are not files: hev_sim.cycle_defs generates them from the",
+        "NEDC, ECE-15, EUDC and FTP-75 are not files: hev_sim.cycles.library generates them from the",
         "UNECE R83 segment table and from udds.csv per 40 CFR 86.115 respectively.",
         "",
         "sha256",

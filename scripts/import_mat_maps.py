@@ -9,7 +9,7 @@ A ``.mat`` matrix carries no axes, so they are given on the command line as ``st
         --speed-rpm 0:125:4500 --torque-nm 0:5.5:121 --out my_bsfc.csv
 
 Load the result with ``engine.fuel_map_csv`` (and ``engine.fuel_map_quantity: bsfc_g_kwh``) or
-``mg1/mg2.eff_map_csv``. The output is re-read through :func:`hev_sim.maps.load_matrix_csv` before
+``mg1/mg2.eff_map_csv``. The output is re-read through :func:`hev_sim.model.map_csv.load_matrix_csv` before
 the script reports success, so a file it writes always loads.
 """
 from __future__ import annotations
@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from hev_sim.configtools import atomic_write_text
-from hev_sim.maps import MapError, load_matrix_csv
+from hev_sim.model.map_csv import MapError, load_matrix_csv
 
 
 def parse_range(text: str, name: str) -> np.ndarray:

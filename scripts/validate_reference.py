@@ -29,10 +29,10 @@ from pathlib import Path
 import numpy as np
 
 from hev_sim import configtools
-from hev_sim.accounting import soc_corrected_l_per_100km
-from hev_sim.cycles import get_cycle
-from hev_sim.params import prius
-from hev_sim.powertrain import Powertrain
+from hev_sim.cycles.library import get_cycle
+from hev_sim.model.accounting import soc_corrected_l_per_100km
+from hev_sim.model.params import prius
+from hev_sim.model.powertrain import Powertrain
 
 DEFAULT_REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference"
 """../shared/reference relative to the repository."""
@@ -83,7 +83,7 @@ def reference_params(ref: Path, out: Path, mg1_as_coded: bool = False, map_mode:
     """PriusParams using the reference maps, via the project's CSV format (files written to out).
 
     ``map_mode``: the machines' electrical-power formulation (``loss`` — the project's — or the
-    reference model's own ``efficiency``, P/η; see hev_sim.motor_generator).
+    reference model's own ``efficiency``, P/η; see hev_sim.model.motor_generator).
     """
     m = ref / "maps"
     eng_t = _write_table(out / "eng_tmax.csv", ["speed_rad_s", "torque_max_nm"],
@@ -148,7 +148,7 @@ def rule_run(pt: Powertrain, cycle) -> tuple[float, float]:
 
 
 def corrected_l_100km(pt, cycle) -> float:
-    """SoC-corrected L/100 km of the rule on a cycle (hev_sim.accounting)."""
+    """SoC-corrected L/100 km of the rule on a cycle (hev_sim.model.accounting)."""
     fuel, soc = rule_run(pt, cycle)
     return float(soc_corrected_l_per_100km(fuel, SOC_START, soc, cycle.distance_m, pt.params.battery))
 

@@ -93,8 +93,8 @@ def test_bad_checkpoints_give_clear_errors(tmp_path):
 
 
 def test_actor_policy_implements_policy(tmp_path):
-    from hev_sim.policy import Policy, PolicyInput
     from hev_ems_agent.actor_policy import ActorPolicy
+    from hev_sim.control.policy import Policy, PolicyInput
     a = agent()
     pt = a.save(tmp_path / "ck")
     pol = ActorPolicy.from_checkpoint(pt)

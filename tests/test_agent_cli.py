@@ -12,9 +12,10 @@ TINY = ["--cycles", "ECE15", "--ddpg.hidden-sizes", "16,8", "--ddpg.learning-sta
 
 
 def test_batch_env_matches_vec_hev_env_step_by_step():
-    from hev_sim.cycles import get_cycle
-    from hev_sim.env import ObsNorm, VecHevEnv
     from hev_ems_agent.envs import PowertrainBatchEnv
+    from hev_sim.cycles.library import get_cycle
+    from hev_sim.envs.config import ObsNorm
+    from hev_sim.envs.vec_env import VecHevEnv
     c1, c2 = get_cycle("ECE15"), get_cycle("US06")
     norm = ObsNorm.from_cycles([c1, c2])
     vec = VecHevEnv(2, [[c1], [c2]], obs_norm=norm, autoreset=False)
@@ -94,8 +95,8 @@ def test_study_subcommand_is_delegated_lazily(capsys):
 
 def test_shipped_yaml_equals_the_dataclass_defaults():
     from pathlib import Path
-    from hev_sim import configtools
     from hev_ems_agent.config import NoiseConfig, TrainerConfig
+    from hev_sim import configtools
     p = Path(cli.__file__).parents[1] / "config" / "ddpg.yaml"
     assert configtools.load_yaml(TrainerConfig, p, section="trainer") == TrainerConfig()
     assert configtools.load_yaml(NoiseConfig, p, section="noise") == NoiseConfig()

@@ -4,15 +4,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hev_sim.baselines import dp
-from hev_sim.baselines.ecms import EcmsConfig, EcmsPolicy
-from hev_sim.baselines.rule import RuleBasedPolicy, RuleConfig
-from hev_sim.cycles import cycle_from_samples, get_cycle
-from hev_sim.evaluate import evaluate
-from hev_sim.powertrain import Powertrain
+from hev_sim.control.baselines.dp.cache import cache_key, solve_cached
+
+from hev_sim.control.baselines.dp.solver import DPConfig, solve
+from hev_sim.control.baselines.ecms import EcmsConfig, EcmsPolicy
+from hev_sim.control.baselines.rule import RuleBasedPolicy, RuleConfig
+from hev_sim.control.evaluate import evaluate
+from hev_sim.cycles.cycle import cycle_from_samples
+from hev_sim.cycles.library import get_cycle
+from hev_sim.model.powertrain import Powertrain
 
 SOC0 = 0.6
-COARSE = dp.DPConfig(soc_step=0.002, power_step_w=2000.0, terminal_tol=0.004)
+COARSE = DPConfig(soc_step=0.002, power_step_w=2000.0, terminal_tol=0.004)
 """A coarser grid than the default, to keep the tests fast (the default is benchmarked)."""
 
 
@@ -31,7 +34,7 @@ def short_cycle():
 
 @pytest.fixture(scope="module")
 def dp_solution(pt, short_cycle):
-    return dp.solve(short_cycle, pt, SOC0, COARSE)
+    return solve(short_cycle, pt, SOC0, COARSE)
 
 
 @pytest.fixture(scope="module")
@@ -68,11 +71,11 @@ def test_dp_never_worse_than_ecms_or_rule(pt, short_cycle, results):
     for name in ("ECMS", "rule"):
         assert results["DP"].fuel_g_corrected <= results[name].fuel_g_corrected, name
     # ... and like for like: DP steered to the other policy's final SoC burns no more fuel
-    # (its own small terminal miss, ≤ terminal_tol, is corrected through hev_sim.accounting).
-    from hev_sim import accounting
+    # (its own small terminal miss, ≤ terminal_tol, is corrected through hev_sim.model.accounting).
+    from hev_sim.model import accounting
     for name in ("ECMS", "rule"):
         other = results[name]
-        sol = dp.solve(short_cycle, pt, SOC0, COARSE, soc_end=other.soc_final)
+        sol = solve(short_cycle, pt, SOC0, COARSE, soc_end=other.soc_final)
         assert sol.feasible and sol.soc_end == other.soc_final
         fuel = accounting.soc_corrected_fuel_g(sol.fuel_g, other.soc_final, sol.soc[-1],
                                                pt.params.battery)
@@ -86,15 +89,15 @@ def test_ecms_and_rule_are_charge_sustaining_on_the_short_cycle(results):
 
 
 def test_dp_is_deterministic(pt, short_cycle, dp_solution):
-    again = dp.solve(short_cycle, pt, SOC0, COARSE)
+    again = solve(short_cycle, pt, SOC0, COARSE)
     np.testing.assert_array_equal(again.commands_w, dp_solution.commands_w)
 
 
 def test_dp_reward_cost_beats_fuel_cost_on_reward(pt, short_cycle, dp_solution):
-    cfg = dp.DPConfig(soc_step=0.004, power_step_w=4000.0, terminal_tol=0.008, cost="reward")
-    sol = dp.solve(short_cycle, pt, SOC0, cfg)
-    fuel_cfg = dp.DPConfig(soc_step=0.004, power_step_w=4000.0, terminal_tol=0.008)
-    sol_fuel = dp.solve(short_cycle, pt, SOC0, fuel_cfg)
+    cfg = DPConfig(soc_step=0.004, power_step_w=4000.0, terminal_tol=0.008, cost="reward")
+    sol = solve(short_cycle, pt, SOC0, cfg)
+    fuel_cfg = DPConfig(soc_step=0.004, power_step_w=4000.0, terminal_tol=0.008)
+    sol_fuel = solve(short_cycle, pt, SOC0, fuel_cfg)
     r_rew = evaluate(sol.policy(), short_cycle, pt, SOC0)
     r_fuel = evaluate(sol_fuel.policy(), short_cycle, pt, SOC0)
     assert sol.feasible
@@ -103,27 +106,27 @@ def test_dp_reward_cost_beats_fuel_cost_on_reward(pt, short_cycle, dp_solution):
 
 
 def test_solve_cached_round_trips_and_keys_on_config(tmp_path, pt, short_cycle):
-    cfg = dp.DPConfig(soc_step=0.005, power_step_w=4000.0, terminal_tol=0.01)
-    first = dp.solve_cached(short_cycle, pt, SOC0, cfg, cache_dir=tmp_path)
+    cfg = DPConfig(soc_step=0.005, power_step_w=4000.0, terminal_tol=0.01)
+    first = solve_cached(short_cycle, pt, SOC0, cfg, cache_dir=tmp_path)
     files = sorted(p.suffix for p in tmp_path.iterdir())
     assert files == [".json", ".npz"]
-    second = dp.solve_cached(short_cycle, pt, SOC0, cfg, cache_dir=tmp_path)
+    second = solve_cached(short_cycle, pt, SOC0, cfg, cache_dir=tmp_path)
     np.testing.assert_array_equal(first.commands_w, second.commands_w)
     assert second.config == cfg and second.fuel_g == first.fuel_g
-    other = dp.DPConfig(soc_step=0.005, power_step_w=4000.0, terminal_tol=0.02)
-    assert dp.cache_key(short_cycle, pt, SOC0, cfg) != dp.cache_key(short_cycle, pt, SOC0, other)
-    assert dp.cache_key(short_cycle, pt, SOC0, cfg) != dp.cache_key(short_cycle, pt, 0.55, cfg)
+    other = DPConfig(soc_step=0.005, power_step_w=4000.0, terminal_tol=0.02)
+    assert cache_key(short_cycle, pt, SOC0, cfg) != cache_key(short_cycle, pt, SOC0, other)
+    assert cache_key(short_cycle, pt, SOC0, cfg) != cache_key(short_cycle, pt, 0.55, cfg)
     # A damaged or foreign entry is ignored and rewritten, never half-read.
     (meta,) = tmp_path.glob("*.json")
     meta.write_text('{"cycle_name": "x"}')
-    third = dp.solve_cached(short_cycle, pt, SOC0, cfg, cache_dir=tmp_path)
+    third = solve_cached(short_cycle, pt, SOC0, cfg, cache_dir=tmp_path)
     np.testing.assert_array_equal(third.commands_w, first.commands_w)
     assert '"soc_end"' in meta.read_text()
 
 
 def test_rule_policy_thresholds(pt):
     pol = RuleBasedPolicy(pt, RuleConfig())
-    from hev_sim.policy import PolicyInput
+    from hev_sim.control.policy import PolicyInput
     mk = lambda v, a, soc: PolicyInput(step=np.zeros(3, int), t_s=np.zeros(3),  # noqa: E731
                                        speed_mps=np.asarray(v, float), accel_mps2=np.asarray(a, float),
                                        soc=np.asarray(soc, float))

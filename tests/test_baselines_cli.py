@@ -5,7 +5,7 @@ import csv
 
 import pytest
 
-from hev_sim.baselines import cli
+from hev_sim.control.baselines import cli
 
 
 def test_cli_writes_table_csv_png_and_config(tmp_path, capsys):

@@ -6,8 +6,10 @@ import itertools
 import numpy as np
 import pytest
 
-from hev_sim.baselines import dp
-from hev_sim.policy import ConstantPolicy, Policy, PolicyInput, SequencePolicy
+from hev_sim.control.baselines.dp.grid import interp_uniform, power_grid, soc_grid
+
+from hev_sim.control.baselines.dp.solver import DPConfig, DPReplayPolicy, solve_model
+from hev_sim.control.policy import ConstantPolicy, Policy, PolicyInput, SequencePolicy
 
 
 class ToyStages:
@@ -54,9 +56,9 @@ def _brute_force(model, soc0, grid, tol):
 def test_dp_equals_brute_force_on_grid_aligned_toy():
     powers = np.array([0.0, 1000.0, 2000.0, 3000.0])
     model = ToyStages([1500.0, 500.0, 2500.0, 0.0, 1500.0], powers, soc_per_w=0.01 / 500.0)
-    grid = dp.soc_grid(0.5, 0.7, 0.01)
-    cfg = dp.DPConfig(soc_step=0.01, terminal_tol=0.0)
-    sol = dp.solve_model(model, grid, 0.6, cfg, cycle_name="toy")
+    grid = soc_grid(0.5, 0.7, 0.01)
+    cfg = DPConfig(soc_step=0.01, terminal_tol=0.0)
+    sol = solve_model(model, grid, 0.6, cfg, cycle_name="toy")
     assert sol.feasible
     assert sol.fuel_g == pytest.approx(_brute_force(model, 0.6, grid, 0.0), rel=1e-9)
     assert sol.cost_to_go0 == pytest.approx(sol.cost, rel=1e-9)
@@ -67,24 +69,24 @@ def test_dp_respects_terminal_tolerance_and_reports_infeasible():
     powers = np.array([0.0, 1000.0])
     # Demand far above what the engine grid can cover: SoC must fall, terminal SoC unreachable.
     model = ToyStages([5000.0] * 3, powers, soc_per_w=0.01 / 1000.0)
-    grid = dp.soc_grid(0.3, 0.8, 0.01)
-    sol = dp.solve_model(model, grid, 0.6, dp.DPConfig(soc_step=0.01, terminal_tol=0.01))
+    grid = soc_grid(0.3, 0.8, 0.01)
+    sol = solve_model(model, grid, 0.6, DPConfig(soc_step=0.01, terminal_tol=0.01))
     assert not sol.feasible
-    assert sol.cost_to_go0 > dp.DPConfig().terminal_penalty_g_per_soc * 0.01  # band missed
+    assert sol.cost_to_go0 > DPConfig().terminal_penalty_g_per_soc * 0.01  # band missed
 
 
 def test_dp_prefers_charge_sustaining_cheap_points():
     # Convex fuel: spreading engine power evenly beats bursts; DP must find the flat schedule.
     powers = np.arange(0.0, 4001.0, 500.0)
     model = ToyStages([2000.0] * 4, powers, soc_per_w=0.005 / 500.0, idle_g=0.0, quad=1e-7)
-    grid = dp.soc_grid(0.5, 0.7, 0.005)
-    sol = dp.solve_model(model, grid, 0.6, dp.DPConfig(soc_step=0.005, terminal_tol=0.0))
+    grid = soc_grid(0.5, 0.7, 0.005)
+    sol = solve_model(model, grid, 0.6, DPConfig(soc_step=0.005, terminal_tol=0.0))
     np.testing.assert_allclose(sol.commands_w, 2000.0)
 
 
 def test_interp_uniform_is_linear_and_strict_about_infinity():
     vals = np.array([0.0, 1.0, np.inf, 3.0])
-    out = dp.interp_uniform(vals, 0.0, 0.1, np.array([0.05, 0.1, 0.16, -0.5, 0.26, 0.3, 0.14]))
+    out = interp_uniform(vals, 0.0, 0.1, np.array([0.05, 0.1, 0.16, -0.5, 0.26, 0.3, 0.14]))
     assert out[0] == pytest.approx(0.5)
     assert out[1] == pytest.approx(1.0)
     assert np.isinf(out[2]) and np.isinf(out[3])   # nearer node infeasible / outside the grid
@@ -94,19 +96,19 @@ def test_interp_uniform_is_linear_and_strict_about_infinity():
 
 
 def test_anchored_grid_puts_soc0_and_band_edges_on_nodes():
-    g = dp.soc_grid(0.3, 0.8, 0.001, anchor=0.6234)
+    g = soc_grid(0.3, 0.8, 0.001, anchor=0.6234)
     assert g[0] <= 0.3 and g[-1] >= 0.8 and g[0] > 0.3 - 0.001 and g[-1] < 0.8 + 0.001
     assert np.min(np.abs(g - 0.6234)) < 1e-12
     assert np.min(np.abs(g - (0.6234 - 0.002))) < 1e-12
 
 
 def test_grids_cover_the_window_with_the_requested_spacing():
-    g = dp.soc_grid(0.4, 0.8, 0.001)
+    g = soc_grid(0.4, 0.8, 0.001)
     assert g[0] == 0.4 and g[-1] == 0.8 and np.diff(g).max() <= 0.001 + 1e-12
-    p = dp.power_grid(56e3, 1e3)
+    p = power_grid(56e3, 1e3)
     assert p.size == 57 and p[0] == 0.0 and p[-1] == 56e3
     with pytest.raises(ValueError, match="soc_max"):
-        dp.soc_grid(0.8, 0.4, 0.001)
+        soc_grid(0.8, 0.4, 0.001)
 
 
 def test_policies_implement_the_protocol():
@@ -115,7 +117,7 @@ def test_policies_implement_the_protocol():
     seq = SequencePolicy(np.array([1.0, 2.0, 3.0]))
     assert isinstance(seq, Policy) and isinstance(ConstantPolicy(), Policy)
     np.testing.assert_array_equal(seq.act(inp), [1.0, 3.0, 0.0])
-    assert isinstance(dp.DPReplayPolicy(np.ones(3)), Policy)
+    assert isinstance(DPReplayPolicy(np.ones(3)), Policy)
     with pytest.raises(ValueError, match="same shape"):
         PolicyInput(step=np.zeros(2), t_s=np.zeros(3), speed_mps=np.zeros(3),
                     accel_mps2=np.zeros(3), soc=np.zeros(3))

@@ -4,10 +4,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hev_sim.baselines import dp
-from hev_sim.baselines.dp_stages import PowertrainStages, soc_window
-from hev_sim.cycles import get_cycle
-from hev_sim.powertrain import Powertrain
+from hev_sim.control.baselines.dp.grid import power_grid, soc_grid
+
+from hev_sim.control.baselines.dp.solver import DPConfig
+from hev_sim.control.baselines.dp.stages import PowertrainStages, soc_window
+from hev_sim.cycles.library import get_cycle
+from hev_sim.model.powertrain import Powertrain
 
 
 @pytest.fixture(scope="module")
@@ -18,9 +20,9 @@ def pt():
 @pytest.mark.parametrize("projected", [False, True])
 def test_split_stage_equals_full_step_everywhere(pt, projected):
     cycle = get_cycle("US06")  # hard accelerations and high speed: battery and MG limits bite
-    grid_p = dp.power_grid(pt.params.engine.power_max_w, 2000.0)
-    lo, hi = soc_window(pt, dp.DPConfig())
-    soc = dp.soc_grid(lo, hi, 0.01)
+    grid_p = power_grid(pt.params.engine.power_max_w, 2000.0)
+    lo, hi = soc_window(pt, DPConfig())
+    soc = soc_grid(lo, hi, 0.01)
     fast = PowertrainStages(cycle, pt, grid_p, fast=True, projected=projected)
     slow = PowertrainStages(cycle, pt, grid_p, fast=False, projected=projected)
     rng = np.random.default_rng(0)
@@ -44,9 +46,9 @@ def test_split_stage_equals_full_step_everywhere(pt, projected):
 
 
 def test_reward_cost_is_the_negated_paper_reward(pt):
-    from hev_sim.reward import paper_reward
+    from hev_sim.envs.reward import paper_reward
     cycle = get_cycle("NEDC")
-    grid_p = dp.power_grid(pt.params.engine.power_max_w, 4000.0)
+    grid_p = power_grid(pt.params.engine.power_max_w, 4000.0)
     model = PowertrainStages(cycle, pt, grid_p, cost="reward", unmet_penalty_g_per_j=0.0)
     soc = np.array([0.45, 0.6, 0.75])
     k = 300
@@ -62,7 +64,7 @@ def test_reward_cost_is_the_negated_paper_reward(pt):
 
 def test_charge_neutral_command_zeroes_the_bus_power(pt):
     cycle = get_cycle("HWFET")
-    grid_p = dp.power_grid(pt.params.engine.power_max_w, 1000.0)
+    grid_p = power_grid(pt.params.engine.power_max_w, 1000.0)
     model = PowertrainStages(cycle, pt, grid_p)
     added = 0
     for k in range(100, 700, 50):

@@ -9,9 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hev_sim import cycle_defs
-from hev_sim.cycles import (KMH_PER_MPS, CYCLE_SETS, Cycle, CycleError, available_cycles,
-                            cycle_set, get_cycle, load_cycle_csv)
+from hev_sim.cycles import library as cycle_defs
+from hev_sim.cycles.cycle import Cycle, CycleError, load_cycle_csv
+from hev_sim.cycles.library import CYCLE_SETS, available_cycles, cycle_set, get_cycle
+from hev_sim.units import KMH_PER_MPS
 
 REFERENCE = Path(__file__).resolve().parents[1] / ".." / "shared" / "reference"
 
@@ -133,7 +134,7 @@ def test_cycle_rejects_bad_traces():
 
 
 def test_shipped_csvs_match_notice_hashes():
-    folder = resources.files("hev_sim").joinpath("data", "cycles")
+    folder = resources.files("hev_sim.cycles").joinpath("data")
     notice = folder.joinpath("NOTICE").read_text()
     assert "Apache License" in notice and "FASTSim 2.1.5" in notice
     for name in ("udds.csv", "hwfet.csv", "us06.csv", "wltc_3b.csv"):

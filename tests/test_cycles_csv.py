@@ -4,7 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hev_sim.cycles import KMH_PER_MPS, MPH_PER_MPS, CycleError, cycle_from_samples, load_cycle_csv
+from hev_sim.cycles.cycle import cycle_from_samples, CycleError, load_cycle_csv
+from hev_sim.units import KMH_PER_MPS, MPH_PER_MPS
 
 
 def write(tmp_path, text, name="c.csv"):

@@ -8,10 +8,12 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from hev_sim.accounting import fuel_l_per_100km, soc_corrected_fuel_g
-from hev_sim.cycles import Cycle, get_cycle
-from hev_sim.env import ENV_ID, EnvConfig, HevEnv, ObsNorm
-from hev_sim.reward import RewardConfig, paper_reward
+from hev_sim.cycles.cycle import Cycle
+from hev_sim.cycles.library import cycle_set, get_cycle
+from hev_sim.envs.config import EnvConfig, ObsNorm
+from hev_sim.envs.hev_env import ENV_ID, HevEnv
+from hev_sim.envs.reward import RewardConfig, paper_reward
+from hev_sim.model.accounting import fuel_l_per_100km, soc_corrected_fuel_g
 
 
 class FakePowertrain:
@@ -136,8 +138,7 @@ def test_obs_norm_from_cycles_roundtrip_and_errors():
     x = norm.normalise([0.6, 0.5], [3.0, 4.0], [0.1, -0.1])
     assert x.shape == (2, 3) and x.dtype == np.float32
     np.testing.assert_allclose(norm.denormalise(x), [[0.6, 3.0, 0.1], [0.5, 4.0, -0.1]], rtol=1e-6)
-    assert ObsNorm.default() == ObsNorm.from_cycles(list(__import__("hev_sim.cycles", fromlist=["x"])
-                                                         .cycle_set("all")))
+    assert ObsNorm.default() == ObsNorm.from_cycles(list(cycle_set("all")))
     with pytest.raises(ValueError, match="scale"):
         ObsNorm(mean=(0, 0, 0), scale=(1, 0, 1))
 

@@ -4,8 +4,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hev_sim.cycles import CycleError, cycle_set, get_cycle
-from hev_sim.env import EnvConfig, HevEnv, VecHevEnv
+from hev_sim.cycles.cycle import CycleError
+from hev_sim.cycles.library import cycle_set, get_cycle
+from hev_sim.envs.config import EnvConfig
+from hev_sim.envs.hev_env import HevEnv
+from hev_sim.envs.vec_env import VecHevEnv
 from test_env import FakePowertrain, short_cycle
 
 

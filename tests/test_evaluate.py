@@ -1,15 +1,17 @@
-"""evaluate(): accounting through hev_sim.accounting, counters, vectorisation, CSV columns."""
+"""evaluate(): accounting through hev_sim.model.accounting, counters, vectorisation, CSV columns."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from hev_sim import accounting
-from hev_sim.cycles import cycle_from_samples, get_cycle
-from hev_sim.evaluate import EvalResult, evaluate, evaluate_many
-from hev_sim.policy import ConstantPolicy, SequencePolicy
-from hev_sim.powertrain import Limit, Powertrain
-from hev_sim.reward import paper_reward
+from hev_sim.control.evaluate import EvalResult, evaluate, evaluate_many
+from hev_sim.control.policy import ConstantPolicy, SequencePolicy
+from hev_sim.cycles.cycle import cycle_from_samples
+from hev_sim.cycles.library import get_cycle
+from hev_sim.envs.reward import paper_reward
+from hev_sim.model import accounting
+from hev_sim.model.operating_point import Limit
+from hev_sim.model.powertrain import Powertrain
 
 
 @pytest.fixture(scope="module")

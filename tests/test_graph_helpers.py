@@ -26,8 +26,8 @@ def write_checkpoint(path: Path, seed: int, hidden: tuple = (200, 100, 50)) -> P
     from hev_ems_agent.checkpoint import save_checkpoint
     from hev_ems_agent.config import DDPGConfig
     from hev_ems_agent.ddpg import StackedDDPG
-    from hev_sim.env import ObsNorm
-    from hev_sim.params import prius
+    from hev_sim.envs.config import ObsNorm
+    from hev_sim.model.params import prius
     ddpg = StackedDDPG(DDPGConfig(hidden_sizes=hidden), [torch.Generator().manual_seed(seed)],
                        [False])
     meta = {"architecture": {"hidden_sizes": list(hidden), "actor_layer_norm": False,
@@ -40,7 +40,7 @@ def write_checkpoint(path: Path, seed: int, hidden: tuple = (200, 100, 50)) -> P
 @functools.lru_cache(maxsize=16)
 def _actor(ckpt: str):
     from hev_ems_agent.checkpoint import load_actor
-    from hev_sim.env import ObsNorm
+    from hev_sim.envs.config import ObsNorm
     actor, meta = load_actor(ckpt)
     return actor, meta, ObsNorm.from_dict(meta["obs_norm"])
 

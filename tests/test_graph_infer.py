@@ -29,8 +29,8 @@ def _sim_events(got, kind):
 
 def test_nedc_infer_matches_in_process_evaluate(ros_domain, tmp_path):
     from hev_ems_agent.actor_policy import ActorPolicy
-    from hev_sim.cycles import get_cycle
-    from hev_sim.evaluate import evaluate
+    from hev_sim.control.evaluate import evaluate
+    from hev_sim.cycles.library import get_cycle
     ckpt = write_checkpoint(tmp_path / "agent.pt", seed=3)
     probe = ros_domain.node("probe")
     events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)

@@ -13,7 +13,7 @@ from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_msgs_py.step_record import record_step
 from hev_sim import configtools
-from hev_sim.node_core import STATE_TOPICS_EVERY_MAX, VehicleSimConfig, publishes_state_topics
+from hev_sim.nodes.core import STATE_TOPICS_EVERY_MAX, VehicleSimConfig, publishes_state_topics
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
 from test_graph_helpers import SIM, wait_graph_up, write_checkpoint
 
@@ -43,8 +43,8 @@ def test_state_topics_every_is_validated():
 @pytest.mark.ros
 def test_lean_sim_serves_every_step_and_thins_only_the_secondary_topics(ros_domain, tmp_path):
     from hev_ems_agent.actor_policy import ActorPolicy
-    from hev_sim.cycles import get_cycle
-    from hev_sim.evaluate import evaluate
+    from hev_sim.control.evaluate import evaluate
+    from hev_sim.cycles.library import get_cycle
     ckpt = write_checkpoint(tmp_path / "agent.pt", seed=4)
     probe = ros_domain.node("probe")
     deep = copy.copy(qos.STATE_QOS)

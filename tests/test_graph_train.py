@@ -11,7 +11,7 @@ from std_srvs.srv import Trigger
 
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
-from hev_sim.reward import RewardConfig, paper_reward
+from hev_sim.envs.reward import RewardConfig, paper_reward
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
 from test_graph_helpers import SIM, wait_graph_up
 
@@ -33,7 +33,8 @@ def _inprocess_returns(learn: bool) -> list[float]:
     """Returns of the node's own cores in one process, same seed and call order as the graph."""
     from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig, run_lockstep
     from hev_sim import configtools
-    from hev_sim.node_core import SimCore, VehicleSimConfig, load_reference
+    from hev_sim.nodes.core import SimCore, VehicleSimConfig
+    from hev_sim.nodes.reference import load_reference
     cfg = configtools.from_dict(EmsAgentConfig, {"mode": "train", **AGENT_FLAGS})
     return run_lockstep(AgentCore(cfg), SimCore(VehicleSimConfig()), load_reference("ECE15"),
                         EPISODES, learn=learn)

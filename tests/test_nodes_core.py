@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig, PolicyLoadError
-from hev_sim.cycles import get_cycle
-from hev_sim.node_core import (CyclePlayerConfig, ReferenceLoadError, SimCore, VehicleSimConfig,
-                               cli_overrides, load_reference, sanitize_command, sanitize_speed)
-from hev_sim.reward import RewardConfig, paper_reward
+from hev_sim.cycles.library import get_cycle
+from hev_sim.envs.reward import RewardConfig, paper_reward
+from hev_sim.nodes.core import (cli_overrides, CyclePlayerConfig, sanitize_command, sanitize_speed,
+                                SimCore, VehicleSimConfig)
+from hev_sim.nodes.reference import load_reference, ReferenceLoadError
 from test_graph_helpers import REPO, actor_command_w, write_checkpoint
 
 P_MAX_W = 56e3
@@ -39,7 +40,7 @@ def _run_episode(core: SimCore, cycle, commands) -> list[dict]:
 
 
 def test_sim_core_matches_powertrain_and_falls_back():
-    from hev_sim.powertrain import Powertrain
+    from hev_sim.model.powertrain import Powertrain
     cyc = get_cycle("ECE15")
     core = SimCore(VehicleSimConfig(soc_init=0.55))
     recs = _run_episode(core, cyc, lambda k: None if k % 3 == 0 else 8000.0)
@@ -179,7 +180,7 @@ def test_agent_core_train_rejects_incompatible_checkpoint(tmp_path):
 @pytest.mark.parametrize("learn", [True, False])
 def test_run_lockstep_hands_every_transition_over_or_none(learn):
     from hev_ems_agent.agent_core import run_lockstep
-    from hev_sim.node_core import SimCore
+    from hev_sim.nodes.core import SimCore
     learner = _Learner()
     core = AgentCore(EmsAgentConfig(mode="train"), learner=learner)
     ref = load_reference("ECE15")

@@ -7,9 +7,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from hev_sim import accounting as acc
 from hev_sim.configtools import ConfigError, add_arguments, from_dict, from_namespace, parameter_specs
-from hev_sim.reward import RewardConfig, elec_equiv_g, paper_reward
+from hev_sim.envs.reward import RewardConfig, elec_equiv_g, paper_reward
+from hev_sim.model import accounting as acc
 
 
 def test_defaults_are_the_papers():
@@ -88,7 +88,7 @@ def test_soc_correction():
 
 
 def test_soc_correction_defaults_to_the_prius_pack():
-    from hev_sim.params import prius
+    from hev_sim.model.params import prius
     b = prius().battery
     got = acc.soc_corrected_fuel_g(0.0, 0.6, 0.5)
     assert got == pytest.approx(0.1 * b.capacity_ah * b.voltage_nom_v * 3600 / (0.33 * 42.6e3))

@@ -4,9 +4,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hev_sim.cycles import get_cycle
-from hev_sim.maps import NUMPY_OPS
-from hev_sim.powertrain import Powertrain
+from hev_sim.cycles.library import get_cycle
+from hev_sim.model.maps import NUMPY_OPS
+from hev_sim.model.powertrain import Powertrain
 
 SOC_START = 0.6
 """Initial state of charge of the runs, –."""

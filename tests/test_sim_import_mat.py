@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.io import savemat
 
-from hev_sim.maps import SCALAR_OPS
-from hev_sim.motor_generator import MotorGenerator, MotorGeneratorParams
+from hev_sim.model.maps import SCALAR_OPS
+from hev_sim.model.motor_generator import MotorGenerator, MotorGeneratorParams
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "import_mat_maps.py"
 

@@ -6,10 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from hev_sim.battery import Battery, BatteryParams
-from hev_sim.engine import Engine, EngineParams
-from hev_sim.maps import NUMPY_OPS, SCALAR_OPS, Map1D, Map2D, MapError, load_matrix_csv
-from hev_sim.motor_generator import MotorGenerator, MotorGeneratorParams
+from hev_sim.model.battery import Battery, BatteryParams
+from hev_sim.model.engine import Engine, EngineParams
+from hev_sim.model.map_csv import load_matrix_csv, MapError
+from hev_sim.model.maps import NUMPY_OPS, SCALAR_OPS, Map1D, Map2D
+from hev_sim.model.motor_generator import MotorGenerator, MotorGeneratorParams
 
 
 def _write_matrix(path, rows_label, cols, rows):

@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hev_sim.maps import NUMPY_OPS as O
-from hev_sim.maps import SCALAR_OPS
-from hev_sim.motor_generator import MG1Params, MotorGenerator, MotorGeneratorParams
-from hev_sim.powertrain import Powertrain
+from hev_sim.model.maps import NUMPY_OPS as O
+from hev_sim.model.maps import SCALAR_OPS
+from hev_sim.model.motor_generator import MG1Params, MotorGenerator, MotorGeneratorParams
+from hev_sim.model.powertrain import Powertrain
 
 N_FINE = 2001
 """Torque samples across ±TORQUE_SPAN_FRAC · T_max."""
@@ -130,7 +130,7 @@ def test_reported_efficiency_is_derived_from_powers():
 def test_no_load_loss_is_iron_and_mechanical_only():
     # field weakening costs only under load: at T = 0 the loss is the speed (spin) loss alone,
     # below 2 % of MG2's rating at 3000 rpm and below 5 % at 6000 rpm (was 2.7 % and 11 %)
-    from hev_sim import loss_models
+    from hev_sim.model import loss_models
     pt = Powertrain()
     for mg in (pt.mg1, pt.mg2):
         p = mg.params

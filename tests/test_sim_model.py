@@ -5,13 +5,14 @@ import numpy as np
 import pytest
 
 from hev_sim import configtools
-from hev_sim.battery import BatteryParams
 from hev_sim.configtools import ConfigError
-from hev_sim.maps import NUMPY_OPS as O
-from hev_sim.params import DEFAULT_YAML, PriusParams, load_prius, prius
-from hev_sim.planetary_gear import PlanetaryGearParams
-from hev_sim.powertrain import Limit, Powertrain, StepResult
-from hev_sim.vehicle_body import VehicleBodyParams
+from hev_sim.model.battery import BatteryParams
+from hev_sim.model.maps import NUMPY_OPS as O
+from hev_sim.model.operating_point import Limit
+from hev_sim.model.params import DEFAULT_YAML, PriusParams, load_prius, prius
+from hev_sim.model.planetary_gear import PlanetaryGearParams
+from hev_sim.model.powertrain import Powertrain, StepResult
+from hev_sim.model.vehicle_body import VehicleBodyParams
 
 N = 4000
 """Random operating points per batch test."""

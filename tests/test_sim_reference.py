@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from hev_sim.cycles import get_cycle
-from hev_sim.powertrain import Powertrain
+from hev_sim.cycles.library import get_cycle
+from hev_sim.model.powertrain import Powertrain
 
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE = REPO.parent / "shared" / "reference"

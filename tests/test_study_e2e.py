@@ -7,10 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from hev_sim.configtools import ConfigError
 from hev_ems_agent.study import cli
 from hev_ems_agent.study.config import profile
 from hev_ems_agent.study.runner import run_study
+from hev_sim.configtools import ConfigError
 
 pytestmark = pytest.mark.timeout(900)  # a guard for a loaded machine, not a speed goal
 
@@ -76,7 +76,7 @@ def test_report_ties_it_together(tiny_study):
 
 def test_bags_hold_the_graph_topics(tiny_study):
     from hev_msgs_py.bag import bag_info
-    from hev_sim.cycles import get_cycle
+    from hev_sim.cycles.library import get_cycle
     bags = sorted(p for p in (tiny_study / "bags").iterdir() if not p.name.startswith("."))
     assert len(bags) == 26                                   # 25 cells (seed 0) + DP
     info = bag_info(tiny_study / "bags" / "dp_optimum")
@@ -106,8 +106,8 @@ def test_rerun_resumes_without_retraining(tiny_study, capsys):
 def test_stacked_evaluation_matches_one_policy_at_a_time(tiny_study):
     from hev_ems_agent.actor_policy import ActorPolicy
     from hev_ems_agent.study.evaluation import evaluate_checkpoints
-    from hev_sim.cycles import get_cycle
-    from hev_sim.evaluate import evaluate
+    from hev_sim.control.evaluate import evaluate
+    from hev_sim.cycles.library import get_cycle
     ckpts = [tiny_study / "target" / name / "checkpoints" / "latest.pt"
              for name in ("ps__APS__s0", "none__TFS__s0")]
     cycle = get_cycle("ECE15")
@@ -131,8 +131,8 @@ def test_bag_replays_the_evaluated_episode(tiny_study):
             rep = energy_from_msg(deserialize_message(m.data, DiagnosticArray))
             fuel += rep.fuel_g
             soc_last = rep.soc
-    from hev_sim.accounting import fuel_l_per_100km
-    from hev_sim.cycles import get_cycle
+    from hev_sim.cycles.library import get_cycle
+    from hev_sim.model.accounting import fuel_l_per_100km
     assert soc_last == pytest.approx(entry["soc_final"], abs=1e-6)
     l100 = float(fuel_l_per_100km(fuel, get_cycle("ECE15").distance_m))
     assert l100 == pytest.approx(entry["fuel_l_100km_raw"], rel=1e-6)

@@ -1,5 +1,5 @@
 """Paper-profile time projection (issue 6, study throughput): the arithmetic of
-``study.runner.projection`` on hand-made rates, derived here independently from the cycle
+``study.projection.projection`` on hand-made rates, derived here independently from the cycle
 lengths, and a smoke run of ``scripts/bench_study.py`` on the tiny profile."""
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ import pytest
 from hev_ems_agent.parallel import split_agents
 
 from hev_ems_agent.study import config as scfg
-from hev_ems_agent.study.runner import describe_projection, phase_workload, projection
-from hev_sim.cycles import get_cycle
+from hev_ems_agent.study.projection import describe_projection, phase_workload, projection
+from hev_sim.cycles.library import get_cycle
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "scripts" / "bench_study.py"

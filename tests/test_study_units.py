@@ -188,7 +188,7 @@ def test_cli_flags_layer_over_profile_and_yaml(tmp_path):
 
 
 def test_projection_scales_with_throughput():
-    from hev_ems_agent.study.runner import projection
+    from hev_ems_agent.study.projection import projection
     paper = scfg.profile("paper")
     fast = projection(paper, {"source": {"agent_steps_per_s": 2000.0},
                               "target": {"agent_steps_per_s": 2000.0}})

@@ -59,9 +59,9 @@ def test_colcon_build_installs_executables_and_index(tmp_path):
         assert (install / pkg / "share" / pkg / "package.xml").is_file()
     # The installed hev_sim carries its cycle data and loads from the install tree.
     site = next((install / "hev_sim" / "lib").glob("python3*/site-packages"))
-    assert (site / "hev_sim" / "data" / "cycles" / "udds.csv").is_file()
-    code = ("import hev_sim, hev_sim.cycles as c; print(hev_sim.__file__); "
-            "print(c.get_cycle('FTP75').n_steps)")
+    assert (site / "hev_sim" / "cycles" / "data" / "udds.csv").is_file()
+    code = ("import hev_sim; print(hev_sim.__file__); "
+            "print(hev_sim.get_cycle('FTP75').n_steps)")
     out = subprocess.run([sys.executable, "-c", code], env={**env, "PYTHONPATH": str(site)},
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr[-2000:]

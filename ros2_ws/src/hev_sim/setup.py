@@ -9,7 +9,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test", "test.*"]),
-    package_data={PACKAGE: ["data/cycles/*.csv", "data/cycles/NOTICE*", "data/maps/*.csv", "data/maps/NOTICE*"]},
+    package_data={"hev_sim.cycles": ["data/*.csv", "data/NOTICE*"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -25,6 +25,6 @@ setup(
     entry_points={"console_scripts": [
         "cycle_player = hev_sim.nodes.cycle_player:main",
         "vehicle_sim = hev_sim.nodes.vehicle_sim:main",
-        "hev-baselines = hev_sim.baselines.cli:main",
+        "hev-baselines = hev_sim.control.baselines.cli:main",
     ]},
 )

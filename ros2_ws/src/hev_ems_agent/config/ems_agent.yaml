@@ -26,5 +26,5 @@
       n: 2.0
       # Reference state of charge SoC_ref, 0–1 (paper: 0.6).
       soc_ref: 0.6
-      # η converting battery energy to fuel grams, E/(η·LHV) (0.33, see hev_sim.accounting; paper code: 1).
+      # η converting battery energy to fuel grams, E/(η·LHV) (0.33, see hev_sim.model.accounting; paper code: 1).
       elec_equiv_efficiency: 0.33

@@ -1,4 +1,4 @@
-"""ActorPolicy: a trained DDPG actor behind the ``hev_sim.policy.Policy`` interface.
+"""ActorPolicy: a trained DDPG actor behind the ``hev_sim.control.policy.Policy`` interface.
 
 ``act`` normalises (soc, speed_mps, accel_mps2) with the checkpoint's ObsNorm (it ignores
 ``PolicyInput.obs``, which may come from another normalisation), runs the greedy actor and returns
@@ -15,7 +15,7 @@ from hev_ems_agent.checkpoint import load_actor
 
 
 class ActorPolicy:
-    """Greedy DDPG actor as a :class:`hev_sim.policy.Policy`."""
+    """Greedy DDPG actor as a :class:`hev_sim.control.policy.Policy`."""
 
     def __init__(self, actor_fn: Callable[[np.ndarray], np.ndarray], obs_norm: dict,
                  power_eng_max_w: float) -> None:
@@ -36,7 +36,7 @@ class ActorPolicy:
         """A feed-forward actor has no per-episode state."""
 
     def normalise(self, soc, speed_mps, accel_mps2) -> np.ndarray:
-        """(N, 3) normalised observation, as ``hev_sim.env.ObsNorm.normalise`` computes it."""
+        """(N, 3) normalised observation, as ``hev_sim.envs.config.ObsNorm.normalise`` computes it."""
         x = np.stack(np.broadcast_arrays(np.asarray(soc, np.float64), np.asarray(speed_mps, np.float64),
                                          np.asarray(accel_mps2, np.float64)), axis=-1)
         return ((x - self.mean) * (1.0 / self.scale)).astype(np.float32).reshape(-1, 3)

@@ -4,7 +4,7 @@ Per step k the node hands :meth:`AgentCore.act` the state at the start of k (SoC
 publishes the returned engine power; later it hands :meth:`AgentCore.on_energy` the step's
 outcome (``vehicle/energy``). In train mode the core computes the reward agent-side,
 
-    r_k = −{α[fuel_k + elec_k] + β|SoC_ref − SoC_{k+1}|^n}     (hev_sim.reward.paper_reward)
+    r_k = −{α[fuel_k + elec_k] + β|SoC_ref − SoC_{k+1}|^n}     (hev_sim.envs.reward.paper_reward)
 
 and, once the next state (or the episode end) is known, stores the transition
 ``(obs_k, a_applied_k, r_k, obs_{k+1}, done)`` in :class:`hev_ems_agent.online.OnlineDDPG`, whose
@@ -25,7 +25,7 @@ from typing import Any, Literal
 import numpy as np
 
 from hev_ems_agent.config import DDPGConfig, NoiseConfig
-from hev_sim.reward import RewardConfig, paper_reward
+from hev_sim.envs.reward import RewardConfig, paper_reward
 
 
 @dataclass(frozen=True)
@@ -120,7 +120,7 @@ class AgentCore:
         self.episode_return, self.steps, self.returns = 0.0, 0, []
         if cfg.mode == "train" and learner is None:
             from hev_ems_agent.online import OnlineDDPG
-            from hev_sim.params import prius
+            from hev_sim.model.params import prius
             self.learner = OnlineDDPG(cfg.ddpg, cfg.noise, seed=cfg.seed,
                                       power_eng_max_w=float(prius().engine.power_max_w))
         if cfg.policy_path:
@@ -134,13 +134,13 @@ class AgentCore:
 
     # -- policy -------------------------------------------------------------------------
     def _adopt_meta(self, meta: dict) -> None:
-        from hev_sim.env import ObsNorm
+        from hev_sim.envs.config import ObsNorm
         norm = meta.get("obs_norm")
         self.obs_norm = ObsNorm.from_dict(norm) if norm else ObsNorm.default()
         if "power_eng_max_w" in meta:
             self.power_max_w = float(meta["power_eng_max_w"])
         elif not self.power_max_w:
-            from hev_sim.params import prius
+            from hev_sim.model.params import prius
             self.power_max_w = float(prius().engine.power_max_w)
 
     def load_policy(self, path: str, transfer_mode: str = "full") -> dict:
@@ -280,8 +280,8 @@ def run_lockstep(agent: AgentCore, sim: Any, reference: Any, episodes: int,
 
     Args:
         agent: the agent core (its learner, if any, trains unless ``learn`` is False).
-        sim: a :class:`hev_sim.node_core.SimCore`.
-        reference: a :class:`hev_sim.node_core.Reference` played once per episode.
+        sim: a :class:`hev_sim.nodes.core.SimCore`.
+        reference: a :class:`hev_sim.nodes.reference.Reference` played once per episode.
         episodes: number of episodes.
         learn: False drops the transitions (same actor, same noise, no updates): the baseline.
 

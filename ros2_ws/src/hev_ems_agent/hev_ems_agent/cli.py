@@ -22,8 +22,8 @@ import json
 import sys
 from pathlib import Path
 
-from hev_sim import configtools
 from hev_ems_agent.config import AgentSpec, NoiseConfig, TrainerConfig, target_domain_ddpg
+from hev_sim import configtools
 
 STUDY_MODULE = "hev_ems_agent.study.cli"
 """Module providing ``add_arguments(parser)`` / ``run(args)`` for ``hev-ems study`` (issue 6)."""
@@ -54,8 +54,8 @@ def _resolve(args: argparse.Namespace, base: TrainerConfig) -> tuple[TrainerConf
 
 def _run(args: argparse.Namespace, base: TrainerConfig, init: str = "", mode: str = "all-but-output",
          freeze: bool = False) -> int:
-    from hev_ems_agent.plots import plot_learning_curves
     from hev_ems_agent.parallel import train_agents
+    from hev_ems_agent.plots import plot_learning_curves
     cfg, noise = _resolve(args, base)
     if args.agents < 1 or args.workers < 1:
         raise configtools.ConfigError("--agents and --workers must be ≥ 1")
@@ -79,10 +79,10 @@ def _run(args: argparse.Namespace, base: TrainerConfig, init: str = "", mode: st
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    """Greedy evaluation of a checkpoint on cycles with ``hev_sim.evaluate``."""
-    from hev_sim.cycles import cycle_set
-    from hev_sim.evaluate import evaluate
+    """Greedy evaluation of a checkpoint on cycles with ``hev_sim.control.evaluate``."""
     from hev_ems_agent.actor_policy import ActorPolicy
+    from hev_sim.control.evaluate import evaluate
+    from hev_sim.cycles.library import cycle_set
     policy = ActorPolicy.from_checkpoint(args.checkpoint)
     out = []
     for cyc in cycle_set(args.cycles):

@@ -1,9 +1,9 @@
 """The trainer's view of K vehicles: one per agent, each on its own cycle, steppable by mask.
 
 :class:`PowertrainBatchEnv` steps K Prius models as one array call of
-``hev_sim.powertrain.Powertrain.step`` with the reward ``hev_sim.reward.paper_reward`` and the
-fuel accounting of ``hev_sim.accounting`` — the same physics and reward as
-``hev_sim.env.HevEnv`` (a test compares them step by step). It differs from ``VecHevEnv`` only in
+``hev_sim.model.powertrain.Powertrain.step`` with the reward ``hev_sim.envs.reward.paper_reward`` and the
+fuel accounting of ``hev_sim.model.accounting`` — the same physics and reward as
+``hev_sim.envs.hev_env.HevEnv`` (a test compares them step by step). It differs from ``VecHevEnv`` only in
 control: the trainer starts each agent's episode explicitly (its cycle, its own observation
 normalisation) and steps a *subset* of vehicles, so an agent waiting at a checkpoint barrier
 does not advance. That is what makes resume exact and agent k independent of K.
@@ -61,8 +61,8 @@ class PowertrainBatchEnv:
     def __init__(self, n: int, reward_cfg: Any = None, powertrain: Any = None,
                  dt_s: float = 1.0) -> None:
         """Args: n: vehicles; reward_cfg: hev_sim RewardConfig; powertrain: a Powertrain; dt_s: s."""
-        from hev_sim.powertrain import Powertrain
-        from hev_sim.reward import RewardConfig
+        from hev_sim.envs.reward import RewardConfig
+        from hev_sim.model.powertrain import Powertrain
         self.n, self.dt_s = n, dt_s
         self.pt = powertrain if powertrain is not None else Powertrain()
         self.reward_cfg = reward_cfg if reward_cfg is not None else RewardConfig()
@@ -108,7 +108,7 @@ class PowertrainBatchEnv:
 
     def step(self, action_frac: np.ndarray, active: np.ndarray) -> StepOut:
         """Advance the active vehicles one step (see :class:`BatchEnv`)."""
-        from hev_sim.reward import paper_reward
+        from hev_sim.envs.reward import paper_reward
         v, a = self._speed_accel(self.t)
         cmd_w = np.clip(np.asarray(action_frac, dtype=np.float64), 0.0, 1.0) * self.power_max_w
         r = self.pt.step(v, a, cmd_w, self.soc, dt_s=self.dt_s)
@@ -126,8 +126,8 @@ class PowertrainBatchEnv:
                        np.zeros(self.n, dtype=bool), end, applied)
 
     def summary(self, k: int) -> dict[str, float | str]:
-        """Episode metrics of agent k (``hev_sim.env_config.summarise``, i.e. hev_sim.accounting)."""
-        from hev_sim.env_config import summarise
+        """Episode metrics of agent k (``hev_sim.envs.config.summarise``, i.e. hev_sim.model.accounting)."""
+        from hev_sim.envs.config import summarise
         s = summarise(k, self.cycles[k], int(self.t[k]), float(self.ret[k]), float(self.fuel_g[k]),
                       float(self.soc0[k]), float(self.soc[k]), getattr(self.pt.params, "battery", None))
         return {"cycle": s.cycle, "steps": s.steps, "return": s.episode_return,

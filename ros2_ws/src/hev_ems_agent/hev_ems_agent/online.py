@@ -16,7 +16,6 @@ from typing import Any
 import numpy as np
 import torch
 
-from hev_sim import configtools
 from hev_ems_agent.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from hev_ems_agent.config import DDPGConfig, NoiseConfig
 from hev_ems_agent.ddpg import StackedAdam, StackedDDPG
@@ -24,6 +23,7 @@ from hev_ems_agent.noise import make_action_noise
 from hev_ems_agent.param_noise import StackedParamNoise
 from hev_ems_agent.replay import StackedReplay
 from hev_ems_agent.transfer import apply_transfer, check_compatible
+from hev_sim import configtools
 
 DEFAULT_POWER_MAX_W = 56e3
 """Prius engine maximum power, W (paper Table I) — used only when none is given."""
@@ -105,7 +105,7 @@ class OnlineDDPG:
 
     def metadata(self) -> dict[str, Any]:
         """Checkpoint metadata (same keys as the trainer's)."""
-        from hev_sim.reward import RewardConfig
+        from hev_sim.envs.reward import RewardConfig
         return {"architecture": {"hidden_sizes": list(self.cfg.hidden_sizes),
                                  "actor_layer_norm": self.layer_norm, "state_dim": 3, "action_dim": 1},
                 "obs_norm": self.obs_norm, "power_eng_max_w": self.power_eng_max_w,

@@ -21,7 +21,6 @@ from typing import Any, Callable
 import numpy as np
 import torch
 
-from hev_sim import configtools
 from hev_ems_agent import runio
 from hev_ems_agent.checkpoint import load_checkpoint, save_checkpoint
 from hev_ems_agent.config import AgentSpec, TrainerConfig
@@ -31,11 +30,12 @@ from hev_ems_agent.noise import make_action_noise
 from hev_ems_agent.param_noise import StackedParamNoise
 from hev_ems_agent.replay import StackedReplay
 from hev_ems_agent.transfer import apply_transfer
+from hev_sim import configtools
 
 
 def resolve_cycles(names: tuple, lookup: Callable[[str], Any]) -> list:
     """Cycles for a tuple of names, where an entry may also be a set (source, target, all)."""
-    from hev_sim.cycles import cycle_set
+    from hev_sim.cycles.library import cycle_set
     out: list = []
     for n in names:
         out += list(cycle_set(n)) if n.lower() in ("source", "target", "all") else [lookup(n)]
@@ -43,9 +43,9 @@ def resolve_cycles(names: tuple, lookup: Callable[[str], Any]) -> list:
 
 
 def default_norm(cycle_names: tuple) -> dict[str, list[float]]:
-    """Observation normalisation fixed from a cycle set (``hev_sim.env.ObsNorm.from_cycles``)."""
-    from hev_sim.cycles import get_cycle
-    from hev_sim.env import ObsNorm
+    """Observation normalisation fixed from a cycle set (``hev_sim.envs.config.ObsNorm.from_cycles``)."""
+    from hev_sim.cycles.library import get_cycle
+    from hev_sim.envs.config import ObsNorm
     d = ObsNorm.from_cycles(resolve_cycles(tuple(cycle_names), get_cycle)).to_dict()
     return {"mean": [float(x) for x in d["mean"]], "scale": [float(x) for x in d["scale"]]}
 
@@ -81,7 +81,7 @@ class BatchedTrainer:
             env: a :class:`BatchEnv` with ``n == len(agents)``; default the real Prius model.
             norm: ``{"mean", "scale"}`` for agents without a checkpoint; default from
                 ``cfg.norm_cycles``.
-            cycle_lookup: name → Cycle (default ``hev_sim.cycles.get_cycle``).
+            cycle_lookup: name → Cycle (default ``hev_sim.cycles.library.get_cycle``).
             resume: continue from ``run_dir`` when resume files exist.
         """
         names = [a.name for a in agents]
@@ -95,7 +95,7 @@ class BatchedTrainer:
             raise configtools.ConfigError("config field 'device': cuda requested but "
                                           "torch.cuda.is_available() is False; use --device cpu")
         if cycle_lookup is None:
-            from hev_sim.cycles import get_cycle as cycle_lookup
+            from hev_sim.cycles.library import get_cycle as cycle_lookup
         self.agents = [self._make_agent(a, cycle_lookup, norm) for a in agents]
         gens = [torch.Generator().manual_seed(a.seed) for a in agents]
         self.ddpg = StackedDDPG(cfg.ddpg, gens, [a.layer_norm for a in self.agents], self.device)
@@ -236,7 +236,7 @@ class BatchedTrainer:
 
     def metadata(self, k: int) -> dict[str, Any]:
         """Checkpoint metadata of agent k (see :mod:`hev_ems_agent.checkpoint`)."""
-        from hev_sim.reward import RewardConfig
+        from hev_sim.envs.reward import RewardConfig
         a = self.agents[k]
         reward = getattr(self.env, "reward_cfg", None) or RewardConfig()
         return {"architecture": {"hidden_sizes": list(self.cfg.ddpg.hidden_sizes),

@@ -117,7 +117,7 @@ class EnergyReport:
     soc: float
     """SoC after the step [0–1]."""
     limit_flags: int = 0
-    """Bits of ``hev_sim.powertrain.Limit`` that bound the step (0 = none)."""
+    """Bits of ``hev_sim.model.powertrain.Limit`` that bound the step (0 = none)."""
     episode: int = 0
     """Episode counter (≥ 0)."""
     done: bool = False

@@ -1,4 +1,4 @@
-# ROS 2 parameter file of cycle_player (generated from hev_sim.node_core.CyclePlayerConfig;
+# ROS 2 parameter file of cycle_player (generated from hev_sim.nodes.core.CyclePlayerConfig;
 # each comment is the field's docstring). Use: cycle_player --ros-args --params-file config/cycle_player.yaml
 /**:
   ros__parameters:

@@ -1,6 +1,6 @@
-# Toyota Prius (paper Table I) — every parameter of hev_sim.params.PriusParams at its default.
-# Loaded by hev_sim.params.load_prius(path); a file may list only the fields it changes.
-# Field meanings, units and citations: docstrings in hev_sim/{vehicle_body,planetary_gear,engine,
+# Toyota Prius (paper Table I) — every parameter of hev_sim.model.params.PriusParams at its default.
+# Loaded by hev_sim.model.params.load_prius(path); a file may list only the fields it changes.
+# Field meanings, units and citations: docstrings in hev_sim/model/{vehicle_body,planetary_gear,engine,
 # motor_generator,battery,params}.py and docs/model.md. tests/test_sim_model.py checks that this
 # file equals prius(); after changing a default, dump configtools.to_dict(prius()) here again.
 prius:

@@ -1,4 +1,4 @@
-# ROS 2 parameter file of vehicle_sim (generated from hev_sim.node_core.VehicleSimConfig;
+# ROS 2 parameter file of vehicle_sim (generated from hev_sim.nodes.core.VehicleSimConfig;
 # each comment is the field's docstring). Use: vehicle_sim --ros-args --params-file config/vehicle_sim.yaml
 /**:
   ros__parameters:

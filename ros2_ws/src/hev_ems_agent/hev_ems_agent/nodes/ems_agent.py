@@ -29,7 +29,7 @@ from hev_msgs_py.errors import ConversionError
 from hev_msgs_py.params import make_validator
 from hev_msgs_py.step_record import step_record_from_msg
 from hev_sim import configtools
-from hev_sim.node_core import event_source, take_all
+from hev_sim.nodes.core import event_source, take_all
 from hev_sim.nodes.graph_runtime import declare_config, deep_qos, node_main, unused_callback
 
 NODE_NAME = "ems_agent"

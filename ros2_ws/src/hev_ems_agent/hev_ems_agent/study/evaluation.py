@@ -1,15 +1,15 @@
 """Evaluating the trained policies against the DP optimum, vectorised over policies.
 
 :class:`StackedActorPolicy` runs N checkpoints' actors side by side as one
-:class:`hev_sim.policy.Policy` over N vehicles (row i of every ``PolicyInput`` belongs to actor
+:class:`hev_sim.control.policy.Policy` over N vehicles (row i of every ``PolicyInput`` belongs to actor
 i, with actor i's own observation normalisation from its checkpoint metadata), so one
-:func:`hev_sim.evaluate.evaluate` call with ``soc0`` of shape (N,) evaluates N final policies
+:func:`hev_sim.control.evaluate.evaluate` call with ``soc0`` of shape (N,) evaluates N final policies
 on a cycle at once; each row goes through that checkpoint's
 :class:`hev_ems_agent.actor_policy.ActorPolicy` (normalise, greedy actor, × power_eng_max_w).
 
-DP references come from :func:`hev_sim.baselines.dp.solve_cached` (cached on disk across
+DP references come from :func:`hev_sim.control.baselines.dp.cache.solve_cached` (cached on disk across
 studies) and are replayed through :func:`evaluate`, so DP and the agents share one fuel
-accounting (SoC-corrected L/100 km from ``hev_sim.accounting``).
+accounting (SoC-corrected L/100 km from ``hev_sim.model.accounting``).
 """
 from __future__ import annotations
 
@@ -18,7 +18,6 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-
 
 
 class StackedActorPolicy:
@@ -56,7 +55,7 @@ class StackedActorPolicy:
 def evaluate_checkpoints(checkpoints: Sequence[str | Path], cycle, soc0: float,
                          vehicle=None) -> list:
     """Evaluate every checkpoint's final actor on ``cycle`` at once; one EvalResult each."""
-    from hev_sim.evaluate import evaluate
+    from hev_sim.control.evaluate import evaluate
     policy = StackedActorPolicy(checkpoints)
     res = evaluate(policy, cycle, vehicle, soc0=np.full(policy.n, float(soc0)), name="ddpg")
     return list(res)
@@ -65,10 +64,11 @@ def evaluate_checkpoints(checkpoints: Sequence[str | Path], cycle, soc0: float,
 def dp_reference(cycle, soc0: float, soc_step: float, power_step_w: float,
                  cache_dir: Path, vehicle=None):
     """(DPSolution, EvalResult of its replay) for ``cycle``, from the on-disk DP cache."""
-    from hev_sim.baselines import dp
-    from hev_sim.evaluate import evaluate
-    config = dp.DPConfig(soc_step=soc_step, power_step_w=power_step_w)
-    sol = dp.solve_cached(cycle, vehicle, soc0=soc0, config=config, cache_dir=cache_dir)
+    from hev_sim.control.baselines.dp.cache import solve_cached
+    from hev_sim.control.baselines.dp.solver import DPConfig
+    from hev_sim.control.evaluate import evaluate
+    config = DPConfig(soc_step=soc_step, power_step_w=power_step_w)
+    sol = solve_cached(cycle, vehicle, soc0=soc0, config=config, cache_dir=cache_dir)
     return sol, evaluate(sol.policy(), cycle, vehicle, soc0=soc0, name="DP")
 
 
@@ -94,7 +94,8 @@ def fuel_entry(res, dp_res, dp_feasible: bool = True, **keys) -> dict:
 
 def resolve_cycle(spec: str):
     """A cycle from a built-in name (``get_cycle``) or a CSV path (``load_cycle_csv``)."""
-    from hev_sim.cycles import get_cycle, load_cycle_csv
+    from hev_sim.cycles.cycle import load_cycle_csv
+    from hev_sim.cycles.library import get_cycle
     if spec.lower().endswith(".csv") or Path(spec).is_file():
         return load_cycle_csv(spec)
     return get_cycle(spec)

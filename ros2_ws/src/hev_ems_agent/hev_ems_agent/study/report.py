@@ -18,6 +18,7 @@ from hev_sim import configtools
 from hev_sim.configtools import atomic_write_text
 
 from .config import StudyConfig, profile
+from .projection import describe_projection
 from .selection import Choice
 
 #: Deviations that hold for every profile (see docs/study.md for the reasons).
@@ -29,7 +30,7 @@ FIXED_DEVIATIONS = (
     "JP / AP / TT follow the exact definitions of hev_ems_agent.metrics (first-N mean, last-N "
     "mean, moving average within a band of AP); the paper's convergence interval is not "
     "defined in its text.",
-    "Fuel economy is reported SoC-corrected (hev_sim.accounting) and as a percentage of the DP "
+    "Fuel economy is reported SoC-corrected (hev_sim.model.accounting) and as a percentage of the DP "
     "optimum (100 · DP L/100 km / policy L/100 km); the paper reports no DP yardstick.",
     "The target explorations' noise levels are not given in the paper: the StudyConfig target_* "
     "fields fix them (middle of the source grid; the paper's mixture values).",
@@ -47,7 +48,7 @@ class ReportInputs:
     timings: Mapping[str, Mapping[str, float]]
     """Phase → {wall_s, agent_steps, agent_steps_per_s}."""
     projection: Mapping[str, float] | None
-    """Projected paper-profile time (``runner.projection``: hours, hours_one_seed, ...)."""
+    """Projected paper-profile time (``projection.projection``: hours, hours_one_seed, ...)."""
     selection: Mapping[str, Choice]
     """Initialisation → selected source run."""
     tables: Mapping[str, Path]
@@ -111,7 +112,6 @@ def _timing_lines(inp: ReportInputs) -> list[str]:
                       f"report: {w['outputs_s']:.0f} s; earlier completed invocations of this "
                       f"study: {w['invocations'] - 1} ({w['previous_s']:.0f} s)."]
     if inp.projection:
-        from .runner import describe_projection
         lines += ["", f"Projected at this run's measured throughput (training only, on a shared "
                       f"machine; a rate measured at another K than the phase needs is marked) — "
                       f"{describe_projection(inp.projection)} `scripts/bench_study.py` measures "

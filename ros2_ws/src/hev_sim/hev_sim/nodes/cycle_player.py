@@ -19,10 +19,10 @@ from rclpy.node import Node
 
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
-from hev_sim.node_core import (CyclePlayerConfig, ReferenceLoadError, event_source,
-                               load_reference, take_all)
+from hev_sim.nodes.core import CyclePlayerConfig, event_source, take_all
 from hev_sim.nodes.graph_runtime import (REF_QOS, declare_config, episode_event_or_warn,
                                          node_main, unused_callback)
+from hev_sim.nodes.reference import load_reference, ReferenceLoadError
 
 NODE_NAME = "cycle_player"
 """Default node name."""
@@ -31,7 +31,7 @@ LINGER_S = 0.5
 
 
 class CyclePlayer(Node):
-    """Streams a :class:`hev_sim.node_core.Reference`, one episode per loop."""
+    """Streams a :class:`hev_sim.nodes.reference.Reference`, one episode per loop."""
 
     def __init__(self, overrides: dict | None = None) -> None:
         super().__init__(NODE_NAME)

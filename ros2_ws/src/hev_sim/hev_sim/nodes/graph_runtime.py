@@ -19,7 +19,7 @@ from hev_msgs_py import qos, topics
 from hev_msgs_py.errors import ConversionError
 from hev_msgs_py.params import add_validator, declare_from_specs
 from hev_sim import configtools
-from hev_sim.node_core import cli_overrides, spin_loop, take_one
+from hev_sim.nodes.core import cli_overrides, spin_loop, take_one
 
 REF_STREAM_DEPTH = 4096
 """History depth of the streamed cycle references (cycle_player → vehicle_sim): the player runs

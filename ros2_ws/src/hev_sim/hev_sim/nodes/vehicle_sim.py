@@ -7,7 +7,7 @@ Lock-step: step k advances when the command stamped k arrives, or after ``cmd_ti
 the fallback command (logged). Real-time: a timer at dt/rate applies the latest command (ZOH).
 ``state_topics_every`` N > 1 thins the standard-typed topics to every Nth step (lean lock-step;
 the agent's inputs, ``vehicle/step`` and the last ``vehicle/energy``, are unchanged).
-All logic is in :class:`hev_sim.node_core.SimCore`; run ``vehicle_sim --help`` for parameters.
+All logic is in :class:`hev_sim.nodes.core.SimCore`; run ``vehicle_sim --help`` for parameters.
 """
 from __future__ import annotations
 
@@ -20,8 +20,8 @@ from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_msgs_py.errors import ConversionError
 from hev_msgs_py.step_record import step_record_to_msg
-from hev_sim.node_core import (SimCore, VehicleSimConfig, event_source, publishes_state_topics,
-                               take_all)
+from hev_sim.nodes.core import (SimCore, VehicleSimConfig, event_source, publishes_state_topics,
+                                take_all)
 from hev_sim.nodes.graph_runtime import (REF_QOS, declare_config, episode_event_or_warn,
                                          make_pub, node_main, unused_callback)
 

@@ -1,0 +1,321 @@
+"""Pure (rclpy-free) logic behind the ``cycle_player`` and ``vehicle_sim`` nodes.
+
+The nodes only map messages to these objects and back; everything that can be tested without a
+ROS graph lives here: the node configs, command sanitising (NaN/inf → fallback, out of range →
+clamp) and the lock-step bookkeeping of the simulator; loading a reference (named cycle, CSV or
+MCAP bag) lives in :mod:`hev_sim.nodes.reference`.
+
+Lock-step protocol (one cross-process round trip per step)::
+
+    cycle_player --(cycle/speed_ref, step k, streamed up to `window` steps ahead)--> vehicle_sim
+    vehicle_sim  --(vehicle/speed|accel|battery for step k)--> ems_agent
+    ems_agent    --(ems/engine_cmd for step k)--> vehicle_sim --(vehicle/energy step k, state k+1)
+
+The simulator advances step k when the command stamped k arrives, or after ``cmd_timeout_s`` with
+the fallback command (logged and counted). Step 0 is a handshake: the episode's lock-step clock
+starts only once the agent has answered it (the state is re-sent every ``cmd_timeout_s`` for up to
+``agent_wait_s``), so a late endpoint match or a warming-up agent costs no fallback.
+Episode boundaries travel on ``episode/events`` as JSON.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from hev_sim import configtools
+from hev_sim.model.powertrain import Powertrain
+
+
+@dataclass(frozen=True)
+class CyclePlayerConfig:
+    """Parameters of the cycle_player node (also its CLI flags and YAML)."""
+
+    cycle: str = "NEDC"
+    """Built-in cycle name (NEDC, UDDS, ...), a CSV file, or an MCAP bag (file or rosbag2 folder)."""
+    bag_topic: str = "cycle/speed_ref"
+    """Speed topic (geometry_msgs/TwistStamped, linear.x m/s) read when `cycle` is a bag."""
+    bag_accel_topic: str = "cycle/accel_ref"
+    """Acceleration topic (AccelStamped) read from a bag; missing → differentiate the speeds."""
+    mode: Literal["lockstep", "realtime"] = "lockstep"
+    """lockstep: stream references ahead, the sim paces itself; realtime: one reference per dt/rate."""
+    rate: float = field(default=1.0, metadata={"range": (1e-3, 1e4)})
+    """Real-time factor (cycle seconds per wall second); realtime mode only."""
+    loops: int = field(default=1, metadata={"range": (0, 1_000_000)})
+    """Number of episodes to play the cycle; 0 plays forever."""
+    window: int = field(default=200, metadata={"range": (1, 4096)})
+    """Lock-step flow control: steps published ahead of the sim (≤ the reference queue depth)."""
+    min_subscribers: int = field(default=1, metadata={"range": (1, 1000)})
+    """Matched subscribers speed_ref and accel_ref need before playing (sim; +1 with a recorder)."""
+    start_timeout_s: float = field(default=30.0, metadata={"range": (0.0, 3600.0)})
+    """Wait this long for min_subscribers before playing; then play anyway."""
+
+
+STATE_TOPICS_EVERY_MAX = 100
+"""Largest ``state_topics_every``: cycle_player's flow control reads ``vehicle/speed`` and keeps
+``window`` (default 200) steps ahead of the last one it saw, so N must stay below the window."""
+
+
+def publishes_state_topics(step: int, every: int, done: bool = False) -> bool:
+    """True when step ``step``'s standard-typed topics go out (every ``every`` steps, and the
+    episode's last energy report, which the agent needs as its ``done`` signal)."""
+    return done or step % every == 0
+
+
+@dataclass(frozen=True)
+class VehicleSimConfig:
+    """Parameters of the vehicle_sim node (also its CLI flags and YAML)."""
+
+    mode: Literal["lockstep", "realtime"] = "lockstep"
+    """lockstep: advance when the command for step k arrives; realtime: timer at dt/rate, ZOH."""
+    rate: float = field(default=1.0, metadata={"range": (1e-3, 1e4)})
+    """Real-time factor (cycle seconds per wall second); realtime mode only."""
+    soc_init: float = field(default=0.6, metadata={"range": (0.0, 1.0)})
+    """State of charge at the start of every episode (0-1; paper: SoC_ref 0.6)."""
+    cmd_timeout_s: float = field(default=0.25, metadata={"range": (1e-4, 60.0)})
+    """Lock-step: wait this long (wall s) for the command of step k, then apply the fallback."""
+    agent_wait_s: float = field(default=10.0, metadata={"range": (0.0, 3600.0)})
+    """Step-0 handshake of every episode (wall s): wait this long for the agent to be matched and
+    to answer step 0 (re-sent every cmd_timeout_s); then run on the fallback."""
+    fallback: Literal["constant", "hold"] = "constant"
+    """Fallback when no valid command: constant (fallback_power_eng_w) or hold the last valid one."""
+    fallback_power_eng_w: float = field(default=0.0, metadata={"range": (0.0, 1e6)})
+    """Engine power (W) of the constant fallback; 0 = electric drive, the battery limits still hold."""
+    publish_clock: bool = True
+    """Publish /clock (cycle time) so use_sim_time nodes follow the simulation."""
+    state_topics_every: int = field(default=1, metadata={"range": (1, STATE_TOPICS_EVERY_MAX)})
+    """Lock-step speed: publish vehicle/speed|accel|battery|energy every N steps (1 = every step;
+    episode ends always); vehicle/step, /clock and the command path are unaffected."""
+
+
+def sanitize_command(power_w: float, power_max_w: float) -> tuple[float | None, str]:
+    """Check an engine power command.
+
+    Args:
+        power_w: commanded engine power (W, ≥ 0 is mechanical output).
+        power_max_w: the engine's maximum power (W).
+
+    Returns:
+        ``(value_w, status)``: status ``"ok"``; ``"clamped"`` (value moved into [0, power_max_w]);
+        or ``"rejected"`` with value None (NaN/inf: the caller applies its fallback).
+    """
+    if not math.isfinite(power_w):
+        return None, "rejected"
+    if power_w < 0.0 or power_w > power_max_w:
+        return min(max(power_w, 0.0), power_max_w), "clamped"
+    return float(power_w), "ok"
+
+
+def sanitize_speed(speed_mps: float, last_mps: float) -> tuple[float, str]:
+    """Check a reference speed (m/s): NaN/inf → hold ``last_mps``; negative → 0."""
+    if not math.isfinite(speed_mps):
+        return last_mps, "rejected"
+    if speed_mps < 0.0:
+        return 0.0, "clamped"
+    return float(speed_mps), "ok"
+
+
+@dataclass(frozen=True)
+class SimState:
+    """The vehicle state published at the start of a step."""
+
+    step: int
+    """Step index k within the episode."""
+    t_s: float
+    """Sim time of the step's start (monotone over episodes), s."""
+    speed_mps: float
+    """Speed during step k, m/s."""
+    accel_mps2: float
+    """Acceleration during step k, m/s²."""
+    soc: float
+    """State of charge at the start of step k, 0-1."""
+
+
+class SimCore:
+    """Lock-step bookkeeping of one simulated vehicle, one episode at a time (no ROS).
+
+    Args:
+        cfg: the node's config (SoC at reset, fallback policy).
+        powertrain: a :class:`hev_sim.model.powertrain.Powertrain` (default: the paper's Prius).
+    """
+
+    def __init__(self, cfg: VehicleSimConfig, powertrain: Any = None) -> None:
+        if powertrain is None:
+            powertrain = Powertrain()
+        self.cfg, self.pt = cfg, powertrain
+        self.power_max_w = float(powertrain.params.engine.power_max_w)
+        self.episode, self.cycle_name, self.n_steps, self.dt_s = -1, "", 0, 1.0
+        self.k, self.soc, self.t0_s, self.active = 0, cfg.soc_init, 0.0, False
+        self.speeds: dict[int, float] = {}
+        self.accels: dict[int, float] = {}
+        self.last_cmd_w = cfg.fallback_power_eng_w
+        self.counts = {"ok": 0, "clamped": 0, "rejected": 0, "fallback": 0}
+        self.fuel_g = 0.0
+
+    def begin(self, episode: int, cycle_name: str, n_steps: int, dt_s: float) -> None:
+        """Reset for a new episode: SoC back to ``soc_init``; sim time continues."""
+        if n_steps < 1 or not dt_s > 0:
+            raise ValueError(f"episode {episode}: n_steps={n_steps}, dt_s={dt_s}; need ≥ 1 and > 0")
+        if self.episode >= 0:
+            self.t0_s += self.k * self.dt_s
+        self.episode, self.cycle_name, self.n_steps, self.dt_s = episode, cycle_name, n_steps, dt_s
+        self.k, self.soc, self.active, self.fuel_g = 0, self.cfg.soc_init, True, 0.0
+        self.speeds = {k: v for k, v in self.speeds.items() if k < n_steps}
+        self.accels = {k: a for k, a in self.accels.items() if k < n_steps}
+        self.counts = dict.fromkeys(self.counts, 0)
+        self.last_cmd_w = self.cfg.fallback_power_eng_w
+
+    def add_ref(self, step: int, speed_mps: float | None = None,
+                accel_mps2: float | None = None) -> str:
+        """Store a reference sample for ``step``; returns its sanitising status."""
+        status = "ok"
+        if speed_mps is not None:
+            value, status = sanitize_speed(speed_mps, self.speeds.get(step - 1, 0.0))
+            self.speeds[step] = value
+        if accel_mps2 is not None:
+            ok = math.isfinite(accel_mps2)
+            self.accels[step] = float(accel_mps2) if ok else 0.0
+            status = status if ok else "rejected"
+        return status
+
+    @property
+    def ready(self) -> bool:
+        """True when the episode runs and step k's reference is complete."""
+        return self.active and self.k in self.speeds and self.k in self.accels
+
+    @property
+    def t_s(self) -> float:
+        """Sim time at the start of the current step, s."""
+        return self.t0_s + self.k * self.dt_s
+
+    def state(self) -> SimState:
+        """The state of the current step k (call when :attr:`ready`)."""
+        return SimState(self.k, self.t_s, self.speeds[self.k], self.accels[self.k], self.soc)
+
+    def fallback_w(self) -> float:
+        """The command applied when none (valid) arrived in time, W."""
+        return self.last_cmd_w if self.cfg.fallback == "hold" else self.cfg.fallback_power_eng_w
+
+    def apply(self, power_cmd_w: float | None) -> dict[str, Any]:
+        """Advance step k with a command (None = fallback); returns the energy record.
+
+        The record holds the step's outcome: ``step, fuel_rate_g_s, fuel_g, power_batt_w``
+        (+ discharging), ``power_eng_w`` (applied), ``power_eng_cmd_w``, ``soc`` (after the step),
+        ``limit_flags``, ``cmd_status`` (ok | clamped | rejected | fallback), ``episode``, ``done``.
+        """
+        if power_cmd_w is None:
+            cmd_w, status = self.fallback_w(), "fallback"
+        else:
+            value, status = sanitize_command(power_cmd_w, self.power_max_w)
+            cmd_w = self.fallback_w() if value is None else value
+            if value is not None:
+                self.last_cmd_w = value
+        self.counts[status] += 1
+        st = self.state()
+        r = self.pt.step(st.speed_mps, st.accel_mps2, cmd_w, st.soc, dt_s=self.dt_s)
+        self.soc = float(r.soc_next)
+        self.fuel_g += float(r.fuel_g)
+        self.speeds.pop(st.step, None)
+        self.accels.pop(st.step, None)
+        self.k += 1
+        done = self.k >= self.n_steps
+        self.active = not done
+        return {"step": st.step, "t_s": st.t_s, "fuel_rate_g_s": float(r.fuel_rate_g_s),
+                "fuel_g": float(r.fuel_g), "power_batt_w": float(r.power_batt_w),
+                "current_batt_a": float(r.current_batt_a), "voltage_batt_v": float(r.voltage_batt_v),
+                "power_eng_w": float(r.power_eng_w), "power_eng_cmd_w": float(cmd_w),
+                "soc": self.soc, "limit_flags": int(r.limit_flags), "cmd_status": status,
+                "episode": self.episode, "done": done}
+
+    def summary(self) -> dict[str, Any]:
+        """Episode summary for the ``episode_end`` event."""
+        return {"episode": self.episode, "cycle": self.cycle_name, "n_steps": self.n_steps,
+                "steps_done": self.k, "fuel_g": self.fuel_g, "soc_final": self.soc,
+                "soc_init": self.cfg.soc_init, "commands": dict(self.counts)}
+
+
+def cli_overrides(argv: list[str], cls: type, prog: str, doc: str | None) -> tuple[dict, list[str]]:
+    """Split a node's command line into config overrides (``--flag value``) and ROS arguments.
+
+    Everything after ``--ros-args`` goes to rclpy untouched; the flags before it are the config
+    dataclass's fields (``configtools.add_arguments``), so ``--help`` works without ROS.
+
+    Returns:
+        ``(overrides, ros_argv)``: the flags given (dotted field → value) and ``[argv[0], ...ros]``.
+
+    Raises:
+        SystemExit: after printing ``--help``, or on a bad flag (argparse's message).
+    """
+    import argparse
+    head, ros = argv[1:], []
+    if "--ros-args" in head:
+        cut = head.index("--ros-args")
+        head, ros = head[:cut], head[cut:]
+    parser = argparse.ArgumentParser(prog=prog, description=(doc or "").split("\n\n")[0],
+                                     epilog="ROS arguments follow --ros-args, e.g. "
+                                            "--ros-args -r __ns:=/car2 -p mode:=realtime")
+    configtools.add_arguments(parser, cls)
+    ns = parser.parse_args(head)
+    overrides = {}
+    for spec in configtools.parameter_specs(cls):
+        value = getattr(ns, spec.name.replace(".", "__"), None)
+        if value is not None:
+            overrides[spec.name] = value
+    try:
+        configtools.from_dict(cls, overrides)
+    except configtools.ConfigError as exc:
+        parser.error(str(exc))
+    return overrides, argv[:1] + ros
+
+
+def event_source(event: Any) -> str:
+    """The node that published an episode event (``info["source"]``), or ''."""
+    return str(getattr(event, "info", {}).get("source", ""))
+
+
+def take_all(subscription: Any) -> list:
+    """Messages waiting on a subscription that no executor spins, oldest first.
+
+    The hot path of the nodes reads its secondary topics this way (``take_message`` is what
+    rclpy's executor calls internally): one executor wake-up per step instead of one per message,
+    which measured ~4× cheaper per message on these machines (see docs/architecture.md, issue 5).
+    """
+    out = []
+    while (msg := take_one(subscription)) is not None:
+        out.append(msg)
+    return out
+
+
+def take_one(subscription: Any) -> Any:
+    """The oldest message waiting on ``subscription``, or None (rclpy's ``take_message``)."""
+    with subscription.handle:
+        taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+    return None if taken is None else taken[0]
+
+
+def spin_loop(fast: Any, slow: Any, poll: Any, fast_timeout_s: float,
+              slow_period_s: float = 0.01, should_stop: Any = None) -> None:
+    """Bounded ``spin_once`` loop over two SingleThreadedExecutors, one thread.
+
+    ``fast`` spins the per-step entities (a node without parameter services); ``slow`` the node
+    with parameters, services and episode events, at most every ``slow_period_s``. Everything
+    runs in this thread, so a parameter callback (e.g. a policy swap) always falls between two
+    steps.
+
+    Args:
+        fast: executor of the per-step node.
+        slow: executor of the main node.
+        poll: called after every iteration (timeouts, draining taken topics).
+        fast_timeout_s: longest wait for a per-step callback, s.
+        slow_period_s: period of the main node's ``spin_once(0)``, s.
+        should_stop: optional callable; the loop ends when it returns True.
+    """
+    import time
+    context, next_slow = fast.context, 0.0
+    while context.ok() and not (should_stop is not None and should_stop()):
+        fast.spin_once(timeout_sec=fast_timeout_s)
+        now = time.monotonic()
+        if now >= next_slow:
+            slow.spin_once(timeout_sec=0.0)
+            next_slow = now + slow_period_s
+        poll()
