@@ -15,6 +15,7 @@ from hev_sim.configtools import ConfigError
 
 ActionNoiseKind = Literal["none", "gaussian", "ou"]
 ParamNoiseKind = Literal["none", "adaptive", "legacy"]
+NoiseScaleBasis = Literal["variance", "paper_code"]
 TransferMode = Literal["full", "all-but-output"]
 
 
@@ -73,8 +74,13 @@ class NoiseConfig:
     action: ActionNoiseKind = "gaussian"
     """Action-space noise: none, gaussian (N(0, σ²)) or ou (Ornstein-Uhlenbeck)."""
     action_variance: float = field(default=0.05, metadata={"range": (0.0, 10.0)})
-    """Variance σ² of the action noise in normalised action units (paper: Gaussian 0.02–0.06,
-    OU 0.08–0.13); for OU it is the stationary variance, see noise.py."""
+    """The paper's noise value σ² of the action noise, normalised action units (paper: Gaussian
+    0.02–0.06, OU 0.08–0.13); how it scales the draw is set by scale_basis (see noise.py)."""
+    scale_basis: NoiseScaleBasis = "variance"
+    """How the paper's noise values scale the draws: variance = the text's reading (σ² is a
+    variance: Gaussian std √σ², OU stationary variance σ², parameter std √σ²); paper_code = what
+    the paper's published code does (the value is the std passed to np.random.normal; OU in the
+    code's form with θ 0.2, dt 0.01, never reset; parameter scale drawn N(0, value) per episode)."""
     ou_theta: float = field(default=0.15, metadata={"range": (0.0, 1e3)})
     """OU mean-reversion rate θ, 1/s (OpenAI baselines default 0.15)."""
     ou_dt_s: float = field(default=1.0, metadata={"range": (1e-6, 1e3)})
@@ -98,13 +104,13 @@ class NoiseConfig:
 
     @property
     def action_std(self) -> float:
-        """σ of the action noise (sqrt of the configured variance)."""
-        return math.sqrt(self.action_variance)
+        """σ of the Gaussian action noise: √value (variance basis) or the value (paper_code)."""
+        return _std_of(self.action_variance, self.scale_basis)
 
     @property
     def param_std(self) -> float:
-        """Initial σ of the parameter perturbation."""
-        return math.sqrt(self.param_initial_variance)
+        """Initial σ of the parameter perturbation: √value (variance basis) or the value."""
+        return _std_of(self.param_initial_variance, self.scale_basis)
 
     @property
     def target_std(self) -> float:
@@ -115,6 +121,15 @@ class NoiseConfig:
     def uses_param_noise(self) -> bool:
         """True when the exploration perturbs the actor's weights."""
         return self.param != "none"
+
+
+def _std_of(value: float, basis: str) -> float:
+    """The draw's standard deviation for a paper noise value under a scale basis."""
+    if basis == "paper_code":
+        return float(value)
+    if basis == "variance":
+        return math.sqrt(value)
+    raise ConfigError(f"config field 'scale_basis': {basis!r}; use variance or paper_code")
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,12 @@ whose stationary variance is ``σ_ou² dt / (1 − (1 − θ dt)²)``; so the co
 ``σ_ou = sqrt(σ² (2θ − θ² dt))``. For θ dt → 0 this is the continuous-time ``σ_ou²/(2θ)``.
 The state restarts at μ at every episode start (``reset()``); the paper's code never resets it
 and scales it twice (see docs/algorithm.md).
+
+``NoiseConfig.scale_basis = "paper_code"`` reproduces the paper's published code instead
+(BIT-XJY/RL-based-Transferable-EMS, ``DDPG_Prius_source_adding_noise.py``): the Gaussian value
+is the std of the draw, and OU is :class:`PaperCodeOUNoise`, the code's
+``x += θ(μ − x)dt + σ√dt·N(μ, σ)`` with θ = :data:`PAPER_CODE_OU_THETA`,
+dt = :data:`PAPER_CODE_OU_DT`, never reset (increments of std σ²√dt).
 """
 from __future__ import annotations
 
@@ -109,6 +115,45 @@ class OUActionNoise:
         self.x = float(state["x"])
 
 
+PAPER_CODE_OU_THETA = 0.2
+"""OU mean-reversion θ of the paper's code (``OrnsteinUhlenbeckActionNoise(0, σ, 0.2, 0.01)``)."""
+PAPER_CODE_OU_DT = 0.01
+"""OU time step dt of the paper's code (same call)."""
+
+
+class PaperCodeOUNoise:
+    """The paper code's OU noise: ``x += θ(μ − x)dt + σ√dt·N(μ, σ)``, never reset.
+
+    With μ = 0 the increment is σ²√dt·ε: for σ = 0.15 its std is ≈ 0.0023, the stationary std
+    ≈ 0.036 and the correlation time 1/(θ dt) = 500 steps. The state carries over episodes.
+    """
+
+    def __init__(self, sigma: float, rng: np.random.Generator, theta: float = PAPER_CODE_OU_THETA,
+                 dt: float = PAPER_CODE_OU_DT, mu: float = 0.0) -> None:
+        """Args: sigma: the code's σ (the paper's table value); rng: Generator; theta, dt, mu."""
+        if not sigma >= 0.0:
+            raise ValueError(f"PaperCodeOUNoise: sigma={sigma!r} must be ≥ 0")
+        self.sigma, self.theta, self.dt, self.mu = float(sigma), float(theta), float(dt), float(mu)
+        self.rng, self.x = rng, 0.0
+
+    def __call__(self) -> float:
+        """Advance one step and return the state."""
+        draw = self.mu + self.sigma * float(self.rng.standard_normal())
+        self.x += self.theta * (self.mu - self.x) * self.dt + self.sigma * math.sqrt(self.dt) * draw
+        return self.x
+
+    def reset(self) -> None:
+        """The paper's code never resets its OU state: no-op."""
+
+    def get_state(self) -> dict:
+        """Serialisable state: the current x."""
+        return {"x": self.x}
+
+    def set_state(self, state: dict) -> None:
+        """Restore :meth:`get_state` output."""
+        self.x = float(state["x"])
+
+
 def ou_sigma_for_variance(variance: float, theta: float, dt_s: float) -> float:
     """σ_ou whose discretised OU process has stationary variance ``variance``."""
     return math.sqrt(variance * (2.0 * theta - theta * theta * dt_s))
@@ -125,6 +170,8 @@ def make_action_noise(cfg: NoiseConfig, rng: np.random.Generator):
         return NoActionNoise()
     if cfg.action == "gaussian":
         return GaussianActionNoise(cfg.action_std, rng)
+    if cfg.action == "ou" and cfg.scale_basis == "paper_code":
+        return PaperCodeOUNoise(cfg.action_variance, rng)
     if cfg.action == "ou":
         return OUActionNoise(cfg.action_variance, cfg.ou_theta, cfg.ou_dt_s, rng)
     raise ValueError(f"NoiseConfig.action={cfg.action!r}; use none, gaussian or ou")

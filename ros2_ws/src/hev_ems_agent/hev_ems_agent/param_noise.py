@@ -11,9 +11,13 @@
   the action distance ``d = sqrt(mean_s (π(s) − π̃(s))²)`` is measured on the update's minibatch
   states; σ ← σ·α if d ≤ δ, else σ/α.
 
-``legacy`` reproduces the paper's code for comparison only: once per episode the noise
-``u·σ·ε`` with a random scale u ~ U(0, 1) is added *in place* to the trained actor's weights, with
-no copy, no layer norm requirement and no adaptation.
+``legacy`` follows the paper's code for comparison only: once per episode a noise ``s·ε`` is
+added *in place* to the trained actor's weights, with no copy, no layer norm requirement and no
+adaptation. Its scale s: with ``scale_basis = "variance"`` s = u·σ, u ~ U(0, 1); with
+``"paper_code"`` s ~ N(0, σ) as the code draws ``param_noise_scale = np.random.normal(0, σ)``
+(the code then multiplies or divides that scale by 1.01 per step against a 0.2 action-distance
+threshold, but redraws it at every episode start before using it again, so that adaptation has no
+effect and is not reproduced).
 
 Each agent draws from its own ``numpy.random.Generator``, so agent k's noise does not depend on K.
 """
@@ -62,7 +66,10 @@ class StackedParamNoise:
             for dst, p, e in zip(self.perturbed, actor_params, eps):
                 dst[k].copy_(p[k] + float(self.sigma[k]) * e)
         elif kind == "legacy":
-            scale = float(self.rngs[k].uniform(0.0, 1.0)) * float(self.sigma[k])
+            if self.cfgs[k].scale_basis == "paper_code":
+                scale = float(self.rngs[k].normal(0.0, float(self.sigma[k])))
+            else:
+                scale = float(self.rngs[k].uniform(0.0, 1.0)) * float(self.sigma[k])
             for p, e in zip(actor_params, eps):
                 p[k].add_(scale * e)
 

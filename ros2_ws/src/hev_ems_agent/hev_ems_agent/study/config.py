@@ -71,6 +71,10 @@ class StudyConfig:
     """Parameter σ² of the target 'ps' and 'as_ps' explorations (paper's mixture value)."""
     target_mix_gaussian_variance: float = field(default=0.06, metadata={"range": (0.0, 10.0)})
     """Gaussian σ² of the target 'as_ps' mixture (paper's Gaussian & PS mixture value)."""
+    noise_basis: Literal["variance", "paper_code"] = "variance"
+    """How the noise values above scale the draws (NoiseConfig.scale_basis): variance = the
+    paper's text (σ² a variance), paper_code = the paper's published code (the value is the std of
+    the draw; OU in the code's form, never reset); see docs/algorithm.md."""
     param_noise_kind: Literal["adaptive", "legacy"] = "adaptive"
     """Parameter-noise variant: adaptive (Plappert et al. 2018) or legacy (the paper's code)."""
     selection_window: int = field(default=100, metadata={"range": (2, 10**6)})

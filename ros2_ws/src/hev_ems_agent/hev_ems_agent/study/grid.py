@@ -102,6 +102,11 @@ class TargetRun:
                          transfer_mode="all-but-output")
 
 
+def _noise(cfg: StudyConfig, **fields) -> NoiseConfig:
+    """A NoiseConfig of the study, in the study's noise-scale basis (``cfg.noise_basis``)."""
+    return NoiseConfig(scale_basis=cfg.noise_basis, **fields)
+
+
 def _fmt(v: float) -> str:
     return f"{float(v):g}"
 
@@ -130,23 +135,23 @@ def source_runs(cfg: StudyConfig) -> list[SourceRun]:
     items: list[tuple[str, str, str, NoiseConfig]] = []
     for v in cfg.gaussian_variances:
         items.append(("gaussian", f"gaussian_v{_fmt(v)}", f"Gaussian σ²={_fmt(v)}",
-                      NoiseConfig(action="gaussian", action_variance=float(v))))
+                      _noise(cfg, action="gaussian", action_variance=float(v))))
     for v in cfg.ou_variances:
         items.append(("ou", f"ou_v{_fmt(v)}", f"OU σ²={_fmt(v)}",
-                      NoiseConfig(action="ou", action_variance=float(v))))
+                      _noise(cfg, action="ou", action_variance=float(v))))
     for v in cfg.param_variances:
         items.append(("param", f"ps_v{_fmt(v)}", f"PS σ²={_fmt(v)}",
-                      NoiseConfig(action="none", param=pk, param_initial_variance=float(v))))
+                      _noise(cfg, action="none", param=pk, param_initial_variance=float(v))))
     (ga, gp), (oa, op) = cfg.mix_gaussian_ps, cfg.mix_ou_ps
     items.append(("mixture", f"mix_gaussian_v{_fmt(ga)}_ps_v{_fmt(gp)}",
                   f"Gaussian {_fmt(ga)} & PS {_fmt(gp)}",
-                  NoiseConfig(action="gaussian", action_variance=float(ga), param=pk,
+                  _noise(cfg, action="gaussian", action_variance=float(ga), param=pk,
                               param_initial_variance=float(gp))))
     items.append(("mixture", f"mix_ou_v{_fmt(oa)}_ps_v{_fmt(op)}",
                   f"OU {_fmt(oa)} & PS {_fmt(op)}",
-                  NoiseConfig(action="ou", action_variance=float(oa), param=pk,
+                  _noise(cfg, action="ou", action_variance=float(oa), param=pk,
                               param_initial_variance=float(op))))
-    items.append(("none", "no_noise", "no noise", NoiseConfig(action="none", param="none")))
+    items.append(("none", "no_noise", "no noise", _noise(cfg, action="none", param="none")))
     order = source_episode_order(cfg)
     return [SourceRun(name=n, family=f, label=lab, noise=nz,
                       seed=cfg.base_seed + SOURCE_SEED_OFFSET + i, cycles=order)
@@ -157,12 +162,12 @@ def target_noise(cfg: StudyConfig, exploration: str) -> NoiseConfig:
     """The NoiseConfig of a target exploration method (see the StudyConfig target_* fields)."""
     pk = cfg.param_noise_kind
     table = {
-        "none": NoiseConfig(action="none", param="none"),
-        "gaussian_as": NoiseConfig(action="gaussian", action_variance=cfg.target_gaussian_variance),
-        "ou_as": NoiseConfig(action="ou", action_variance=cfg.target_ou_variance),
-        "ps": NoiseConfig(action="none", param=pk,
+        "none": _noise(cfg, action="none", param="none"),
+        "gaussian_as": _noise(cfg, action="gaussian", action_variance=cfg.target_gaussian_variance),
+        "ou_as": _noise(cfg, action="ou", action_variance=cfg.target_ou_variance),
+        "ps": _noise(cfg, action="none", param=pk,
                           param_initial_variance=cfg.target_param_variance),
-        "as_ps": NoiseConfig(action="gaussian", action_variance=cfg.target_mix_gaussian_variance,
+        "as_ps": _noise(cfg, action="gaussian", action_variance=cfg.target_mix_gaussian_variance,
                              param=pk, param_initial_variance=cfg.target_param_variance),
     }
     if exploration not in table:
