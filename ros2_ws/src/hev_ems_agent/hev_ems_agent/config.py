@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Literal, Optional
 
 from hev_sim.configtools import ConfigError
+from hev_ems_agent.convergence import StopRule
 
 ActionNoiseKind = Literal["none", "gaussian", "ou"]
 ParamNoiseKind = Literal["none", "adaptive", "legacy"]
@@ -159,7 +160,10 @@ class TrainerConfig:
     ddpg: DDPGConfig = DDPGConfig()
     """DDPG hyper-parameters of this phase."""
     episodes: int = field(default=1000, metadata={"range": (1, 10**7)})
-    """Episodes per agent (paper: 1000 source, 300 target)."""
+    """Episodes per agent (paper: 1000 source, 300 target); the maximum when stop is enabled."""
+    stop: StopRule = StopRule()
+    """Per-agent early stopping once the agent's learning curve has converged (checked at every
+    checkpoint; a stopped agent keeps its final checkpoint and leaves the batch)."""
     cycles: tuple = ("UDDS",)
     """Default training cycles of every agent (cycle names, or a set: source, target, all)."""
     norm_cycles: tuple = ("source",)

@@ -10,6 +10,14 @@ is per-agent, so agent k's trajectory does not depend on K or on its neighbours.
 Work proceeds in windows of ``checkpoint_every`` episodes per agent: each agent runs its window's
 episodes back to back, waits (not stepped, not updated) until all agents finished theirs, then
 every agent is checkpointed (see :mod:`hev_ems_agent.runio` for the files and resume semantics).
+
+Early stopping (``TrainerConfig.stop``, :class:`hev_ems_agent.convergence.StopRule`): at each
+window end, an agent whose learning curve has converged is marked stopped before its checkpoint,
+so that checkpoint (kept as ``epNNNNNN``) and its metrics are final and a resume knows it is
+done. Stopped agents then leave the batch: the trainer rebuilds its stacked networks, optimisers,
+replay and vehicles for the remaining agents from the checkpoint files just written (the same
+exact restore a resumed run uses), so no FLOPs go to finished agents. With an injected ``env``
+the batch cannot be rebuilt and stopped agents are only masked.
 """
 from __future__ import annotations
 
@@ -66,6 +74,7 @@ class _Agent:
     rows: list = field(default_factory=list)
     acc: dict = field(default_factory=dict)
     init_meta: dict | None = None
+    stopped: bool = False
 
 
 class BatchedTrainer:
@@ -73,7 +82,8 @@ class BatchedTrainer:
 
     def __init__(self, cfg: TrainerConfig, agents: list[AgentSpec], run_dir: str | Path,
                  env: BatchEnv | None = None, norm: dict | None = None,
-                 cycle_lookup: Callable[[str], Any] | None = None, resume: bool = True) -> None:
+                 cycle_lookup: Callable[[str], Any] | None = None, resume: bool = True,
+                 env_factory: Callable[[int], BatchEnv] | None = None) -> None:
         """Args:
             cfg: the phase's configuration.
             agents: one spec per agent (unique names).
@@ -83,10 +93,14 @@ class BatchedTrainer:
                 ``cfg.norm_cycles``.
             cycle_lookup: name → Cycle (default ``hev_sim.cycles.get_cycle``).
             resume: continue from ``run_dir`` when resume files exist.
+            env_factory: n → a BatchEnv of n vehicles, used instead of ``env`` (default
+                ``PowertrainBatchEnv``); lets the batch shrink when agents stop.
         """
         names = [a.name for a in agents]
         if not agents or len(set(names)) != len(names):
             raise configtools.ConfigError(f"agents: names {names} must be non-empty and unique")
+        self._rebuild_args = (norm, cycle_lookup, env_factory, env is None)
+        self.finished_rows: dict[str, list[dict]] = {}
         self.cfg, self.run_dir, self.k = cfg, Path(run_dir), len(agents)
         if cfg.threads > 0:
             torch.set_num_threads(cfg.threads)
@@ -105,6 +119,8 @@ class BatchedTrainer:
         self.replay = StackedReplay(self.k, cfg.ddpg.buffer_size, self.device)
         self.pnoise = StackedParamNoise([a.noise for a in agents],
                                         [a.rng_param for a in self.agents], self.ddpg.actor.flat_params())
+        if env is None and env_factory is not None:
+            env = env_factory(self.k)
         if env is None:
             from hev_ems_agent.envs import PowertrainBatchEnv
             env = PowertrainBatchEnv(self.k)
@@ -137,19 +153,57 @@ class BatchedTrainer:
 
     # ------------------------------------------------------------------ the loop
     def train(self) -> dict[str, list[dict]]:
-        """Run every agent to ``cfg.episodes`` episodes; returns ``{name: metric rows}``."""
+        """Run every agent to ``cfg.episodes`` episodes, or until it stops (``cfg.stop``);
+        returns ``{name: metric rows}`` of every agent given."""
         from tqdm.auto import tqdm
+        order = [a.spec.name for a in self.agents]
         total = self.cfg.episodes * self.k
         bar = tqdm(total=total, initial=sum(a.episode for a in self.agents),
                    disable=not self.cfg.progress, desc="episodes", unit="ep")
-        while any(a.episode < self.cfg.episodes for a in self.agents):
+        for k, a in enumerate(self.agents):      # resumed under a larger budget: decide again
+            if 0 < a.episode < self.cfg.episodes and not a.stopped and self._converged(a):
+                a.stopped = True
+                self._checkpoint(k)
+        self._drop_stopped(bar)
+        while self.agents and any(self._open(a) for a in self.agents):
             targets = [min(a.episode + self.cfg.checkpoint_every, self.cfg.episodes)
-                       for a in self.agents]
+                       if self._open(a) else a.episode for a in self.agents]
             ran = self._run_window(targets, bar)
             for k in ran:
+                a = self.agents[k]
+                a.stopped = a.episode < self.cfg.episodes and self._converged(a)
                 self._checkpoint(k)
+            self._drop_stopped(bar)
         bar.close()
-        return {a.spec.name: a.rows for a in self.agents}
+        rows = {**self.finished_rows, **{a.spec.name: a.rows for a in self.agents
+                                         if a.spec.name not in self.finished_rows}}
+        return {name: rows[name] for name in order}
+
+    def _converged(self, a: _Agent) -> bool:
+        return self.cfg.stop.should_stop([float(r["mean_reward"]) for r in a.rows])
+
+    def _open(self, a: _Agent) -> bool:
+        return not a.stopped and a.episode < self.cfg.episodes
+
+    def _drop_stopped(self, bar) -> None:
+        """Take stopped agents out of the batch (rebuilt from their checkpoint files)."""
+        gone = [a for a in self.agents if a.stopped and a.spec.name not in self.finished_rows]
+        if not gone:
+            return
+        bar.total -= sum(self.cfg.episodes - a.episode for a in gone)
+        bar.refresh()
+        norm, lookup, factory, rebuild = self._rebuild_args
+        if not rebuild:                       # injected env: stopped agents stay, masked
+            self.finished_rows.update({a.spec.name: a.rows for a in gone})
+            return
+        finished = {**self.finished_rows, **{a.spec.name: a.rows for a in gone}}
+        keep = [a.spec for a in self.agents if not a.stopped]
+        if keep:
+            self.__init__(self.cfg, keep, self.run_dir, norm=norm, cycle_lookup=lookup,
+                          env_factory=factory)
+        else:
+            self.agents, self.k = [], 0
+        self.finished_rows = finished
 
     def _begin_episode(self, k: int) -> None:
         a = self.agents[k]
@@ -246,7 +300,7 @@ class BatchedTrainer:
                 "ddpg": configtools.to_dict(self.cfg.ddpg), "agent": a.spec.name,
                 "cycles": [c.name for c in a.cycles], "seed": a.spec.seed, "episode": a.episode,
                 "init_checkpoint": a.spec.init_checkpoint, "transfer_mode": a.spec.transfer_mode,
-                "metrics": a.rows[-1] if a.rows else {}}
+                "stopped_early": a.stopped, "metrics": a.rows[-1] if a.rows else {}}
 
     def _checkpoint(self, k: int) -> None:
         a = self.agents[k]
@@ -254,7 +308,8 @@ class BatchedTrainer:
         weights, meta = self.ddpg.agent_weights(k), self.metadata(k)
         runio.write_metrics(d / "metrics.csv", a.rows)
         save_checkpoint(d / "checkpoints" / "latest", weights, meta)
-        if a.episode % self.cfg.keep_checkpoint_every == 0 or a.episode == self.cfg.episodes:
+        if (a.episode % self.cfg.keep_checkpoint_every == 0 or a.episode == self.cfg.episodes
+                or a.stopped):
             save_checkpoint(d / "checkpoints" / f"ep{a.episode:06d}", weights, meta)
         tensors = {**runio.prefixed("w", weights),
                    **runio.prefixed("oa", self.ddpg.actor_opt.agent_state(k)),
@@ -262,7 +317,8 @@ class BatchedTrainer:
                    **runio.prefixed("rb", self.replay.agent_state(k))}
         state = {"rng_noise": runio.rng_state(a.rng_noise), "rng_replay": runio.rng_state(a.rng_replay),
                  "rng_param": runio.rng_state(a.rng_param), "action_noise": a.noise.get_state(),
-                 "param_noise": self.pnoise.agent_state(k), "n_rows": len(a.rows)}
+                 "param_noise": self.pnoise.agent_state(k), "n_rows": len(a.rows),
+                 "stopped": a.stopped}
         runio.save_resume(d, a.episode, tensors, state)
 
     def _restore(self, k: int) -> None:
@@ -282,3 +338,4 @@ class BatchedTrainer:
         self.pnoise.load_agent_state(k, state["param_noise"], self.ddpg.actor.flat_params())
         a.episode = int(state["episode"])
         a.rows = runio.read_metrics(d / "metrics.csv")[: int(state["n_rows"])]
+        a.stopped = bool(state.get("stopped", False))

@@ -1,8 +1,9 @@
 """Selecting the source network of each noise family: the documented stability criterion.
 
 The paper transfers "the most stable" source network of each noise type without defining it.
-Here, for a learning curve r_1..r_E (mean reward per step of each episode) and a window W
-(``StudyConfig.selection_window``, cut to E // 2 when the curve is shorter than 2W):
+Here, the project's one stability criterion (:mod:`hev_ems_agent.convergence`, also the trainer's
+stopping rule), for a learning curve r_1..r_E (mean reward per step of each episode) and a
+window W (``StudyConfig.selection_window``, cut to E // 2 when the curve is shorter than 2W):
 
 * **last-W mean** m = mean(r_{E-W+1..E}), **last-W variance** v = var(r_{E-W+1..E}, ddof=1);
 * **drift** d = |m − mean(r_{E-2W+1..E-W})|, the change between the last two windows;
@@ -20,10 +21,9 @@ import math
 from dataclasses import asdict, dataclass
 from typing import Mapping, Sequence
 
-import numpy as np
+from hev_ems_agent.convergence import curve_stability
 
 from .grid import INIT_FAMILY, SourceRun
-from .stats import moving_average
 
 
 @dataclass(frozen=True)
@@ -50,25 +50,17 @@ class Stability:
 
 def stability(name: str, family: str, curve: Sequence[float], window: int,
               tol: float) -> Stability:
-    """Compute the :class:`Stability` of one curve (see the module docstring).
+    """Compute the :class:`Stability` of one curve (:func:`hev_ems_agent.convergence.curve_stability`).
 
     Raises:
         ValueError: when the curve has fewer than 2 finite episodes.
     """
-    r = np.asarray(curve, dtype=float).ravel()
-    r = r[np.isfinite(r)]
-    if r.size < 2:
-        raise ValueError(f"source run {name!r}: a stability estimate needs ≥ 2 episodes, "
-                         f"got {r.size}")
-    w = int(max(1, min(window, r.size // 2)))
-    last, prev = r[-w:], r[-2 * w:-w]
-    last_mean = float(last.mean())
-    last_var = float(last.var(ddof=1)) if w > 1 else float(np.var(r[-2 * w:], ddof=1))
-    drift = abs(last_mean - float(prev.mean()))
-    smooth = moving_average(r, w)
-    rng = float(smooth.max() - smooth.min())
-    converged = bool(drift <= tol * rng) if rng > 0 else True
-    return Stability(name, family, w, last_mean, last_var, drift, rng, converged)
+    try:
+        c = curve_stability(curve, window, tol)
+    except ValueError as exc:
+        raise ValueError(f"source run {name!r}: {exc}") from None
+    return Stability(name, family, c.window, c.last_mean, c.last_var, c.drift, c.learning_range,
+                     c.converged)
 
 
 @dataclass(frozen=True)

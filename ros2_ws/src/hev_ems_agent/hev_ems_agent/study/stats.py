@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats as _sp
 
+from hev_ems_agent.convergence import expanding_moving_average
+
 #: Confidence level of every interval in the study's tables and figures.
 CONFIDENCE = 0.95
 
@@ -95,10 +97,4 @@ def curve_band(curves, confidence: float = CONFIDENCE) -> tuple[np.ndarray, np.n
 
 def moving_average(x, window: int) -> np.ndarray:
     """Trailing moving average (the first values average what exists so far)."""
-    arr = np.asarray(x, dtype=float).ravel()
-    if window < 1:
-        raise ValueError(f"moving_average window must be ≥ 1, got {window}")
-    csum = np.cumsum(np.insert(arr, 0, 0.0))
-    idx = np.arange(1, arr.size + 1)
-    lo = np.maximum(idx - window, 0)
-    return (csum[idx] - csum[lo]) / (idx - lo)
+    return expanding_moving_average(x, window)
