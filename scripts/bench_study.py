@@ -58,8 +58,12 @@ shared, loaded machine)."""
 class BenchStudyArgs:
     """Options of scripts/bench_study.py (every field is a --flag)."""
 
-    profile: Literal["paper", "quick", "tiny"] = "paper"
+    profile: Literal["paper", "converged", "quick", "tiny"] = "paper"
     """Study profile whose phases are built and projected."""
+    measured: str = ""
+    """A scripts/measure_convergence.py output folder: with an early-stopping profile, also
+    project the expected time, each phase at the mean episode count where the profile's stopping
+    rule stops the measured learning curves (a run that never stops counts its maximum)."""
     steps: int = field(default=600, metadata={"range": (1, 10**7)})
     """Timed batched steps per phase (each steps every active agent once)."""
     warm: int = field(default=-1, metadata={"range": (-1, 10**7)})
@@ -286,8 +290,34 @@ def measure(a: BenchStudyArgs) -> dict:
                 continue
             timings[phase] = run_phase(cfg, phase, a, warm, Path(tmp))
             print_phase(phase, timings[phase])
+    expected = expected_episodes(cfg, Path(a.measured)) if a.measured else None
     return {"profile": a.profile, "threads": cfg.threads, "clock": a.clock, "warm": warm,
-            "steps": a.steps, "phases": timings, "projection": projection(cfg, timings)}
+            "steps": a.steps, "phases": timings, "projection": projection(cfg, timings),
+            "expected_episodes": expected,
+            "projection_expected": projection(cfg, timings, expected) if expected else None}
+
+
+def expected_episodes(cfg, measured: Path) -> dict[str, float]:
+    """{"source", "target": mean episodes per run} where ``cfg``'s stopping rules stop the
+    learning curves measured in ``measured/<phase>/<run>/metrics.csv`` (maximum if never; runs
+    of the other noise basis left out)."""
+    from hev_ems_agent import runio
+    from hev_ems_agent.study.runner import trainer_configs
+    out = {}
+    for phase, tcfg in zip(("source", "target"), trainer_configs(cfg)):
+        runs = [p for p in sorted((measured / phase).glob("*/metrics.csv"))  # this basis' runs
+                if not p.parent.name.startswith(("variance__", "paper_code__"))
+                or p.parent.name.startswith(f"{cfg.noise_basis}__")]
+        if not runs:
+            raise ConfigError(f"config field 'measured': no {phase} runs under {measured}; "
+                              "give a scripts/measure_convergence.py output folder")
+        stops = []
+        for path in runs:
+            curve = [float(r["mean_reward"]) for r in runio.read_metrics(path)][:tcfg.episodes]
+            stop = tcfg.stop.first_stop(curve, cfg.checkpoint_every) if tcfg.stop.enabled else None
+            stops.append(stop if stop is not None else tcfg.episodes)
+        out[phase] = float(np.mean(stops))
+    return out
 
 
 def print_phase(phase: str, t: dict) -> None:
@@ -318,6 +348,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"hours_one_seed = {proj['hours_one_seed']:.2f} h, hours_per_seed_amortized = "
               f"{proj['hours_per_seed_amortized']:.2f} h, "
               f"hours (all seeds) = {proj['hours']:.2f} h")
+    if result.get("projection_expected"):
+        exp = result["expected_episodes"]
+        print(f"expected with early stopping (mean stop: source {exp['source']:.0f}, target "
+              f"{exp['target']:.0f} episodes, from {a.measured}): "
+              + describe_projection(result["projection_expected"], a.profile))
     if a.json:
         atomic_write_text(a.json, json.dumps(result, indent=1))
     return 0

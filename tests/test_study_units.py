@@ -17,7 +17,7 @@ from hev_ems_agent.study import conclusions, grid, selection, stats, tables
 
 def test_profiles_and_yaml_files_agree():
     cfg_dir = scfg.package_config_dir()
-    for name in ("quick", "paper"):
+    for name in ("quick", "converged", "paper"):
         shipped = scfg.load_study_config(cfg_dir / f"study_{name}.yaml", scfg.profile("paper"))
         assert shipped == scfg.profile(name), f"config/study_{name}.yaml drifted from the code"
     assert scfg.profile("paper").source_episodes == 1000
@@ -268,3 +268,16 @@ def test_conclusions_name_the_best_fuel_cell():
     pct[("ou_as", "APS")] = [97.0, 98.0]
     text = "\n".join(conclusions.conclusions(cells, pct, 2))
     assert "OU AS × APS at 97.5" in text
+
+
+def test_early_stop_reaches_the_trainer_configs_only_where_the_profile_asks():
+    from hev_ems_agent.study.runner import trainer_configs
+    src, tgt = trainer_configs(scfg.profile("paper"))
+    assert not src.stop.enabled and not tgt.stop.enabled           # the paper trains 1000 / 300
+    cfg = scfg.profile("converged")
+    src, tgt = trainer_configs(cfg)
+    assert src.stop.enabled and tgt.stop.enabled
+    assert (src.stop.window, src.stop.tol) == (cfg.selection_window, cfg.selection_converged_tol)
+    assert tgt.stop.window == cfg.ap_episodes and tgt.stop.min_episodes >= cfg.jp_episodes
+    with pytest.raises(ConfigError, match="target_min_episodes"):
+        scfg.profile("converged", target_min_episodes=5, jp_episodes=10)

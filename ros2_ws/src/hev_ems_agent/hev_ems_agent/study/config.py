@@ -20,7 +20,7 @@ from typing import Any, Literal, Mapping
 from hev_sim import configtools
 from hev_sim.configtools import ConfigError
 
-ProfileName = Literal["quick", "paper", "tiny"]
+ProfileName = Literal["quick", "converged", "paper", "tiny"]
 
 #: The five initialisations of the target grid (paper Table III rows), TFS = no transfer.
 INITIALISATIONS = ("TFS", "Gaussian_AS", "OU_AS", "Gaussian_PS", "APS")
@@ -82,6 +82,16 @@ class StudyConfig:
     selection_converged_tol: float = field(default=0.05, metadata={"range": (0.0, 10.0)})
     """A source run is 'converged' when its last-W mean differs from the W before by at most
     this fraction of its learning range (max−min of the smoothed curve)."""
+    early_stop: bool = False
+    """Stop each run once its learning curve has converged (hev_ems_agent.convergence, the
+    selection's criterion): source runs with selection_window / selection_converged_tol, target
+    runs with window ap_episodes (so AP is the mean of a converged window); source_episodes and
+    target_episodes are then maxima. Off in the paper profile (fixed 1000 / 300)."""
+    source_min_episodes: int = field(default=40, metadata={"range": (1, 10**6)})
+    """With early_stop: no source run stops before this many episodes."""
+    target_min_episodes: int = field(default=40, metadata={"range": (1, 10**6)})
+    """With early_stop: no target run stops before this many episodes (≥ jp_episodes keeps JP on
+    the same episodes for every run)."""
     jp_episodes: int = field(default=50, metadata={"range": (1, 10**6)})
     """Jumpstart JP = mean reward over the first this many target episodes (paper: 50)."""
     ap_episodes: int = field(default=50, metadata={"range": (1, 10**6)})
@@ -136,6 +146,10 @@ class StudyConfig:
                     raise ConfigError(f"config field '{name}': variance {v!r} must be in (0, 10)")
         if len(self.source_cycles) == 0:
             raise ConfigError("config field 'source_cycles': give at least one cycle name")
+        if self.early_stop and self.target_min_episodes < self.jp_episodes:
+            raise ConfigError(f"config field 'target_min_episodes': {self.target_min_episodes} < "
+                              f"jp_episodes {self.jp_episodes}; JP needs that many episodes of "
+                              "every target run, raise target_min_episodes")
 
 
 def _as_float(name: str, value: Any) -> float:
@@ -153,13 +167,22 @@ def _check_pair(name: str, value: tuple) -> None:
 
 
 #: Profile → overrides of the paper defaults. quick: the full grid, few episodes, one seed,
-#: sized to finish in ≤ 15 min on 2 shared cores; tiny: the full grid at toy size for the tests.
+#: sized to finish in ≤ 15 min on 2 shared cores; converged: the full grid and 3 target seeds,
+#: every run trained until it has converged (early_stop) within maxima sized from the measured
+#: learning curves (docs/study.md, "Sizing the converged profile"), the paper code's noise
+#: scales; tiny: the full grid at toy size for the tests.
 PROFILE_OVERRIDES: dict[str, dict[str, Any]] = {
     "paper": {},
     "quick": {
         "name": "quick", "source_episodes": 10, "target_episodes": 8, "target_seeds": 1,
         "selection_window": 3, "jp_episodes": 2, "ap_episodes": 3, "tt_window": 2,
         "checkpoint_every": 1,
+    },
+    "converged": {
+        "name": "converged", "source_episodes": 150, "target_episodes": 100, "target_seeds": 3,
+        "early_stop": True, "source_min_episodes": 40, "target_min_episodes": 40,
+        "selection_window": 20, "jp_episodes": 10, "ap_episodes": 20, "tt_window": 5,
+        "checkpoint_every": 10, "noise_basis": "paper_code", "param_noise_kind": "legacy",
     },
     "tiny": {
         "name": "tiny", "source_cycles": ("ECE15",), "target_cycle": "ECE15",

@@ -72,14 +72,19 @@ class StudyPaths:
 def trainer_configs(cfg: StudyConfig):
     """(source TrainerConfig, target TrainerConfig) of the study."""
     from hev_ems_agent.config import DDPGConfig, TrainerConfig, target_domain_ddpg
+    from hev_ems_agent.convergence import StopRule
     ddpg = DDPGConfig(learning_starts=cfg.learning_starts, buffer_size=cfg.buffer_size)
+    src_stop = StopRule(cfg.early_stop, cfg.selection_window, cfg.selection_converged_tol,
+                        cfg.source_min_episodes)
+    tgt_stop = StopRule(cfg.early_stop, cfg.ap_episodes, cfg.selection_converged_tol,
+                        cfg.target_min_episodes)
     common = dict(norm_cycles=tuple(cfg.source_cycles), soc_init=cfg.soc_init,
                   checkpoint_every=cfg.checkpoint_every, device=cfg.device, threads=cfg.threads,
                   progress=cfg.progress)
-    src = TrainerConfig(ddpg=ddpg, episodes=cfg.source_episodes,
+    src = TrainerConfig(ddpg=ddpg, episodes=cfg.source_episodes, stop=src_stop,
                         cycles=tuple(cfg.source_cycles), **common)
     tgt = TrainerConfig(ddpg=target_domain_ddpg(ddpg), episodes=cfg.target_episodes,
-                        cycles=(cfg.target_cycle,), **common)
+                        stop=tgt_stop, cycles=(cfg.target_cycle,), **common)
     return src, tgt
 
 
@@ -139,10 +144,17 @@ def cell_metrics(cfg: StudyConfig, tgt_runs, tgt_curves) -> dict:
 SECONDS_PER_HOUR = 3600.0
 
 
-def phase_workload(cfg: StudyConfig) -> dict:
+def phase_workload(cfg: StudyConfig, episodes: Mapping[str, float] | None = None) -> dict:
     """Agents, agent-steps and checkpoint windows of each training phase of ``cfg``.
 
     An episode on a cycle of n steps is n agent-steps (the trainer ends it after the last step).
+
+    Args:
+        cfg: the profile.
+        episodes: optional {"source" | "target": mean episodes per agent} replacing
+            source_episodes / target_episodes, e.g. where early-stopping runs are expected to
+            stop (``scripts/bench_study.py --measured``); source steps then use the mean length
+            of the profile's source episodes.
 
     Returns:
         {"source" | "target" | "target_one_seed": {"agents", "agent_steps", "windows"}}, where
@@ -151,14 +163,19 @@ def phase_workload(cfg: StudyConfig) -> dict:
         per agent = ceil(episodes / checkpoint_every) (the whole batch checkpoints at each).
     """
     from hev_sim.cycles import get_cycle
+    episodes = dict(episodes or {})
     src_runs = grid.source_runs(cfg)
     src_cycles = [r.cycles or cfg.source_cycles for r in src_runs]
     src_steps = sum(sum(get_cycle(cyc[e % len(cyc)]).n_steps for e in range(cfg.source_episodes))
                     for cyc in src_cycles)
+    src_eps = episodes.get("source", cfg.source_episodes)
+    if "source" in episodes:
+        src_steps = src_steps * float(src_eps) / cfg.source_episodes
+    tgt_eps = episodes.get("target", cfg.target_episodes)
     cells = sum(1 for r in grid.target_runs(cfg) if r.seed_index == 0)
-    per_agent = cfg.target_episodes * get_cycle(cfg.target_cycle).n_steps
-    src_windows = math.ceil(cfg.source_episodes / cfg.checkpoint_every)
-    tgt_windows = math.ceil(cfg.target_episodes / cfg.checkpoint_every)
+    per_agent = tgt_eps * get_cycle(cfg.target_cycle).n_steps
+    src_windows = math.ceil(src_eps / cfg.checkpoint_every)
+    tgt_windows = math.ceil(tgt_eps / cfg.checkpoint_every)
     return {"source": {"agents": len(src_runs), "agent_steps": src_steps, "windows": src_windows},
             "target": {"agents": cells * cfg.target_seeds,
                        "agent_steps": cells * cfg.target_seeds * per_agent, "windows": tgt_windows},
@@ -173,7 +190,8 @@ def _phase_hours(work: dict, timing: Mapping) -> float:
     return seconds / SECONDS_PER_HOUR
 
 
-def projection(cfg_paper: StudyConfig, timings: Mapping) -> dict | None:
+def projection(cfg_paper: StudyConfig, timings: Mapping,
+               episodes: Mapping[str, float] | None = None) -> dict | None:
     """Projected agent-steps and hours of a profile (the paper's) at measured throughputs.
 
     Args:
@@ -184,6 +202,7 @@ def projection(cfg_paper: StudyConfig, timings: Mapping) -> dict | None:
             "source", "target" (required), "target_one_seed" (optional: the rate at one agent
             per cell, what a 1-seed run trains; defaults to "target"'s). The study's
             ``timing.json`` and ``scripts/bench_study.py`` both give this shape.
+        episodes: optional expected episodes per agent and phase (see :func:`phase_workload`).
 
     Returns:
         None when a required rate is missing or not positive; else {"agent_steps", "hours"
@@ -197,7 +216,7 @@ def projection(cfg_paper: StudyConfig, timings: Mapping) -> dict | None:
     rates = {p: float((t or {}).get("agent_steps_per_s", math.nan)) for p, t in picked.items()}
     if not all(math.isfinite(r) and r > 0 for r in rates.values()):
         return None
-    work = phase_workload(cfg_paper)
+    work = phase_workload(cfg_paper, episodes)
     hours = {p: _phase_hours(work[p], picked[p]) for p in picked}
     total = hours["source"] + hours["target"]
     one_seed = hours["source"] + hours["target_one_seed"]
