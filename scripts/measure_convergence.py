@@ -88,7 +88,7 @@ def main(argv=None) -> int:
     """Train (resumably) and analyse."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="runs/convergence", help="output folder")
-    ap.add_argument("--source-episodes", type=int, default=200)
+    ap.add_argument("--source-episodes", type=int, default=150)
     ap.add_argument("--target-episodes", type=int, default=150)
     ap.add_argument("--inits", default="TFS,Gaussian_AS,Gaussian_PS")
     ap.add_argument("--explorations", default="none,gaussian_as,ps")
@@ -102,9 +102,129 @@ def main(argv=None) -> int:
         phases.run_phase("source", src_cfg, source_specs(args), out / "source", print, args.workers)
         phases.run_phase("target", tgt_cfg, target_specs(args, out / "source"), out / "target",
                          print, args.workers)
-    from hev_ems_agent.study.convergence_report import write_report
-    write_report(out)
+    write_analysis(out, cfg0)
     return 0
+
+
+WINDOWS = (10, 20, 30)
+"""Stability windows W tried for the stopping rule (checked every CHECK_EVERY episodes)."""
+CHECK_EVERY = 10
+"""The trainer checks the rule at each checkpoint (the converged profile: every 10 episodes)."""
+MIN_EPISODES = 40
+"""Minimum episodes before any stop (the converged profile's)."""
+TAIL = 10
+"""Episodes averaged for the 'end of run' figures."""
+
+
+def _runs(phase_dir: Path) -> dict:
+    from hev_ems_agent import runio
+    out = {}
+    for d in sorted(p for p in phase_dir.iterdir() if (p / "metrics.csv").exists()):
+        out[d.name] = runio.read_metrics(d / "metrics.csv")
+    return out
+
+
+def _pct_dp(rows, dp_by_cycle) -> list[float]:
+    """Per-episode SoC-corrected fuel as % of the DP optimum on that episode's cycle."""
+    from hev_ems_agent.study.evaluation import pct_of_dp
+    return [pct_of_dp(float(r["fuel_corr_l_100km"]), dp_by_cycle[r["cycle"]]) for r in rows]
+
+
+def _stops(curve, tol):
+    from hev_ems_agent.convergence import StopRule
+    return [StopRule(True, w, tol, MIN_EPISODES).first_stop(curve, CHECK_EVERY) for w in WINDOWS]
+
+
+def _mean(x):
+    import numpy as np
+    x = np.asarray(x, dtype=float)
+    return float(np.nanmean(x)) if x.size else float("nan")
+
+
+def _phase_table(runs, dp, tol, finals=None) -> list[str]:
+    head = ("| run | episodes | mean reward, first / last 10 | % of DP (training episodes), "
+            "first / last 10 | stop at W = " + " / ".join(map(str, WINDOWS))
+            + " | % of DP over the 10 episodes before the W=20 stop |"
+            + (" final policy on NEDC: % of DP, SoC end |" if finals else ""))
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for name, rows in runs.items():
+        curve = [float(r["mean_reward"]) for r in rows]
+        pct = _pct_dp(rows, dp)
+        stops = _stops(curve, tol)
+        s20 = stops[WINDOWS.index(20)]
+        at = f"{_mean(pct[s20 - TAIL:s20]):.1f}" if s20 else "–"
+        line = (f"| {name} | {len(rows)} | {_mean(curve[:TAIL]):.3f} / {_mean(curve[-TAIL:]):.3f} | "
+                f"{_mean(pct[:TAIL]):.1f} / {_mean(pct[-TAIL:]):.1f} | "
+                + " / ".join(str(s) if s else "–" for s in stops) + f" | {at} |")
+        if finals:
+            f = finals[name]
+            line += f" {f['pct']:.1f}, {f['soc']:.3f} |"
+        lines.append(line)
+    return lines
+
+
+def write_analysis(out: Path, cfg) -> None:
+    """convergence.md (+ curves.png) from the measured runs."""
+    from hev_sim.baselines.ecms import EcmsPolicy
+    from hev_sim.baselines.rule import RuleBasedPolicy
+    from hev_sim.cycles import get_cycle
+    from hev_sim.evaluate import evaluate
+    from hev_ems_agent.study import evaluation
+    src, tgt = _runs(out / "source"), _runs(out / "target") if (out / "target").exists() else {}
+    names = sorted({r["cycle"] for rows in src.values() for r in rows} | {cfg.target_cycle})
+    dp, base = {}, []
+    for n in names:
+        cyc = get_cycle(n)
+        _, res = evaluation.dp_reference(cyc, cfg.soc_init, cfg.dp_soc_step, cfg.dp_power_step_w,
+                                         out.parent / "dp_cache")
+        dp[n] = float(res.fuel_l_per_100km_corrected)
+        for label, pol in (("rule", RuleBasedPolicy()), ("ECMS", EcmsPolicy())):
+            r = evaluate(pol, cyc, None, cfg.soc_init, name=label)
+            base.append(f"| {n} | {label} | {evaluation.pct_of_dp(r.fuel_l_per_100km_corrected, dp[n]):.1f}"
+                        f" | {r.soc_final:.3f} |")
+    finals = {}
+    if tgt:
+        ck = [out / "target" / n / "checkpoints" / "latest.pt" for n in tgt]
+        for n, r in zip(tgt, evaluation.evaluate_checkpoints(ck, get_cycle(cfg.target_cycle),
+                                                             cfg.soc_init)):
+            finals[n] = {"pct": evaluation.pct_of_dp(r.fuel_l_per_100km_corrected,
+                                                     dp[cfg.target_cycle]), "soc": r.soc_final}
+    tol = cfg.selection_converged_tol
+    text = ["# Convergence measurement", "",
+            f"Stopping rule evaluated post hoc: drift ≤ {tol} · learning range, checked every "
+            f"{CHECK_EVERY} episodes, at least {MIN_EPISODES} episodes; '–' = never stopped.",
+            "DP on each cycle: SoC-corrected fuel, grid ΔSoC "
+            f"{cfg.dp_soc_step}, {cfg.dp_power_step_w:.0f} W.", "",
+            "## Baselines (no training)", "", "| cycle | policy | % of DP | SoC end |",
+            "|---|---|---|---|", *base, "", "## Source runs", "", *_phase_table(src, dp, tol)]
+    if tgt:
+        text += ["", f"## Target runs ({cfg.target_cycle})", "", *_phase_table(tgt, dp, tol, finals)]
+    (out / "convergence.md").write_text("\n".join(text) + "\n")
+    _plot(out, src, tgt)
+    print((out / "convergence.md").read_text())
+
+
+def _plot(out: Path, src: dict, tgt: dict) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from hev_ems_agent.convergence import expanding_moving_average
+    def mine(n: str, b: str) -> bool:           # the basis' runs and the shared noiseless ones
+        return n.startswith(b) or not n.startswith(BASES)
+    panels = [(f"{phase}, {b}", {n: r for n, r in runs.items() if mine(n, b)})
+              for phase, runs in (("source", src), ("target", tgt)) if runs for b in BASES]
+    fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 4.2), squeeze=False)
+    for ax, (title, runs) in zip(axes[0], panels):
+        for n, rows in runs.items():
+            curve = [float(r["mean_reward"]) for r in rows]
+            ax.plot(range(1, len(curve) + 1), expanding_moving_average(curve, 10),
+                    label=n.split("__", 1)[-1], lw=1.2)
+        ax.set(title=title, xlabel="episode", ylabel="mean reward per step (10-ep. avg)")
+        ax.set_ylim(bottom=max(ax.get_ylim()[0], -6.0))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "curves.png", dpi=110)
 
 
 if __name__ == "__main__":
