@@ -88,10 +88,10 @@ def main(argv=None) -> int:
     """Train (resumably) and analyse."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default="runs/convergence", help="output folder")
-    ap.add_argument("--source-episodes", type=int, default=150)
-    ap.add_argument("--target-episodes", type=int, default=150)
+    ap.add_argument("--source-episodes", type=int, default=100)
+    ap.add_argument("--target-episodes", type=int, default=100)
     ap.add_argument("--inits", default="TFS,Gaussian_AS,Gaussian_PS")
-    ap.add_argument("--explorations", default="none,gaussian_as,ps")
+    ap.add_argument("--explorations", default="none,gaussian_as")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--analyse", action="store_true", help="only write the analysis")
     args = ap.parse_args(argv)

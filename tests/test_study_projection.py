@@ -151,3 +151,30 @@ def test_bench_study_smoke_tiny(tmp_path):
     assert res["projection"]["hours_one_seed"] == pytest.approx(again["hours_one_seed"])
     assert res["projection"]["hours_per_seed_amortized"] == pytest.approx(
         again["hours_per_seed_amortized"])
+
+
+def test_workload_at_expected_episodes_scales_each_phase():
+    cfg = scfg.profile("converged")
+    full, half = phase_workload(cfg), phase_workload(cfg, {"source": cfg.source_episodes / 2,
+                                                          "target": 50})
+    assert half["source"]["agent_steps"] == pytest.approx(full["source"]["agent_steps"] / 2)
+    assert half["target"]["agent_steps"] == pytest.approx(
+        full["target"]["agent_steps"] * 50 / cfg.target_episodes)
+    assert half["target"]["windows"] == math.ceil(50 / cfg.checkpoint_every)
+
+
+def test_expected_episodes_apply_the_profile_rule_to_measured_curves(tmp_path):
+    from hev_ems_agent import runio
+    bench = _load_script()
+    cfg = scfg.profile("converged")
+    flat = [{"episode": e + 1, "mean_reward": -1.0} for e in range(60)]
+    drift = [{"episode": e + 1, "mean_reward": -10.0 + 0.05 * e} for e in range(cfg.target_episodes)]
+    for phase, name, rows in [("source", "paper_code__a", flat), ("source", "variance__b", drift),
+                              ("target", "none__TFS__s0", flat), ("target", "paper_code__d", drift)]:
+        runio.write_metrics(tmp_path / phase / name / "metrics.csv", rows)
+    exp = bench.expected_episodes(cfg, tmp_path)
+    # flat curves stop at the first check with ≥ max(min, 2W) episodes; the other basis' run is
+    # left out; a drift that never converges counts the phase maximum
+    assert exp["source"] == max(cfg.source_min_episodes, 2 * cfg.selection_window)
+    assert exp["target"] == (max(cfg.target_min_episodes, 2 * cfg.ap_episodes)
+                             + cfg.target_episodes) / 2

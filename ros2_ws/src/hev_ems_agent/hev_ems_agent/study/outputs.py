@@ -79,6 +79,14 @@ def write_tables(cfg: StudyConfig, paths, facts: dict, ev: dict, paper_file: Pat
             "published value from the optional paper-values file (n/a = not available).")
     out["Table III"] = tables.write_table(paths.tables, "table3", rows, md,
                                           "Table III — transfer metrics per cell", note)
+    from .training_table import training_rows
+    rows, md = training_rows(cfg, facts)
+    out["Training length"] = tables.write_table(
+        paths.tables, "training", rows, md, "Training length and convergence",
+        "Converged = the stability criterion (drift between the last two windows ≤ "
+        f"{cfg.selection_converged_tol} · learning range; source window {cfg.selection_window}, "
+        f"target window {cfg.ap_episodes} episodes) holds: by construction for runs stopped early "
+        "(early_stop), on the whole curve for runs that reached their maximum.")
     rows, md = tables.fuel_rows(ev["target"], ["target exploration", "initialisation", "cycle"])
     out["Fuel, target"] = tables.write_table(
         paths.tables, "fuel_target", rows, md, f"Fuel on {cfg.target_cycle}: final target policies",

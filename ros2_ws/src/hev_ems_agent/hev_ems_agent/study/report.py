@@ -134,6 +134,13 @@ def _scale_caveat(cfg: StudyConfig) -> list[str]:
     paper = profile("paper")
     if cfg.source_episodes >= paper.source_episodes and cfg.target_episodes >= paper.target_episodes:
         return []
+    if cfg.early_stop:
+        return [f"> **Training length.** Each run trained until its learning curve converged "
+                f"(at most {cfg.source_episodes} source / {cfg.target_episodes} target episodes; "
+                "paper: fixed 1000 / 300); the 'Training length and convergence' table says "
+                "which runs converged. JP is the mean of the first "
+                f"{cfg.jp_episodes} episodes of every run, AP the mean of each run's last "
+                f"{cfg.ap_episodes} episodes (its converged window), TT relative to that AP.", ""]
     return [f"> **Scale caveat.** This profile trains {cfg.source_episodes} source and "
             f"{cfg.target_episodes} target episodes per run (paper: {paper.source_episodes} and "
             f"{paper.target_episodes}); the agents are far from converged, so the statements "
