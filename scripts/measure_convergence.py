@@ -94,12 +94,17 @@ def main(argv=None) -> int:
     ap.add_argument("--explorations", default="none,gaussian_as")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--analyse", action="store_true", help="only write the analysis")
+    ap.add_argument("--skip-source", action="store_true",
+                    help="train the target phase from the source runs' latest checkpoints as they "
+                         "are (a source phase cut short)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     cfg0 = basis_config(BASES[0], args)
     src_cfg, tgt_cfg = runner.trainer_configs(cfg0)
     if not args.analyse:
-        phases.run_phase("source", src_cfg, source_specs(args), out / "source", print, args.workers)
+        if not args.skip_source:
+            phases.run_phase("source", src_cfg, source_specs(args), out / "source", print,
+                             args.workers)
         phases.run_phase("target", tgt_cfg, target_specs(args, out / "source"), out / "target",
                          print, args.workers)
     write_analysis(out, cfg0)
