@@ -13,7 +13,7 @@ source_order: shuffled
 # Target-domain cycle (paper: NEDC).
 target_cycle: NEDC
 # Episodes per source run (paper: 1000).
-source_episodes: 150
+source_episodes: 100
 # Episodes per target run (paper: 300).
 target_episodes: 100
 # Seeds per target cell (the paper reports one run; ≥ 3 gives a confidence interval).
@@ -43,7 +43,7 @@ target_mix_gaussian_variance: 0.06
 # How the noise values above scale the draws (NoiseConfig.scale_basis): variance = the paper's text (σ² a variance), paper_code = the paper's published code (the value is the std of the draw; OU in the code's form, never reset); see docs/algorithm.md.
 noise_basis: paper_code
 # Parameter-noise variant: adaptive (Plappert et al. 2018) or legacy (the paper's code).
-param_noise_kind: legacy
+param_noise_kind: adaptive
 # Source selection: last W episodes over which stability (reward variance) is measured.
 selection_window: 20
 # A source run is 'converged' when its last-W mean differs from the W before by at most this fraction of its learning range (max−min of the smoothed curve).

@@ -179,10 +179,10 @@ PROFILE_OVERRIDES: dict[str, dict[str, Any]] = {
         "checkpoint_every": 1,
     },
     "converged": {
-        "name": "converged", "source_episodes": 150, "target_episodes": 100, "target_seeds": 3,
+        "name": "converged", "source_episodes": 100, "target_episodes": 100, "target_seeds": 3,
         "early_stop": True, "source_min_episodes": 40, "target_min_episodes": 40,
         "selection_window": 20, "jp_episodes": 10, "ap_episodes": 20, "tt_window": 5,
-        "checkpoint_every": 10, "noise_basis": "paper_code", "param_noise_kind": "legacy",
+        "checkpoint_every": 10, "noise_basis": "paper_code", "param_noise_kind": "adaptive",
     },
     "tiny": {
         "name": "tiny", "source_cycles": ("ECE15",), "target_cycle": "ECE15",

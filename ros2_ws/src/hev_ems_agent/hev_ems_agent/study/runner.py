@@ -116,7 +116,7 @@ def run_training(cfg: StudyConfig, paths: StudyPaths, log=print) -> dict:
     tgt_curves = {r.name: phases.learning_curve(paths.target, r.name) for r in tgt_runs}
     return {"src_runs": src_runs, "src_curves": src_curves, "choices": choices,
             "tgt_runs": tgt_runs, "tgt_curves": tgt_curves,
-            "timings": {"source": t_src, "target": t_tgt}}
+            "timings": {"source": t_src, "target": t_tgt}, "trainer_cfgs": (src_cfg, tgt_cfg)}
 
 
 def cell_metrics(cfg: StudyConfig, tgt_runs, tgt_curves) -> dict:

@@ -1,7 +1,7 @@
 """How long each run trained and whether it converged: the study's "Training length" table.
 
 A run is **converged** when the phase's stopping rule (:class:`hev_ems_agent.convergence.StopRule`
-with the study's windows, ``runner.trainer_configs``) holds on its learning curve: a run the rule
+with the study's windows, ``facts["trainer_cfgs"]`` from ``runner.run_training``) holds on its learning curve: a run the rule
 stopped early is converged by construction; a run that reached its maximum episode count is
 judged on its whole curve by the same criterion (also when ``early_stop`` is off, so every
 profile reports it). The acceptance goal of the ``converged`` profile — every selected source run
@@ -29,9 +29,8 @@ def converged_runs(curves: Mapping[str, Sequence[float]], rule, max_episodes: in
 
 def training_rows(cfg: StudyConfig, facts: Mapping) -> tuple[list[dict], str]:
     """(CSV rows, markdown) of the per-phase training length and convergence table."""
-    from .runner import trainer_configs
     from .tables import markdown_table
-    src_cfg, tgt_cfg = trainer_configs(cfg)
+    src_cfg, tgt_cfg = facts["trainer_cfgs"]
     selected = {ch.name for ch in facts["choices"].values()}
     groups = [("source", src_cfg, facts["src_curves"]),
               ("source (selected)", src_cfg,
