@@ -54,7 +54,8 @@ def test_vectorised_broadcast():
 
 def test_config_through_configtools():
     specs = {s.name: s for s in parameter_specs(RewardConfig)}
-    assert set(specs) == {"alpha", "beta", "n", "soc_ref", "elec_equiv_efficiency"}
+    assert set(specs) == {"alpha", "beta", "n", "soc_ref", "elec_equiv_efficiency", "basis",
+                          "soc_band_low", "soc_band_high"}
     assert all(s.doc for s in specs.values()) and specs["soc_ref"].range == (0.0, 1.0)
     parser = argparse.ArgumentParser()
     add_arguments(parser, RewardConfig)
@@ -93,3 +94,63 @@ def test_soc_correction_defaults_to_the_prius_pack():
     got = acc.soc_corrected_fuel_g(0.0, 0.6, 0.5)
     assert got == pytest.approx(0.1 * b.capacity_ah * b.voltage_nom_v * 3600 / (0.33 * 42.6e3))
     assert 30.0 < got < 40.0                      # 6.5 Ah · 201.6 V · 0.1 ≈ 0.47 MJ ≈ 33 g
+
+
+# ---------------------------------------------------------------- the paper code's basis
+PAPER_CODE = RewardConfig(basis="paper_code")
+
+
+def _paper_code_by_hand(fuel_rate_g_s: float, soc: float) -> float:
+    """The paper code's reward written out: r = −ṁ_fuel, − 350(0.6 − SoC)² outside [0.6, 0.85]."""
+    if soc < 0.6 or soc > 0.85:
+        return -(350.0 * (0.6 - soc) ** 2 + fuel_rate_g_s)
+    return -fuel_rate_g_s
+
+
+@pytest.mark.parametrize("fuel_g, p_batt_w, soc", [
+    (0.9, 8000.0, 0.70),      # inside the band: fuel only, the battery power does not count
+    (0.9, -8000.0, 0.70),     # charging earns no credit either
+    (0.0, 5000.0, 0.62),      # electric driving inside the band costs nothing
+    (1.3, 0.0, 0.55),         # below 0.6: the SoC term
+    (0.4, 2000.0, 0.35),      # far below: the TFS jumpstart regime (≈ −21.9 − fuel)
+    (0.7, -3000.0, 0.90),     # above 0.85: the SoC term, still centred on 0.6
+    (0.5, 0.0, 0.60),         # the lower threshold itself: inside (strict <)
+    (0.5, 0.0, 0.85),         # the upper threshold itself: inside (strict >)
+    (0.5, 0.0, 0.5999),       # just below the lower threshold
+    (0.5, 0.0, 0.8501),       # just above the upper threshold: the jump
+])
+def test_paper_code_basis_matches_a_hand_computation(fuel_g, p_batt_w, soc):
+    r, _ = paper_reward(fuel_g, p_batt_w, soc, 1.0, PAPER_CODE)
+    assert float(r) == pytest.approx(_paper_code_by_hand(fuel_g, soc), rel=1e-12, abs=1e-15)
+
+
+def test_paper_code_basis_is_a_fuel_rate_and_vectorises():
+    # ṁ_fuel in g/s: half a second burning 0.3 g is 0.6 g/s; the SoC term does not scale with dt
+    r, _ = paper_reward(0.3, 0.0, 0.5, 0.5, PAPER_CODE)
+    assert float(r) == pytest.approx(-(0.6 + 350.0 * 0.01))
+    soc = np.array([0.3, 0.6, 0.7, 0.85, 0.9])
+    fuel = np.array([0.1, 0.2, 0.3, 0.4, 0.5])
+    r, elec = paper_reward(fuel, np.full(5, 1e4), soc, 1.0, PAPER_CODE)
+    np.testing.assert_allclose(r, [_paper_code_by_hand(f, s) for f, s in zip(fuel, soc)])
+    assert np.all(elec > 0)               # the electric energy is still reported, not rewarded
+    jump = paper_reward(0.0, 0.0, 0.8500001, 1.0, PAPER_CODE)[0]
+    assert float(jump) == pytest.approx(-350.0 * 0.25 ** 2, rel=1e-5)   # ≈ −21.9 per step
+
+
+def test_bases_differ_only_where_they_should():
+    proj, code = RewardConfig(), RewardConfig().with_basis("paper_code")
+    assert code == PAPER_CODE and proj.basis == "project"
+    # no battery power, SoC below the band: both bases are −(fuel + 350(0.6 − SoC)²)
+    assert paper_reward(0.8, 0.0, 0.5, 1.0, proj)[0] == pytest.approx(
+        paper_reward(0.8, 0.0, 0.5, 1.0, code)[0])
+    # inside the band the project basis still charges the deviation and the battery energy
+    assert paper_reward(0.8, 5e3, 0.7, 1.0, proj)[0] < paper_reward(0.8, 5e3, 0.7, 1.0, code)[0]
+
+
+def test_paper_code_basis_config_errors():
+    with pytest.raises(ConfigError, match="basis"):
+        RewardConfig(basis="paper")
+    with pytest.raises(ConfigError, match="soc_band_low"):
+        RewardConfig(soc_band_low=0.9, soc_band_high=0.8)
+    cfg = from_dict(RewardConfig, {"basis": "paper_code", "soc_band_high": 0.8})
+    assert cfg.basis == "paper_code" and cfg.soc_band_high == 0.8

@@ -123,19 +123,19 @@ def _cells(rng, better="Gaussian_PS"):
 
 def test_table3_and_paper_values(tmp_path):
     cells = _cells(np.random.default_rng(1))
-    paper = tables.load_paper_values(scfg.package_config_dir() / "study_paper_table3.yaml")
-    assert all(v is None for m in paper.values() for v in m.values())
+    missing = tables.load_paper_values(tmp_path / "absent.yaml")
+    assert all(v is None for m in missing.values() for v in m.values())
     filled = tmp_path / "p.yaml"
     filled.write_text(yaml.safe_dump({"values": {"ps": {"APS": {"JP": -0.5}}}}))
     paper = tables.load_paper_values(filled)
-    rows, md = tables.table3(cells, paper)
+    rows, md = tables.table3({"project": cells}, paper)
     assert len(rows) == 25 and md.count("\n") == 27
     aps = next(r for r in rows if r["exploration"] == "ps" and r["initialisation"] == "APS")
-    assert aps["JP_paper"] == -0.5 and aps["TT_n"] == 2
+    assert aps["JP_paper"] == -0.5 and aps["TT_project_n"] == 2
     assert "n/a" in md and "-0.5" in md
     for (e, i), d in cells.items():
         d["AUC"] = np.full(3, np.nan if i == "TFS" else 0.1)
-    rows, md = tables.table3(cells, paper)
+    rows, md = tables.table3({"project": cells}, paper)
     assert "AUC ratio vs TFS" in md and rows[1]["AUC_mean"] == pytest.approx(0.1)
     assert md.splitlines()[2].endswith("| — |")          # TFS row: no ratio against itself
     bad = tmp_path / "b.yaml"

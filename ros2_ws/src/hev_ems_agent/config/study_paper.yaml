@@ -18,8 +18,10 @@ target_episodes: 300
 target_seeds: 3
 # Seed offset; run i of a phase uses base_seed + a fixed per-run offset.
 base_seed: 0
-# Initial state of charge of every episode (paper: 0.6 = SoC_ref).
+# Initial state of charge of every episode (paper: 0.6 = SoC_ref; with reward_basis paper_code and no soc_init given, REWARD_BASIS_SOC_INIT's 0.65, the paper code's).
 soc_init: 0.6
+# Training reward basis (hev_sim.reward.RewardConfig.basis): project (fuel + electric term) or paper_code (engine fuel g/s, SoC term outside [0.6, 0.85]); Table III is reported in both bases either way.
+reward_basis: project
 # Gaussian action-noise variances σ² of the source grid (paper Fig. 4a).
 gaussian_variances: [0.02, 0.03, 0.04, 0.05, 0.06]
 # Ornstein-Uhlenbeck action-noise variances σ² of the source grid (paper Fig. 4b).

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Literal, Optional
 
 from hev_sim.configtools import ConfigError
+from hev_sim.reward import RewardConfig
 
 ActionNoiseKind = Literal["none", "gaussian", "ou"]
 ParamNoiseKind = Literal["none", "adaptive", "legacy"]
@@ -152,6 +153,9 @@ class TrainerConfig:
     ignored for agents that start from a checkpoint, whose normalisation is reused."""
     soc_init: float = field(default=0.6, metadata={"range": (0.0, 1.0)})
     """State of charge at the start of each episode."""
+    reward: RewardConfig = RewardConfig()
+    """Training reward (hev_sim.reward: basis project or paper_code, weights); metrics.csv
+    logs the mean reward per step in both bases either way."""
     checkpoint_every: int = field(default=10, metadata={"range": (1, 10**7)})
     """Episodes per agent between checkpoints (all agents synchronise there)."""
     keep_checkpoint_every: int = field(default=100, metadata={"range": (1, 10**7)})

@@ -13,6 +13,10 @@ engine power fraction of ``power_max_w``; ``action_applied`` = applied engine po
 simulator's projection) / ``power_max_w``. A cycle end is a time limit: ``terminated`` is always
 False, ``episode_end`` True after the last step, whose next observation is (final SoC, last
 trace speed, 0) — exactly ``VecHevEnv``'s ``final_obs``.
+
+The reward trained on is ``reward_cfg``'s basis; the episode summary also reports the mean
+reward per step in *every* basis of ``hev_sim.reward.REWARD_BASES`` (``mean_reward_<basis>``,
+the same weights), so one run can be compared in the project's units and in the paper code's.
 """
 from __future__ import annotations
 
@@ -75,6 +79,9 @@ class PowertrainBatchEnv:
         self.scale = np.ones((n, 3))
         self.fuel_g = np.zeros(n)
         self.ret = np.zeros(n)
+        from hev_sim.reward import REWARD_BASES
+        self.basis_cfgs = {b: self.reward_cfg.with_basis(b) for b in REWARD_BASES}
+        self.ret_by_basis = {b: np.zeros(n) for b in REWARD_BASES}
 
     def begin(self, k: int, cycle: Any, soc_init: float, mean: np.ndarray, scale: np.ndarray) -> None:
         """Start agent k's episode (see :class:`BatchEnv`)."""
@@ -82,6 +89,8 @@ class PowertrainBatchEnv:
         self.t[k], self.soc[k], self.soc0[k] = 0, soc_init, soc_init
         self.mean[k], self.scale[k] = mean, scale
         self.fuel_g[k] = self.ret[k] = 0.0
+        for ret in self.ret_by_basis.values():
+            ret[k] = 0.0
 
     def _speed_accel(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Speed and acceleration of step t; past the end (last trace speed, 0) as in VecHevEnv."""
@@ -117,6 +126,10 @@ class PowertrainBatchEnv:
         self.soc = np.where(act, r.soc_next, self.soc)
         self.fuel_g += np.where(act, r.fuel_g, 0.0)
         self.ret += np.where(act, reward, 0.0)
+        for b, ret in self.ret_by_basis.items():
+            rb = reward if b == self.reward_cfg.basis else \
+                paper_reward(r.fuel_g, r.power_batt_w, r.soc_next, self.dt_s, self.basis_cfgs[b])[0]
+            ret += np.where(act, rb, 0.0)
         self.t += act
         n_steps = np.array([c.n_steps if c is not None else 1 for c in self.cycles])
         end = act & (self.t >= n_steps)
@@ -133,4 +146,6 @@ class PowertrainBatchEnv:
         return {"cycle": s.cycle, "steps": s.steps, "return": s.episode_return,
                 "mean_reward": s.mean_reward, "fuel_g": s.fuel_g,
                 "fuel_l_100km": s.fuel_l_per_100km, "fuel_corr_l_100km": s.fuel_l_per_100km_corrected,
-                "soc_final": s.soc_final}
+                "soc_final": s.soc_final,
+                **{f"mean_reward_{b}": float(ret[k]) / max(s.steps, 1)
+                   for b, ret in self.ret_by_basis.items()}}

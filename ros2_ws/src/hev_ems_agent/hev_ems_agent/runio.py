@@ -29,7 +29,8 @@ from hev_ems_agent.checkpoint import atomic_torch_save
 
 METRIC_FIELDS = ("episode", "cycle", "steps", "return", "mean_reward", "fuel_g", "fuel_l_100km",
                  "fuel_corr_l_100km", "soc_final", "critic_loss", "actor_loss", "action_mean",
-                 "action_std", "param_sigma", "param_distance")
+                 "action_std", "param_sigma", "param_distance", "mean_reward_project",
+                 "mean_reward_paper_code")
 """Columns of metrics.csv, in order."""
 
 

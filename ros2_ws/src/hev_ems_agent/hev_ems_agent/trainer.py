@@ -107,7 +107,7 @@ class BatchedTrainer:
                                         [a.rng_param for a in self.agents], self.ddpg.actor.flat_params())
         if env is None:
             from hev_ems_agent.envs import PowertrainBatchEnv
-            env = PowertrainBatchEnv(self.k)
+            env = PowertrainBatchEnv(self.k, reward_cfg=cfg.reward)
         if env.n != self.k:
             raise ValueError(f"env.n = {env.n} but {self.k} agents were given; one vehicle per agent")
         self.env = env

@@ -1,16 +1,36 @@
-"""The paper's reward, with the electric term as fuel-equivalent grams.
+"""The paper's reward, in two bases: the project's (default) and the paper's code's.
+
+``RewardConfig.basis`` chooses the formula (both per step, SoC at the **end** of the step):
+
+``"project"`` (default) — the paper's text, with the electric term as fuel-equivalent grams::
 
     r = −{ α·[fuel_g + elec_equiv_g] + β·|SoC_ref − SoC|ⁿ }
 
-per step, where
+``"paper_code"`` — what the paper's published code computes (BIT-XJY/RL-based-Transferable-EMS,
+``Prius_model_new.py`` with the two DDPG scripts): engine fuel only, no electric term, and the
+SoC term only outside a band::
+
+    r = −α·ṁ_fuel                                   if soc_band_low ≤ SoC ≤ soc_band_high
+    r = −{ α·ṁ_fuel + β·|SoC_ref − SoC|ⁿ }          if SoC < soc_band_low or SoC > soc_band_high
+
+with ``ṁ_fuel = fuel_g / dt_s`` the engine's fuel rate in g/s (the code's ``cost = Eng_pwr /
+42600``: engine fuel power over a 42.6 kJ/g heating value, g/s; here it comes from the project's
+engine map) and the code's constants α = 1, β = 350, n = 2, SoC_ref = 0.6, band [0.6, 0.85].
+Note the jump at the upper edge (β·0.25² ≈ 21.9 per step just above 0.85) and that the code
+starts at SoC₀ = 0.65 (``hev_ems_agent.study.config.REWARD_BASIS_SOC_INIT``). The per-step mean of
+this reward over an episode is the unit of the paper's Table III (TFS JP −21.6 ≈ 350·0.25²).
+
+In the project basis,
 
 * ``fuel_g`` is the fuel burnt during the step (g);
 * ``elec_equiv_g = power_batt_w · dt_s / (η · LHV)`` is the battery energy of the step valued
   in fuel (g): positive when discharging (``power_batt_w`` > 0, energy leaving the pack), a
   credit when charging. η is ``RewardConfig.elec_equiv_efficiency`` (default
   :data:`hev_sim.accounting.FUEL_TO_BATTERY_EFFICIENCY` = 0.33, justified there), LHV is
-  :data:`hev_sim.accounting.FUEL_LHV_J_PER_G`. The paper's code uses η = 1 (battery power
-  divided by an inline 42600); set ``elec_equiv_efficiency=1.0`` to reproduce it;
+  :data:`hev_sim.accounting.FUEL_LHV_J_PER_G`; ``elec_equiv_efficiency=1.0`` values battery
+  energy at the heating value itself (a 42 600 J/g divisor). The reward of the paper's DDPG
+  scripts has no electric term at all (issue 11's reading: there 42600 divides the engine's fuel
+  power, the ``paper_code`` basis above);
 * ``SoC`` is the state of charge at the **end** of the step; ``|·|ⁿ`` keeps odd or fractional
   n well-defined (for the paper's n = 2 it is the plain square).
 
@@ -19,7 +39,8 @@ is per step: fuel and electric terms scale with ``dt_s``, the SoC term does not 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
+from typing import Literal
 
 import numpy as np
 
@@ -27,9 +48,15 @@ from hev_sim.accounting import FUEL_LHV_J_PER_G, FUEL_TO_BATTERY_EFFICIENCY
 from hev_sim.configtools import ConfigError
 
 
+RewardBasis = Literal["project", "paper_code"]
+"""Reward formula: the project's (paper text, fuel + electric term) or the paper code's."""
+REWARD_BASES = ("project", "paper_code")
+"""Every reward basis, the default first."""
+
+
 @dataclass(frozen=True)
 class RewardConfig:
-    """Weights of the paper's reward r = −{α[fuel + elec] + β|SoC_ref − SoC|^n}."""
+    """Weights of the paper's reward r = −{α[fuel + elec] + β|SoC_ref − SoC|^n} (or its code's)."""
 
     alpha: float = field(default=1.0, metadata={"range": (0.0, 1.0e6)})
     """Weight α of the fuel + fuel-equivalent electric term, 1/g (paper: 1)."""
@@ -41,10 +68,27 @@ class RewardConfig:
     """Reference state of charge SoC_ref, 0–1 (paper: 0.6)."""
     elec_equiv_efficiency: float = field(default=FUEL_TO_BATTERY_EFFICIENCY,
                                          metadata={"range": (0.01, 1.0)})
-    """η converting battery energy to fuel grams, E/(η·LHV) (see hev_sim.accounting; paper code: 1)."""
+    """η converting battery energy to fuel grams, E/(η·LHV) (see hev_sim.accounting)."""
+    basis: RewardBasis = "project"
+    """Formula: project (fuel + electric term, SoC term always) or paper_code (engine fuel rate
+    g/s only, SoC term only outside [soc_band_low, soc_band_high]; see the module docstring)."""
+    soc_band_low: float = field(default=0.6, metadata={"range": (0.0, 1.0)})
+    """paper_code basis: below this SoC the SoC term applies (paper code: 0.6)."""
+    soc_band_high: float = field(default=0.85, metadata={"range": (0.0, 1.0)})
+    """paper_code basis: above this SoC the SoC term applies (paper code: 0.85)."""
 
     def __post_init__(self) -> None:
         check_ranges(self)
+        if self.basis not in REWARD_BASES:
+            raise ConfigError(f"config field 'basis': {self.basis!r} is not one of "
+                              f"{list(REWARD_BASES)}")
+        if self.soc_band_low > self.soc_band_high:
+            raise ConfigError(f"config fields 'soc_band_low' ({self.soc_band_low}) and "
+                              f"'soc_band_high' ({self.soc_band_high}): low must not exceed high")
+
+    def with_basis(self, basis: str) -> "RewardConfig":
+        """The same weights in another basis (e.g. to log both bases from one run)."""
+        return replace(self, basis=basis)
 
 
 def check_ranges(cfg) -> None:
@@ -65,7 +109,7 @@ def elec_equiv_g(power_batt_w, dt_s: float, efficiency: float = FUEL_TO_BATTERY_
 
 def paper_reward(fuel_g, power_batt_w, soc, dt_s: float = 1.0,
                  cfg: RewardConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The paper's per-step reward, vectorised over any broadcast shape.
+    """The per-step reward in ``cfg.basis``, vectorised over any broadcast shape.
 
     Args:
         fuel_g: fuel burnt during the step, g.
@@ -76,11 +120,18 @@ def paper_reward(fuel_g, power_batt_w, soc, dt_s: float = 1.0,
 
     Returns:
         ``(reward, elec_equiv_g)``: the reward (≤ 0 unless charging credit outweighs the rest)
-        and the electric term in fuel-equivalent grams.
+        and the step's battery energy in fuel-equivalent grams (a diagnostic in both bases;
+        only the project basis puts it in the reward).
     """
     cfg = cfg if cfg is not None else RewardConfig()
     elec = elec_equiv_g(power_batt_w, dt_s, cfg.elec_equiv_efficiency)
-    dev = np.abs(cfg.soc_ref - np.asarray(soc, dtype=np.float64))
+    soc = np.asarray(soc, dtype=np.float64)
+    dev = np.abs(cfg.soc_ref - soc)
     soc_term = dev * dev if cfg.n == 2.0 else dev ** cfg.n
-    reward = -(cfg.alpha * (np.asarray(fuel_g, dtype=np.float64) + elec) + cfg.beta * soc_term)
+    fuel = np.asarray(fuel_g, dtype=np.float64)
+    if cfg.basis == "paper_code":
+        outside = (soc < cfg.soc_band_low) | (soc > cfg.soc_band_high)
+        reward = -(cfg.alpha * fuel / dt_s + cfg.beta * np.where(outside, soc_term, 0.0))
+        return reward, elec
+    reward = -(cfg.alpha * (fuel + elec) + cfg.beta * soc_term)
     return reward, elec

@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 
 from hev_sim import configtools
 from hev_sim.configtools import ConfigError
 
-from .config import PROFILE_OVERRIDES, StudyConfig, load_study_config, profile
+from .config import (PROFILE_OVERRIDES, REWARD_BASIS_SOC_INIT, StudyConfig, load_study_config,
+                     profile)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,7 +34,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def resolve_config(args: argparse.Namespace) -> StudyConfig:
     """The StudyConfig of parsed arguments: profile, then --config, then explicit flags."""
     base = load_study_config(args.config, profile(args.profile))
-    return configtools.from_namespace(StudyConfig, args, base=base)
+    cfg = configtools.from_namespace(StudyConfig, args, base=base)
+    if getattr(args, "soc_init", None) is None and cfg.reward_basis != base.reward_basis:
+        # --reward-basis brings the SoC₀ that goes with it unless --soc-init is given too
+        cfg = replace(cfg, soc_init=REWARD_BASIS_SOC_INIT[cfg.reward_basis])
+    return cfg
 
 
 def run(args: argparse.Namespace) -> int:

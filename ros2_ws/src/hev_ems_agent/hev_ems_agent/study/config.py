@@ -52,7 +52,12 @@ class StudyConfig:
     base_seed: int = field(default=0, metadata={"range": (0, 2**30)})
     """Seed offset; run i of a phase uses base_seed + a fixed per-run offset."""
     soc_init: float = field(default=0.6, metadata={"range": (0.0, 1.0)})
-    """Initial state of charge of every episode (paper: 0.6 = SoC_ref)."""
+    """Initial state of charge of every episode (paper: 0.6 = SoC_ref; with reward_basis
+    paper_code and no soc_init given, REWARD_BASIS_SOC_INIT's 0.65, the paper code's)."""
+    reward_basis: Literal["project", "paper_code"] = "project"
+    """Training reward basis (hev_sim.reward.RewardConfig.basis): project (fuel + electric
+    term) or paper_code (engine fuel g/s, SoC term outside [0.6, 0.85]); Table III is reported
+    in both bases either way."""
     gaussian_variances: tuple = (0.02, 0.03, 0.04, 0.05, 0.06)
     """Gaussian action-noise variances σ² of the source grid (paper Fig. 4a)."""
     ou_variances: tuple = (0.08, 0.09, 0.10, 0.11, 0.13)
@@ -148,6 +153,19 @@ def _check_pair(name: str, value: tuple) -> None:
                           "(action σ², parameter σ²)")
 
 
+#: Reward basis → the initial SoC that goes with it when soc_init is not given explicitly
+#: (project: the paper's text, SoC₀ = SoC_ref = 0.6; paper_code: the paper code's SoC₀ = 0.65).
+REWARD_BASIS_SOC_INIT = {"project": 0.6, "paper_code": 0.65}
+
+
+def _with_basis_soc(data: dict[str, Any], explicit: Mapping[str, Any]) -> dict[str, Any]:
+    """``data`` with soc_init set from reward_basis unless soc_init was given explicitly."""
+    basis = data.get("reward_basis", "project")
+    if "soc_init" not in explicit and basis in REWARD_BASIS_SOC_INIT:
+        data = {**data, "soc_init": REWARD_BASIS_SOC_INIT[basis]}
+    return data
+
+
 #: Profile → overrides of the paper defaults. quick: the full grid, few episodes, one seed,
 #: sized to finish in ≤ 15 min on 2 shared cores; tiny: the full grid at toy size for the tests.
 PROFILE_OVERRIDES: dict[str, dict[str, Any]] = {
@@ -176,7 +194,8 @@ def profile(name: str, **changes: Any) -> StudyConfig:
     if name not in PROFILE_OVERRIDES:
         raise ConfigError(f"unknown study profile {name!r}; choose one of "
                           f"{sorted(PROFILE_OVERRIDES)}")
-    return configtools.from_dict(StudyConfig, {**PROFILE_OVERRIDES[name], **changes})
+    explicit = {**PROFILE_OVERRIDES[name], **changes}
+    return configtools.from_dict(StudyConfig, _with_basis_soc(explicit, explicit))
 
 
 def package_config_dir() -> Path:
@@ -201,11 +220,14 @@ def load_study_config(path: str | Path | None, base: StudyConfig,
         base: Starting config (usually a profile).
         overrides: Field → value, applied last (e.g. from CLI flags).
     """
-    data = configtools.to_dict(base)
+    data, explicit = configtools.to_dict(base), {}
     if path is not None:
         named = configtools.read_yaml(path, what="study config")
         if not isinstance(named, dict):
             raise ConfigError(f"study config {path} must be a mapping of StudyConfig fields")
-        data.update(named)
-    data.update(dict(overrides or {}))
+        explicit.update(named)
+    explicit.update(dict(overrides or {}))
+    data.update(explicit)
+    if "reward_basis" in explicit and explicit["reward_basis"] != base.reward_basis:
+        data = _with_basis_soc(data, explicit)   # a new basis brings its SoC₀ unless one is given
     return configtools.from_dict(StudyConfig, data)

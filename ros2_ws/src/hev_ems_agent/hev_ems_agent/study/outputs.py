@@ -6,7 +6,9 @@ is recomputed on every invocation instead of cached; DP solutions are cached on 
 
 * target table — every target run's final policy on the target cycle (all seeds);
 * source table — every source run's final policy on each source cycle;
-* generalisation table — every target run's final policy on each ``extra_cycles`` entry.
+* generalisation table — every target run's final policy on each ``extra_cycles`` entry;
+* yardsticks — the rule-based strategy and ECMS on the target cycle and each ``extra_cycles``
+  entry, shown beside every DDPG row of those cycles (``yardsticks.py``, cached on disk).
 """
 from __future__ import annotations
 
@@ -16,11 +18,12 @@ from pathlib import Path
 
 from hev_sim.configtools import atomic_write_text
 
-from . import evaluation, figures, phases, tables
+from . import evaluation, figures, paper_compare, phases, tables
 from .conclusions import conclusions
 from .config import StudyConfig
 from .grid import EXPLORATION_LABELS
 from .report import ReportInputs, write_report
+from .yardsticks import yardstick_entries
 
 
 def _progress(items, desc: str, enabled: bool):
@@ -60,10 +63,14 @@ def evaluate_all(cfg: StudyConfig, paths, facts: dict, log=print) -> dict:
         for r, res in zip(tgt, evaluation.evaluate_checkpoints(tgt_ckpts, cycles[name], cfg.soc_init)):
             out["general"].append(evaluation.fuel_entry(res, dp[name][1], dp[name][0].feasible,
                                                         **_cell_keys(r)))
+    out["yardsticks"] = {}
+    for name in _progress([cfg.target_cycle, *cfg.extra_cycles], "rule-based & ECMS", cfg.progress):
+        out["yardsticks"][cycles[name].name] = yardstick_entries(
+            cycles[name], cfg.soc_init, dp[name][1], dp[name][0].feasible, paths.dp_cache)
     out["target_results"] = target_res
     out["dp"] = dp
     out["target_cycle"] = cycles[cfg.target_cycle]
-    saved = {k: out[k] for k in ("target", "source", "general")}
+    saved = {k: out[k] for k in ("target", "source", "general", "yardsticks")}
     atomic_write_text(paths.root / "eval" / "evaluations.json", json.dumps(saved, indent=1))
     return out
 
@@ -73,26 +80,77 @@ def write_tables(cfg: StudyConfig, paths, facts: dict, ev: dict, paper_file: Pat
     paper = tables.load_paper_values(paper_file)
     available = any(v is not None for m in paper.values() for v in m.values())
     out = {}
-    rows, md = tables.table3(facts["cells"], paper)
+    by_basis = _cells_by_basis(cfg, facts)
+    rows, md = tables.table3(by_basis, paper, auc_basis=cfg.reward_basis)
     note = (f"Mean ± 95 % CI over {cfg.target_seeds} seed(s) (Student t); one seed shows the "
-            "value alone. 'n/r' = runs that never reached the TT threshold. 'paper' = the "
-            "published value from the optional paper-values file (n/a = not available).")
+            "value alone. 'n/r' = runs that never reached the TT threshold. Every metric is "
+            "shown in each reward basis the runs logged (hev_sim.reward), from the same runs: "
+            "project = fuel + fuel-equivalent electric term + SoC term; paper-code = engine "
+            "fuel g/s, SoC term only outside [0.6, 0.85] (the paper's code). The agents trained "
+            f"on the {tables.BASIS_LABELS[cfg.reward_basis]}. 'paper (published)' = Xu et al.'s "
+            f"Table III from `{Path(paper_file).name}` (in their code's basis: compare it with "
+            "the paper-code column; n/a = not available).")
     out["Table III"] = tables.write_table(paths.tables, "table3", rows, md,
                                           "Table III — transfer metrics per cell", note)
-    rows, md = tables.fuel_rows(ev["target"], ["target exploration", "initialisation", "cycle"])
+    if available:
+        out.update(_paper_tables(cfg, paths, by_basis, paper))
+    rows, md = tables.fuel_rows(ev["target"], ["target exploration", "initialisation", "cycle"],
+                                ev["yardsticks"])
     out["Fuel, target"] = tables.write_table(
         paths.tables, "fuel_target", rows, md, f"Fuel on {cfg.target_cycle}: final target policies",
         "SoC-corrected L/100 km, final SoC and DP fuel economy as % of the policy's "
-        "(100 · DP / policy; 100 % = optimal), mean ± 95 % CI over seeds.")
+        "(100 · DP / policy; 100 % = optimal), mean ± 95 % CI over seeds; beside them the "
+        "training-free rule-based strategy and ECMS on the same cycle from the same SoC₀ "
+        f"({cfg.soc_init}): % of DP (final SoC).")
     rows, md = tables.fuel_rows(ev["source"], ["source run", "cycle"])
     out["Fuel, source"] = tables.write_table(paths.tables, "fuel_source", rows, md,
                                              "Fuel of the final source policies on each source cycle")
     if ev["general"]:
-        rows, md = tables.fuel_rows(ev["general"], ["target exploration", "initialisation", "cycle"])
+        rows, md = tables.fuel_rows(ev["general"], ["target exploration", "initialisation", "cycle"],
+                                    ev["yardsticks"])
         out["Generalisation"] = tables.write_table(
             paths.tables, "generalisation", rows, md,
-            "Generalisation: final target policies on cycles no agent trained on")
+            "Generalisation: final target policies on cycles no agent trained on",
+            "As the target fuel table, on each cycle no agent trained on; the rule-based and "
+            "ECMS columns are those strategies on the row's cycle (no training).")
     return out, available
+
+
+def _cells_by_basis(cfg: StudyConfig, facts: dict) -> dict:
+    """Reward basis → Table III cells (the training basis alone when no other was logged)."""
+    return facts.get("cells_by_basis") or {cfg.reward_basis: facts["cells"]}
+
+
+def comparison_basis(cfg: StudyConfig, by_basis: dict) -> str:
+    """The basis our side of the paper comparison uses: the paper code's when logged."""
+    return "paper_code" if "paper_code" in by_basis else cfg.reward_basis
+
+
+def _paper_tables(cfg: StudyConfig, paths, by_basis: dict, paper: dict) -> dict:
+    """The cell-by-cell and winner-by-winner comparison tables with the published values."""
+    basis = comparison_basis(cfg, by_basis)
+    label = tables.BASIS_LABELS[basis]
+    rows, md_rows = paper_compare.compare_cells(by_basis[basis], paper)
+    headers = ["target exploration", "initialisation"]
+    for m in paper_compare.METRICS:
+        headers += [f"{m} paper", f"{m} ours ({label})", f"{m} verdict"]
+    out = {"Table III vs the paper": tables.write_table(
+        paths.tables, "table3_vs_paper", rows, tables.markdown_table(headers, md_rows),
+        "Table III against the paper, cell by cell",
+        f"Ours = mean ± 95 % CI over {cfg.target_seeds} seed(s) in the {label}; the paper ran "
+        "one run per cell. 'within our 95 % CI' = the published value lies inside our interval; "
+        "'clear' = outside it; '1 seed' = no interval, direction only. Better = higher JP/AP, "
+        "lower TT.")}
+    winners = paper_compare.compare_winners(by_basis[basis], paper)
+    out["Winners vs the paper"] = tables.write_table(
+        paths.tables, "table3_winners", winners,
+        tables.markdown_table(["target exploration", "metric", "paper's best initialisation",
+                               f"our best ({label})", "verdict"],
+                              paper_compare.winners_markdown(winners)),
+        "Which initialisation wins per exploration: the paper against this study",
+        "'clear at 95 %': for an agreement, our winner's interval is clear of our runner-up's; "
+        "for a disagreement, clear of our interval for the paper's winner.")
+    return out
 
 
 def _best_runs(cfg: StudyConfig, ev: dict) -> dict:
@@ -141,6 +199,15 @@ def write_figures(cfg: StudyConfig, paths, facts: dict, ev: dict) -> dict:
     return out, pct
 
 
+def _conclusions(cfg: StudyConfig, facts: dict, pct: dict, paper_file: Path) -> list[str]:
+    """The data-drawn conclusions, then the comparison with the paper in its units."""
+    by_basis = _cells_by_basis(cfg, facts)
+    basis = comparison_basis(cfg, by_basis)
+    lines = conclusions(facts["cells"], pct, cfg.target_seeds)
+    return lines + paper_compare.comparison_lines(by_basis[basis], tables.load_paper_values(
+        paper_file), tables.BASIS_LABELS[basis])
+
+
 def write_outputs(cfg: StudyConfig, paths, facts: dict, paper_file: Path, log=print) -> Path:
     """Evaluate, then write tables, figures, bags and REPORT.md; returns the report path."""
     t0 = time.perf_counter()
@@ -154,7 +221,7 @@ def write_outputs(cfg: StudyConfig, paths, facts: dict, paper_file: Path, log=pr
     inp = ReportInputs(cfg=cfg, out_dir=paths.root, timings=facts["timings"],
                        projection=facts.get("projection"), selection=facts["choices"],
                        tables=table_files, figures=figure_files,
-                       conclusions=conclusions(facts["cells"], pct, cfg.target_seeds),
+                       conclusions=_conclusions(cfg, facts, pct, paper_file),
                        bags=bag_dirs, paper_values_available=available,
                        wall={**facts.get("wall", {}), "outputs_s": time.perf_counter() - t0})
     path = write_report(inp)

@@ -36,6 +36,9 @@ def fingerprint(trainer_cfg, specs: Sequence) -> str:
     tdict = configtools.to_dict(trainer_cfg)
     for volatile in ("progress", "threads", "device"):
         tdict.pop(volatile, None)
+    from hev_sim.reward import RewardConfig
+    if tdict.get("reward") == configtools.to_dict(RewardConfig()):
+        tdict.pop("reward")  # the default reward: runs begun before TrainerConfig.reward resume
     agents = []
     for s in specs:
         d = configtools.to_dict(s)

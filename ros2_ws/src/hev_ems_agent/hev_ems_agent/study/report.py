@@ -33,6 +33,9 @@ FIXED_DEVIATIONS = (
     "optimum (100 · DP L/100 km / policy L/100 km); the paper reports no DP yardstick.",
     "The target explorations' noise levels are not given in the paper: the StudyConfig target_* "
     "fields fix them (middle of the source grid; the paper's mixture values).",
+    "Uniform replay, updates from learning_starts on: the paper's code uses prioritized replay "
+    "(sum tree, importance weights) and learns from step 50 001; the study does not (see "
+    "docs/algorithm.md).",
 )
 
 
@@ -94,7 +97,33 @@ def _protocol(cfg: StudyConfig) -> list[str]:
         f"AP = mean over the last {cfg.ap_episodes}; TT = first episode after which the "
         f"{cfg.tt_window}-episode moving average stays within ±{cfg.tt_band:.0%} of |AP|.",
         f"- Source selection: window W = {cfg.selection_window}, convergence tolerance "
-        f"{cfg.selection_converged_tol} of the learning range (see docs/study.md).", ""]
+        f"{cfg.selection_converged_tol} of the learning range (see docs/study.md).",
+        *_bases_lines(cfg), ""]
+
+
+#: Reward basis → what it is, for the protocol section (hev_sim.reward).
+REWARD_BASIS_TEXT = {
+    "project": "project basis, r = −{α[fuel + fuel-equivalent battery energy] + β(0.6 − SoC)²} "
+               "every step",
+    "paper_code": "paper-code basis, r = −ṁ_fuel (g/s, engine fuel only), − 350(0.6 − SoC)² "
+                  "only when SoC < 0.6 or SoC > 0.85 (the paper's published code)",
+}
+#: Noise-scale basis → what it is (StudyConfig.noise_basis; "variance" before it existed).
+NOISE_BASIS_TEXT = {
+    "variance": "variance: the table values are the variance σ² of the draw (the paper's text)",
+    "paper_code": "paper_code: the table values are the standard deviation of the draw, OU in "
+                  "the code's form (the paper's published code)",
+}
+
+
+def _bases_lines(cfg: StudyConfig) -> list[str]:
+    """The reward and noise-scale bases the study used (read from the config)."""
+    noise = getattr(cfg, "noise_basis", "variance")
+    reward = cfg.reward_basis
+    return [f"- Reward basis of training: `{reward}` — {REWARD_BASIS_TEXT.get(reward, reward)}; "
+            f"initial SoC {cfg.soc_init}. Table III is computed from the same runs in both "
+            "bases (the paper's published values are in the paper-code basis).",
+            f"- Noise-scale basis: `{noise}` — {NOISE_BASIS_TEXT.get(noise, noise)}."]
 
 
 def _timing_lines(inp: ReportInputs) -> list[str]:
@@ -152,9 +181,12 @@ def write_report(inp: ReportInputs) -> Path:
     lines += _protocol(cfg) + _timing_lines(inp) + _selection_lines(inp.selection)
     lines += ["## Tables", ""]
     if not inp.paper_values_available:
-        lines += ["The paper's published Table III values are not available offline: the "
-                  "'paper' columns show n/a. Fill `config/study_paper_table3.yaml` (or pass "
-                  "`--paper-values FILE`) to show them.", ""]
+        lines += ["No published Table III values were found (the paper-values file is missing "
+                  "or all null): the 'paper' columns show n/a. The package ships them in "
+                  "`config/study_paper_table3.yaml`; `--paper-values FILE` names another.", ""]
+    lines += ["Every DDPG fuel figure on the target cycle and on each extra cycle stands beside "
+              "the training-free rule-based strategy and ECMS on the same cycle from the same "
+              "initial SoC (% of DP, final SoC).", ""]
     for title, path in inp.tables.items():
         lines += [Path(path).read_text().strip(), "", f"([CSV]({_rel(Path(path).with_suffix('.csv'), out)}))", ""]
     if not cfg.extra_cycles:

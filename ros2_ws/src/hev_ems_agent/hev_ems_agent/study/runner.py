@@ -27,7 +27,7 @@ import numpy as np
 from hev_sim import configtools
 from hev_sim.configtools import atomic_write_text
 
-from . import grid, phases, selection
+from . import bases, grid, phases, selection
 from .config import INITIALISATIONS, StudyConfig, package_config_dir, profile
 
 
@@ -72,8 +72,10 @@ class StudyPaths:
 def trainer_configs(cfg: StudyConfig):
     """(source TrainerConfig, target TrainerConfig) of the study."""
     from hev_ems_agent.config import DDPGConfig, TrainerConfig, target_domain_ddpg
+    from hev_sim.reward import RewardConfig
     ddpg = DDPGConfig(learning_starts=cfg.learning_starts, buffer_size=cfg.buffer_size)
     common = dict(norm_cycles=tuple(cfg.source_cycles), soc_init=cfg.soc_init,
+                  reward=RewardConfig(basis=cfg.reward_basis),
                   checkpoint_every=cfg.checkpoint_every, device=cfg.device, threads=cfg.threads,
                   progress=cfg.progress)
     src = TrainerConfig(ddpg=ddpg, episodes=cfg.source_episodes,
@@ -238,6 +240,8 @@ def run_study(cfg: StudyConfig, log=print) -> Path:
     t0 = time.perf_counter()
     facts = run_training(cfg, paths, log)
     facts["cells"] = cell_metrics(cfg, facts["tgt_runs"], facts["tgt_curves"])
+    facts["cells_by_basis"] = bases.cells_by_basis(cfg, paths.target, facts["tgt_runs"],
+                                                   facts["cells"], cell_metrics)
     facts["projection"] = projection(profile("paper"), facts["timings"])
     paper_values = Path(cfg.paper_values) if cfg.paper_values else \
         package_config_dir() / "study_paper_table3.yaml"

@@ -2,9 +2,13 @@
 
 Every table is written twice, atomically: ``<stem>.csv`` (one row per entry, numbers only:
 ``mean``, ``ci95`` half-width, ``n`` per quantity, for machines) and ``<stem>.md`` (formatted
-``mean ± ci95`` cells, for people). The paper's published Table III values come from an
-optional YAML (``config/study_paper_table3.yaml``) whose values are ``null`` until a user
-fills them in from the paper; a null shows as ``n/a`` — numbers are never invented.
+``mean ± ci95`` cells, for people). The paper's published Table III values come from a YAML
+(``config/study_paper_table3.yaml``: the paper's figures, transcribed with their provenance, or
+another file given by ``--paper-values``); a null or a missing file shows as ``n/a``. Table III
+shows JP / AP / TT in every reward basis the runs logged (the project's and the paper code's,
+``hev_sim.reward``), labelled, so the paper-code column and the published one share units.
+The fuel tables can carry the rule-based and ECMS figures of each row's cycle beside the DDPG
+ones (``baselines`` of :func:`fuel_rows`).
 """
 from __future__ import annotations
 
@@ -84,18 +88,29 @@ def _paper_cell(v: float | None) -> str:
     return "n/a" if v is None else f"{v:g}"
 
 
-def table3(metrics: Mapping[tuple[str, str], Mapping[str, Sequence[float]]],
-           paper: Mapping[tuple[str, str], Mapping[str, float | None]]) -> tuple[list, str]:
-    """Build Table III.
+#: The training-free yardsticks shown beside every DDPG fuel figure (hev_sim.baselines).
+BASELINE_POLICIES = ("rule", "ECMS")
+#: Reward basis → its label in the tables (hev_sim.reward.REWARD_BASES).
+BASIS_LABELS = {"project": "project basis", "paper_code": "paper-code basis"}
+
+
+def table3(cells_by_basis: Mapping[str, Mapping[tuple[str, str], Mapping[str, Sequence[float]]]],
+           paper: Mapping[tuple[str, str], Mapping[str, float | None]],
+           auc_basis: str | None = None) -> tuple[list, str]:
+    """Build Table III: every reward basis of the runs, labelled, beside the published values.
 
     Args:
-        metrics: (exploration, initialisation) → {"JP"|"AP"|"TT": per-seed values}, and
-            optionally "AUC" (area ratio vs TFS, Taylor & Stone 2009; no paper value).
-        paper: The published values (see :func:`load_paper_values`).
+        cells_by_basis: basis (``project``, ``paper_code``) → (exploration, initialisation) →
+            {"JP"|"AP"|"TT": per-seed values}, and optionally "AUC" (area ratio vs TFS, Taylor
+            & Stone 2009; no paper value; shown for ``auc_basis``, default the first basis).
+        paper: The published values (see :func:`load_paper_values`; the paper code's basis).
 
     Returns:
-        (csv_rows, markdown).
+        (csv_rows, markdown); CSV columns ``<metric>_<basis>_{mean,ci95,n}``, ``<metric>_paper``.
     """
+    bases = list(cells_by_basis)
+    auc_basis = auc_basis if auc_basis is not None else bases[0]
+    metrics = cells_by_basis[auc_basis]
     rows, md_rows = [], []
     with_auc = any("AUC" in v for v in metrics.values())
     for expl in EXPLORATIONS:
@@ -105,11 +120,13 @@ def table3(metrics: Mapping[tuple[str, str], Mapping[str, Sequence[float]]],
             row: dict[str, Any] = {"exploration": expl, "initialisation": init}
             md = [EXPLORATION_LABELS[expl], init]
             for m, (_, _, digits) in TABLE3_METRICS.items():
-                st = seed_stat(metrics[(expl, init)][m])
+                for b in bases:
+                    st = seed_stat(cells_by_basis[b].get((expl, init), {}).get(m, []))
+                    row.update(_stat_fields(f"{m}_{b}", st))
+                    md.append(st.format(digits))
                 pv = paper.get((expl, init), {}).get(m)
-                row.update(_stat_fields(m, st))
                 row[f"{m}_paper"] = pv
-                md += [st.format(digits), _paper_cell(pv)]
+                md.append(_paper_cell(pv))
             if with_auc:
                 st = seed_stat(metrics[(expl, init)].get("AUC", [math.nan]))
                 row.update(_stat_fields("AUC", st))
@@ -118,13 +135,16 @@ def table3(metrics: Mapping[tuple[str, str], Mapping[str, Sequence[float]]],
             md_rows.append(md)
     headers = ["target exploration", "initialisation"]
     for m, (head, unit, _) in TABLE3_METRICS.items():
-        headers += [f"{head} ({unit})", f"{head} paper"]
+        headers += [f"{head} {BASIS_LABELS.get(b, b)} ({unit})" for b in bases]
+        headers.append(f"{head} paper (published)")
     if with_auc:
-        headers.append("AUC ratio vs TFS")
+        headers.append(f"AUC ratio vs TFS ({BASIS_LABELS.get(auc_basis, auc_basis)})")
     return rows, markdown_table(headers, md_rows)
 
 
-def fuel_rows(entries: Sequence[Mapping[str, Any]], group_keys: Sequence[str]) -> tuple[list, str]:
+def fuel_rows(entries: Sequence[Mapping[str, Any]], group_keys: Sequence[str],
+              baselines: Mapping[str, Mapping[str, Mapping[str, Any]]] | None = None
+              ) -> tuple[list, str]:
     """Aggregate per-seed fuel evaluations into a table.
 
     Args:
@@ -132,11 +152,15 @@ def fuel_rows(entries: Sequence[Mapping[str, Any]], group_keys: Sequence[str]) -
             ``fuel_l_100km_corr`` (SoC-corrected L/100 km), ``soc_final`` and ``pct_of_dp``
             (DP fuel economy as a percentage: 100 · DP L/100 km / policy L/100 km).
         group_keys: Keys that identify a row (e.g. exploration, initialisation, cycle).
+        baselines: Optional cycle → policy (``rule``, ``ECMS``) → fuel entry of that policy on
+            the cycle; each row then also shows their % of DP and final SoC on the row's
+            ``cycle`` (CSV ``<policy>_pct_of_dp``, ``<policy>_soc_final``).
 
     Returns:
         (csv_rows, markdown); rows keep the first-seen order of their groups.
     """
     groups: dict[tuple, list] = {}
+    policies = [p for p in BASELINE_POLICIES if any(p in by for by in (baselines or {}).values())]
     for e in entries:
         groups.setdefault(tuple(e[k] for k in group_keys), []).append(e)
     quantities = (("fuel_l_100km_corr", "L/100 km (SoC-corr.)", 4), ("soc_final", "final SoC", 3),
@@ -152,10 +176,24 @@ def fuel_rows(entries: Sequence[Mapping[str, Any]], group_keys: Sequence[str]) -
         dp, feasible = items[0].get("dp_l_100km"), items[0].get("dp_feasible", True)
         row["dp_l_100km"], row["dp_feasible"] = dp, feasible
         md.append("n/a" if dp is None else f"{dp:.4g}" + ("" if feasible else " (infeasible!)"))
+        md += _baseline_cells(row, (baselines or {}).get(items[0].get("cycle"), {}), policies)
         rows.append(row)
         md_rows.append(md)
     headers = list(group_keys) + [h for _, h, _ in quantities] + ["DP L/100 km"]
+    headers += [f"{p} % of DP (final SoC)" for p in policies]
     return rows, markdown_table(headers, md_rows)
+
+
+def _baseline_cells(row: dict[str, Any], by_policy: Mapping[str, Mapping[str, Any]],
+                    policies: Sequence[str]) -> list[str]:
+    """Add ``<policy>_pct_of_dp`` / ``_soc_final`` to ``row``; the markdown cells, n/a if absent."""
+    cells = []
+    for p in policies:
+        e = by_policy.get(p)
+        pct, soc = (e["pct_of_dp"], e["soc_final"]) if e else (math.nan, math.nan)
+        row[f"{p}_pct_of_dp"], row[f"{p}_soc_final"] = pct, soc
+        cells.append(f"{pct:.4g} ({soc:.3f})" if e else "n/a")
+    return cells
 
 
 def write_table(out_dir: Path, stem: str, rows: list, markdown: str, title: str,
