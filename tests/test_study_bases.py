@@ -146,3 +146,28 @@ def test_fuel_rows_put_the_yardsticks_beside_each_ddpg_row():
     assert rows[0]["rule_pct_of_dp"] == 97.5 and rows[0]["ECMS_soc_final"] == 0.604
     assert math.isnan(rows[1]["rule_pct_of_dp"])             # cycle X: no yardstick given
     assert "rule % of DP (final SoC)" in md and "97.5 (0.601)" in md and "n/a" in md
+
+
+def test_cells_by_basis_reads_each_basis_and_leaves_out_an_incomplete_one(tmp_path):
+    from types import SimpleNamespace
+    from hev_ems_agent import runio
+    from hev_ems_agent.study import bases
+    cfg = scfg.profile("tiny", jp_episodes=1, ap_episodes=1)
+    runs = [SimpleNamespace(name=f"r{k}") for k in range(2)]
+    for k, r in enumerate(runs):
+        rows = [{"episode": e + 1, "mean_reward": -1.0 - k, "mean_reward_project": -1.0 - k,
+                 "mean_reward_paper_code": -20.0 + e - k} for e in range(3)]
+        runio.agent_dir(tmp_path, r.name).mkdir(parents=True)
+        runio.write_metrics(runio.agent_dir(tmp_path, r.name) / "metrics.csv", rows)
+    seen = {}
+
+    def fake_cells(cfg_, runs_, curves):
+        seen.update(curves)
+        return {"from": "curves"}
+    out = bases.cells_by_basis(cfg, tmp_path, runs, {"from": "training"}, fake_cells)
+    assert list(out) == ["project", "paper_code"] and out["project"] == {"from": "training"}
+    assert seen == {"r0": [-20.0, -19.0, -18.0], "r1": [-21.0, -20.0, -19.0]}
+    rows = runio.read_metrics(runio.agent_dir(tmp_path, "r1") / "metrics.csv")
+    rows[0]["mean_reward_paper_code"] = ""            # an episode logged before the column
+    runio.write_metrics(runio.agent_dir(tmp_path, "r1") / "metrics.csv", rows)
+    assert list(bases.cells_by_basis(cfg, tmp_path, runs, {}, fake_cells)) == ["project"]

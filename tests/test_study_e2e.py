@@ -14,7 +14,8 @@ from hev_ems_agent.study.runner import run_study
 
 pytestmark = pytest.mark.timeout(900)  # a guard for a loaded machine, not a speed goal
 
-TABLES = ("table3", "fuel_target", "fuel_source", "generalisation")
+TABLES = ("table3", "table3_vs_paper", "table3_winners", "fuel_target", "fuel_source",
+          "generalisation")
 FIGURES = ("source_curves", "target_curves", "target_trajectories", "cell_heatmaps")
 
 
@@ -41,16 +42,30 @@ def test_every_table_exists_and_parses(tiny_study):
     assert len(t3) == 25
     assert {r["initialisation"] for r in t3} == {"TFS", "Gaussian_AS", "OU_AS", "Gaussian_PS", "APS"}
     for r in t3:
-        assert float(r["JP_mean"]) < 0 and int(r["JP_n"]) == 1 and r["AP_ci95"] == ""  # 1 seed
-        assert r["JP_paper"] == ""                      # not available offline → blank / n/a
+        for basis in ("project", "paper_code"):           # both bases from the same runs
+            assert float(r[f"JP_{basis}_mean"]) < 0 and int(r[f"JP_{basis}_n"]) == 1
+            assert r[f"AP_{basis}_ci95"] == ""            # 1 seed
+        assert float(r["JP_paper"]) < 0 and float(r["TT_paper"]) > 0   # the published values
+    assert t3[0]["JP_paper"] == "-21.6386"
     fuel = _rows(tiny_study / "tables" / "fuel_target.csv")
     assert len(fuel) == 25
     assert all(0 < float(r["pct_of_dp_mean"]) <= 100.5 for r in fuel), "DP must be the optimum"
     assert all(0.0 < float(r["soc_final_mean"]) < 1.0 for r in fuel)
+    for p in ("rule", "ECMS"):                            # the yardsticks beside every row
+        assert len({r[f"{p}_pct_of_dp"] for r in fuel}) == 1
+        assert 0 < float(fuel[0][f"{p}_pct_of_dp"]) <= 100.5
+        assert 0.0 < float(fuel[0][f"{p}_soc_final"]) < 1.0
+    vs = _rows(tiny_study / "tables" / "table3_vs_paper.csv")
+    assert len(vs) == 25 and all(r["JP_verdict"].endswith("(1 seed)") for r in vs)
+    win = _rows(tiny_study / "tables" / "table3_winners.csv")
+    assert len(win) == 15 and {r["metric"] for r in win} == {"JP", "AP", "TT"}
     src = _rows(tiny_study / "tables" / "fuel_source.csv")
     assert len(src) == 15 and {r["cycle"] for r in src} == {"ECE15"}
     gen = _rows(tiny_study / "tables" / "generalisation.csv")
     assert {r["cycle"] for r in gen} == {"EUDC", "my_cycle"} and len(gen) == 50  # 2 cycles × 25 cells
+    for cyc in ("EUDC", "my_cycle"):                      # each cycle's own yardsticks
+        vals = {r["ECMS_pct_of_dp"] for r in gen if r["cycle"] == cyc}
+        assert len(vals) == 1 and 0 < float(vals.pop()) <= 100.5
 
 
 def test_figures_are_pngs(tiny_study):
@@ -65,7 +80,10 @@ def test_report_ties_it_together(tiny_study):
     for heading in ("## Protocol", "## Source selection", "## Tables", "## Figures",
                     "## Conclusions", "## Deviations from the paper", "## Bags"):
         assert heading in text
-    assert "not available offline" in text and "n/a" in text
+    assert "Reward basis of training: `project`" in text and "Noise-scale basis: `" in text
+    assert "paper-code basis" in text and "paper (published)" in text
+    assert "rule % of DP (final SoC)" in text and "ECMS % of DP (final SoC)" in text
+    assert "**Against the paper, JP**" in text and "Cell by cell" in text
     assert "parameter-noise" in text and "agent-steps/s" in text
     for stem in FIGURES:
         assert f"figures/{stem}.png" in text

@@ -26,5 +26,11 @@
       n: 2.0
       # Reference state of charge SoC_ref, 0–1 (paper: 0.6).
       soc_ref: 0.6
-      # η converting battery energy to fuel grams, E/(η·LHV) (0.33, see hev_sim.accounting; paper code: 1).
+      # η converting battery energy to fuel grams, E/(η·LHV) (0.33, see hev_sim.accounting).
       elec_equiv_efficiency: 0.33
+      # Formula: project (fuel + electric term, SoC term always) or paper_code (engine fuel rate g/s only, SoC term only outside [soc_band_low, soc_band_high]; see hev_sim.reward).
+      basis: project
+      # paper_code basis: below this SoC the SoC term applies (paper code: 0.6).
+      soc_band_low: 0.6
+      # paper_code basis: above this SoC the SoC term applies (paper code: 0.85).
+      soc_band_high: 0.85

@@ -106,7 +106,8 @@ def write_tables(cfg: StudyConfig, paths, facts: dict, ev: dict, paper_file: Pat
     out["Fuel, source"] = tables.write_table(paths.tables, "fuel_source", rows, md,
                                              "Fuel of the final source policies on each source cycle")
     if ev["general"]:
-        rows, md = tables.fuel_rows(ev["general"], ["target exploration", "initialisation", "cycle"],
+        rows, md = tables.fuel_rows(ev["general"],
+                                    ["target exploration", "initialisation", "cycle"],
                                     ev["yardsticks"])
         out["Generalisation"] = tables.write_table(
             paths.tables, "generalisation", rows, md,

@@ -95,7 +95,7 @@ def compare_winners(cells: Mapping[tuple[str, str], Mapping[str, Sequence[float]
 
 
 def _paper_winners(paper, metric: str) -> dict[str, str]:
-    """Exploration → the paper's best initialisation by ``metric`` (explorations with a gap: none)."""
+    """Exploration → the paper's best initialisation by ``metric`` (skips one with a gap)."""
     out = {}
     for e in EXPLORATIONS:
         values = {i: paper.get((e, i), {}).get(metric) for i in INITIALISATIONS}

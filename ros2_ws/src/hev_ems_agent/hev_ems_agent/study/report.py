@@ -198,6 +198,9 @@ def write_report(inp: ReportInputs) -> Path:
     for caption, path in inp.figures.items():
         lines += [f"**{caption}**", "", f"![{caption}]({_rel(Path(path), out)})", ""]
     lines += ["## Conclusions (computed from the data above)", ""] + _scale_caveat(cfg)
+    lines += [f"JP / AP / TT statements are in the training basis (`{cfg.reward_basis}`) unless "
+              "a bullet names another; the comparison with the paper uses the paper-code basis "
+              "when the runs logged it (the paper's units).", ""]
     lines += list(inp.conclusions) + [""]
     lines += ["## Deviations from the paper", ""]
     lines += [f"- {d}" for d in config_deviations(cfg)] + [f"- {d}" for d in FIXED_DEVIATIONS]
