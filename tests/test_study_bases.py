@@ -171,3 +171,10 @@ def test_cells_by_basis_reads_each_basis_and_leaves_out_an_incomplete_one(tmp_pa
     rows[0]["mean_reward_paper_code"] = ""            # an episode logged before the column
     runio.write_metrics(runio.agent_dir(tmp_path, "r1") / "metrics.csv", rows)
     assert list(bases.cells_by_basis(cfg, tmp_path, runs, {}, fake_cells)) == ["project"]
+
+
+def test_setting_caveat_names_what_differs_from_the_paper():
+    cfg = scfg.profile("quick", reward_basis="paper_code", target_episodes=300)
+    assert paper_compare.setting_caveat(cfg) == []
+    text = paper_compare.setting_caveat(scfg.profile("tiny"))[0]
+    assert "target_cycle 'ECE15' (paper 'NEDC')" in text and "soc_init 0.6 (paper 0.65)" in text

@@ -84,6 +84,7 @@ def test_report_ties_it_together(tiny_study):
     assert "paper-code basis" in text and "paper (published)" in text
     assert "rule % of DP (final SoC)" in text and "ECMS % of DP (final SoC)" in text
     assert "**Against the paper, JP**" in text and "Cell by cell" in text
+    assert "target_cycle 'ECE15' (paper 'NEDC')" in text     # the setting caveat
     assert "parameter-noise" in text and "agent-steps/s" in text
     for stem in FIGURES:
         assert f"figures/{stem}.png" in text

@@ -205,8 +205,9 @@ def _conclusions(cfg: StudyConfig, facts: dict, pct: dict, paper_file: Path) -> 
     by_basis = _cells_by_basis(cfg, facts)
     basis = comparison_basis(cfg, by_basis)
     lines = conclusions(facts["cells"], pct, cfg.target_seeds)
-    return lines + paper_compare.comparison_lines(by_basis[basis], tables.load_paper_values(
+    lines += paper_compare.comparison_lines(by_basis[basis], tables.load_paper_values(
         paper_file), tables.BASIS_LABELS[basis])
+    return lines + paper_compare.setting_caveat(cfg)
 
 
 def write_outputs(cfg: StudyConfig, paths, facts: dict, paper_file: Path, log=print) -> Path:

@@ -178,3 +178,18 @@ def _jumpstart_gap(cells, paper) -> tuple[float, float] | None:
     if not ours:
         return None
     return sum(ours) / len(ours), sum(theirs) / len(theirs)
+
+
+#: The paper's setting of its Table III (its text and code): target cycle, episodes, SoC₀, basis.
+PAPER_SETTING = {"target_cycle": "NEDC", "target_episodes": 300, "soc_init": 0.65,
+                 "reward_basis": "paper_code"}
+
+
+def setting_caveat(cfg) -> list[str]:
+    """A bullet naming where this study's setting differs from the paper's (none if it does not)."""
+    diffs = [f"{k} {getattr(cfg, k)!r} (paper {v!r})" for k, v in PAPER_SETTING.items()
+             if getattr(cfg, k) != v]
+    if not diffs:
+        return []
+    return ["- The paper's values come from another setting than this run's: " + "; ".join(diffs)
+            + ". Differences from the paper may come from these as much as from the method."]
