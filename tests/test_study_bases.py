@@ -17,9 +17,9 @@ SHARED_TABLE3 = Path(__file__).resolve().parents[2] / "shared" / "reference" / "
 
 def _episode(basis: str, actions: np.ndarray):
     """One ECE15 episode of a PowertrainBatchEnv training on ``basis``; its summary."""
-    from hev_sim.cycles import get_cycle
-    from hev_sim.env import ObsNorm
-    from hev_sim.reward import RewardConfig
+    from hev_sim.cycles.library import get_cycle
+    from hev_sim.envs.config import ObsNorm
+    from hev_sim.envs.reward import RewardConfig
     from hev_ems_agent.envs import PowertrainBatchEnv
     c = get_cycle("ECE15")
     norm = ObsNorm.from_cycles([c])
@@ -33,7 +33,7 @@ def _episode(basis: str, actions: np.ndarray):
 
 
 def test_env_logs_both_bases_whatever_it_trains_on():
-    from hev_sim.cycles import get_cycle
+    from hev_sim.cycles.library import get_cycle
     actions = np.random.default_rng(0).uniform(0, 0.6, get_cycle("ECE15").n_steps)
     proj, r_proj = _episode("project", actions)
     code, r_code = _episode("paper_code", actions)

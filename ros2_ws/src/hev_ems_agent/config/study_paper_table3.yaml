@@ -7,7 +7,7 @@
 # JP = "Mean Return (First 50 Episodes)", AP = "Mean Return (Convergence Interval)" (the text
 # puts it at episodes 50-300), TT = "Iteration Number" of convergence, episodes. JP and AP are
 # most likely the mean reward per step of an episode, in the basis of the paper's code
-# (hev_sim.reward basis paper_code: engine fuel g/s, SoC term 350(0.6-SoC)^2 only outside
+# (hev_sim.envs.reward basis paper_code: engine fuel g/s, SoC term 350(0.6-SoC)^2 only outside
 # [0.6, 0.85], SoC0 0.65); the study sets them beside its own paper_code-basis figures.
 # Initialisations: TFS = from scratch; the sources the paper transferred (Gaussian_AS s2 0.06,
 # OU_AS s2 0.09, Gaussian_PS s2 0.03, APS = OU 0.09 & parameter 0.03).

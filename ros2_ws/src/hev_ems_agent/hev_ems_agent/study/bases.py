@@ -1,7 +1,7 @@
 """Table III in both reward bases from the same runs.
 
 The trainer's env logs, per episode, the mean reward per step in every basis of
-:data:`hev_sim.reward.REWARD_BASES` (``metrics.csv`` columns ``mean_reward_<basis>``, the same
+:data:`hev_sim.envs.reward.REWARD_BASES` (``metrics.csv`` columns ``mean_reward_<basis>``, the same
 weights), whichever basis it trained on (``StudyConfig.reward_basis``, also the ``mean_reward``
 column). So JP / AP / TT can be computed on the project's basis (fuel + fuel-equivalent electric
 term, SoC term always) *and* on the paper code's (engine fuel g/s, SoC term only outside
@@ -47,7 +47,7 @@ def cells_by_basis(cfg, run_dir: Path, tgt_runs, training_cells: Mapping,
     Returns:
         Every basis with complete curves, in ``REWARD_BASES`` order; the training basis always.
     """
-    from hev_sim.reward import REWARD_BASES
+    from hev_sim.envs.reward import REWARD_BASES
     out = {}
     for basis in REWARD_BASES:
         if basis == cfg.reward_basis:

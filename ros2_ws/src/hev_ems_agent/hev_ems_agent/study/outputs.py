@@ -84,7 +84,8 @@ def write_tables(cfg: StudyConfig, paths, facts: dict, ev: dict, paper_file: Pat
     rows, md = tables.table3(by_basis, paper, auc_basis=cfg.reward_basis)
     note = (f"Mean ± 95 % CI over {cfg.target_seeds} seed(s) (Student t); one seed shows the "
             "value alone. 'n/r' = runs that never reached the TT threshold. Every metric is "
-            "shown in each reward basis the runs logged (hev_sim.reward), from the same runs: "
+            "shown in each reward basis the runs logged (hev_sim.envs.reward), from the same "
+            "runs: "
             "project = fuel + fuel-equivalent electric term + SoC term; paper-code = engine "
             "fuel g/s, SoC term only outside [0.6, 0.85] (the paper's code). The agents trained "
             f"on the {tables.BASIS_LABELS[cfg.reward_basis]}. 'paper (published)' = Xu et al.'s "
@@ -94,6 +95,14 @@ def write_tables(cfg: StudyConfig, paths, facts: dict, ev: dict, paper_file: Pat
                                           "Table III — transfer metrics per cell", note)
     if available:
         out.update(_paper_tables(cfg, paths, by_basis, paper))
+    from .training_table import training_rows
+    rows, md = training_rows(cfg, facts)
+    out["Training length"] = tables.write_table(
+        paths.tables, "training", rows, md, "Training length and convergence",
+        "Converged = the stability criterion (drift between the last two windows ≤ "
+        f"{cfg.selection_converged_tol} · learning range; source window {cfg.selection_window}, "
+        f"target window {cfg.ap_episodes} episodes) holds: by construction for runs stopped early "
+        "(early_stop), on the whole curve for runs that reached their maximum.")
     rows, md = tables.fuel_rows(ev["target"], ["target exploration", "initialisation", "cycle"],
                                 ev["yardsticks"])
     out["Fuel, target"] = tables.write_table(

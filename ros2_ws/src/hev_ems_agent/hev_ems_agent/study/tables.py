@@ -6,7 +6,7 @@ Every table is written twice, atomically: ``<stem>.csv`` (one row per entry, num
 (``config/study_paper_table3.yaml``: the paper's figures, transcribed with their provenance, or
 another file given by ``--paper-values``); a null or a missing file shows as ``n/a``. Table III
 shows JP / AP / TT in every reward basis the runs logged (the project's and the paper code's,
-``hev_sim.reward``), labelled, so the paper-code column and the published one share units.
+``hev_sim.envs.reward``), labelled, so the paper-code column and the published one share units.
 The fuel tables can carry the rule-based and ECMS figures of each row's cycle beside the DDPG
 ones (``baselines`` of :func:`fuel_rows`).
 """
@@ -88,9 +88,9 @@ def _paper_cell(v: float | None) -> str:
     return "n/a" if v is None else f"{v:g}"
 
 
-#: The training-free yardsticks shown beside every DDPG fuel figure (hev_sim.baselines).
+#: The training-free yardsticks shown beside every DDPG fuel figure (hev_sim.control.baselines).
 BASELINE_POLICIES = ("rule", "ECMS")
-#: Reward basis → its label in the tables (hev_sim.reward.REWARD_BASES).
+#: Reward basis → its label in the tables (hev_sim.envs.reward.REWARD_BASES).
 BASIS_LABELS = {"project": "project basis", "paper_code": "paper-code basis"}
 
 

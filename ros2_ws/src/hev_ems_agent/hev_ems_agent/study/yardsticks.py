@@ -1,7 +1,7 @@
 """The training-free yardsticks beside every DDPG fuel figure: the rule-based strategy and ECMS.
 
-Both come from :mod:`hev_sim.baselines` with their default configs (one setting for every
-cycle, holding the SoC they start at), are evaluated by :func:`hev_sim.evaluate.evaluate` from
+Both come from :mod:`hev_sim.control.baselines` with their default configs (one setting for every
+cycle, holding the SoC they start at), are evaluated by :func:`hev_sim.control.evaluate.evaluate` from
 the study's ``soc_init`` on the target cycle and on every ``extra_cycles`` entry, and become
 fuel entries (``evaluation.fuel_entry``: % of DP, final SoC) that the fuel tables put next to
 each DDPG row of the same cycle. They need no training, so they say what a DDPG policy must at
@@ -21,18 +21,19 @@ CACHE_VERSION = 1
 
 
 def _policies(vehicle, dt_s: float) -> dict:
-    from hev_sim.baselines.ecms import EcmsPolicy
-    from hev_sim.baselines.rule import RuleBasedPolicy
+    from hev_sim.control.baselines.ecms import EcmsPolicy
+    from hev_sim.control.baselines.rule import RuleBasedPolicy
     return {"rule": RuleBasedPolicy(vehicle, None, dt_s), "ECMS": EcmsPolicy(vehicle, None, dt_s)}
 
 
 def cache_key(cycle, soc0: float, vehicle) -> str:
     """Hex digest of what a yardstick result depends on (trace, SoC₀, vehicle, configs)."""
-    from hev_sim.baselines import dp
-    from hev_sim.baselines.ecms import EcmsConfig
-    from hev_sim.baselines.rule import RuleConfig
+    from hev_sim.control.baselines.dp.cache import cache_key as dp_cache_key
+    from hev_sim.control.baselines.dp.solver import DPConfig
+    from hev_sim.control.baselines.ecms import EcmsConfig
+    from hev_sim.control.baselines.rule import RuleConfig
     h = hashlib.sha256(f"yardsticks-v{CACHE_VERSION}".encode())
-    h.update(dp.cache_key(cycle, vehicle, float(soc0), dp.DPConfig()).encode())  # trace, vehicle
+    h.update(dp_cache_key(cycle, vehicle, float(soc0), DPConfig()).encode())  # trace, vehicle
     h.update(repr((RuleConfig(), EcmsConfig())).encode())
     return h.hexdigest()[:20]
 
@@ -49,8 +50,8 @@ def yardstick_entries(cycle, soc0: float, dp_res, dp_feasible: bool, cache_dir: 
         cache_dir: folder of the on-disk cache (created on demand).
         vehicle: the Powertrain (default ``Powertrain()``).
     """
-    from hev_sim.evaluate import evaluate
-    from hev_sim.powertrain import Powertrain
+    from hev_sim.control.evaluate import evaluate
+    from hev_sim.model.powertrain import Powertrain
     from .evaluation import fuel_entry
     vehicle = vehicle if vehicle is not None else Powertrain()
     path = Path(cache_dir) / f"yardsticks_{cache_key(cycle, soc0, vehicle)}.json"
