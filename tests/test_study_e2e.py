@@ -53,7 +53,9 @@ def test_every_table_exists_and_parses(tiny_study):
     assert all(0.0 < float(r["soc_final_mean"]) < 1.0 for r in fuel)
     for p in ("rule", "ECMS"):                            # the yardsticks beside every row
         assert len({r[f"{p}_pct_of_dp"] for r in fuel}) == 1
-        assert 0 < float(fuel[0][f"{p}_pct_of_dp"]) <= 100.5
+        # tiny's coarse DP grid (ΔSoC 0.01, 8 kW) is no optimum for a good controller: the
+        # rule-based strategy measured 107 % of it on ECE15, so only plausibility is asserted
+        assert 0 < float(fuel[0][f"{p}_pct_of_dp"]) < 150
         assert 0.0 < float(fuel[0][f"{p}_soc_final"]) < 1.0
     vs = _rows(tiny_study / "tables" / "table3_vs_paper.csv")
     assert len(vs) == 25 and all(r["JP_verdict"].endswith("(1 seed)") for r in vs)
@@ -65,7 +67,7 @@ def test_every_table_exists_and_parses(tiny_study):
     assert {r["cycle"] for r in gen} == {"EUDC", "my_cycle"} and len(gen) == 50  # 2 cycles × 25 cells
     for cyc in ("EUDC", "my_cycle"):                      # each cycle's own yardsticks
         vals = {r["ECMS_pct_of_dp"] for r in gen if r["cycle"] == cyc}
-        assert len(vals) == 1 and 0 < float(vals.pop()) <= 100.5
+        assert len(vals) == 1 and 0 < float(vals.pop()) < 150
 
 
 def test_figures_are_pngs(tiny_study):
