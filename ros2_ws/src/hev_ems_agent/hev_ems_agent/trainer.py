@@ -123,7 +123,7 @@ class BatchedTrainer:
             env = env_factory(self.k)
         if env is None:
             from hev_ems_agent.envs import PowertrainBatchEnv
-            env = PowertrainBatchEnv(self.k)
+            env = PowertrainBatchEnv(self.k, reward_cfg=cfg.reward)
         if env.n != self.k:
             raise ValueError(f"env.n = {env.n} but {self.k} agents were given; one vehicle per agent")
         self.env = env
