@@ -14,7 +14,7 @@ from hev_msgs_py import qos, topics
 from hev_msgs_py.step_record import record_step
 from hev_msgs_py.stamps import set_header
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from test_graph_helpers import wait_graph_up, write_checkpoint
+from test_graph_helpers import SIM, wait_graph_up, write_checkpoint
 
 pytestmark = pytest.mark.ros
 N_STEPS = 20
@@ -24,6 +24,9 @@ BAD_COMMANDS = {0: float("nan"), 1: -5000.0, 2: 1e9, 3: float("inf")}
 GOOD_COMMAND_W = 10_000.0
 NAN_SPEED_STEP = 5
 """Step whose reference speed is NaN."""
+DEAD_AGENT_TIMEOUT_S = 0.5
+"""cmd_timeout_s of the killed-agent test: short, so the dead agent's steps pass quickly; a step a
+live agent missed under load only adds to the fallback count, which is bounded from below."""
 
 
 def _deep(profile):
@@ -78,7 +81,7 @@ def test_bad_commands_and_states_are_rejected_or_clamped(ros_domain):
     step_type = topics.topic(topics.VEHICLE_STEP).msg_type
     probe.create_subscription(step_type, topics.VEHICLE_STEP, lambda m: pub_cmd.publish(
         _raw_cmd(record_step(m), BAD_COMMANDS.get(record_step(m), GOOD_COMMAND_W))), deep)
-    sim = ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim"], name="vehicle_sim")
+    sim = ros_domain.start(SIM, name="vehicle_sim")         # 5 s timeout: no load fallback
     _play_episode(ros_domain, pubs, N_STEPS,
                   lambda k: float("nan") if k == NAN_SPEED_STEP else 5.0 + 0.5 * k, 0.5)
     ros_domain.spin_until(lambda: len(energy) >= N_STEPS, 60.0, f"{N_STEPS} energy reports")
@@ -105,8 +108,8 @@ def test_killed_agent_leaves_sim_on_fallback_and_graph_recovers(ros_domain, tmp_
     events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
     agent_cmd = ["-m", "hev_ems_agent.nodes.ems_agent", "--policy-path", str(ckpt)]
     agent = ros_domain.start(agent_cmd, name="ems_agent")
-    sim = ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim", "--cmd-timeout-s", "0.05"],
-                           name="vehicle_sim")
+    sim = ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim", "--cmd-timeout-s",
+                            str(DEAD_AGENT_TIMEOUT_S)], name="vehicle_sim")
     wait_graph_up(ros_domain, probe)
     ros_domain.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", "NEDC"], name="player")
 
@@ -144,8 +147,7 @@ def test_step0_handshake_waits_for_a_late_agent_instead_of_falling_back(ros_doma
             pubs[3].publish(_raw_cmd(k, GOOD_COMMAND_W))
     probe.create_subscription(topics.topic(topics.VEHICLE_STEP).msg_type, topics.VEHICLE_STEP,
                               late_agent, deep)
-    sim = ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim", "--cmd-timeout-s", "0.2"],
-                           name="vehicle_sim")
+    sim = ros_domain.start(SIM, name="vehicle_sim")   # re-sends step 0 after cmd_timeout_s
     n_steps = 3
     _play_episode(ros_domain, pubs, n_steps, lambda k: 5.0, 0.0)
     ros_domain.spin_until(lambda: len(energy) >= n_steps, 60.0, f"{n_steps} energy reports")

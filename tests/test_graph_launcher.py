@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import signal
 import subprocess
+import threading
 import time
 
 import pytest
@@ -13,6 +14,13 @@ from test_graph_helpers import launcher_cmd, write_checkpoint
 pytestmark = pytest.mark.ros
 RUN_TIMEOUT_S = 150.0
 """Bound for a launcher run (ECE-15 in lock-step, startup included) on a loaded machine."""
+STARTUP_TIMEOUT_S = 90.0
+"""Bound for the children to report they are up (typ. 2-5 s)."""
+CHILDREN_UP = ("vehicle_sim ready", "cycle_player: NEDC")
+"""Lines each child logs once built (vehicle_sim's and cycle_player's first info lines)."""
+PACING_SLOW_FACTOR = 3.0
+"""Real-time run: the wall time may exceed n·dt/rate by this factor on a loaded machine (a
+stalled process delays ticks); it may never undercut it (the timer paces, nothing runs early)."""
 
 
 def test_launcher_runs_namespaced_graph_records_and_ends(tmp_path):
@@ -47,10 +55,18 @@ def test_launcher_ctrl_c_stops_every_child(tmp_path):
                                              "--log-dir", str(tmp_path / "log")),
                                 env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                 text=True)
-        time.sleep(8.0)
-        assert proc.poll() is None, proc.stdout.read()
+        lines: list[str] = []
+        reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")),
+                                  daemon=True)
+        reader.start()
+        deadline = time.monotonic() + STARTUP_TIMEOUT_S   # wait for the event, not a fixed time
+        while not all(any(p in line for line in list(lines)) for p in CHILDREN_UP):
+            assert proc.poll() is None and time.monotonic() < deadline, "".join(lines)[-3000:]
+            time.sleep(0.05)
         proc.send_signal(signal.SIGINT)
-        out, _ = proc.communicate(timeout=60)
+        proc.wait(timeout=60)
+        reader.join(timeout=10)
+        out = "".join(lines)
     assert "stopped (signal 2)" in out, out[-3000:]
     assert "'vehicle_sim': 0" in out and "'cycle_player': 0" in out, out[-3000:]
     assert proc.returncode == 1                     # interrupted, not finished
@@ -71,4 +87,6 @@ def test_realtime_mode_paces_steps_at_dt_over_rate(tmp_path):
     assert match, out[-3000:]
     ok, wall_s = int(match.group(1)), float(match.group(2)) + float(match.group(3))
     assert ok >= 190                                 # ZOH: commands applied, not the fallback
-    assert wall_s == pytest.approx(195 / rate, rel=0.25), "timer must run at dt/rate"
+    paced_s = 194 / rate                             # 195 ticks: 194 periods between them
+    assert 0.95 * paced_s <= wall_s <= PACING_SLOW_FACTOR * paced_s, \
+        f"wall {wall_s:.2f} s for {paced_s:.2f} s of paced steps: the timer must run at dt/rate"

@@ -57,16 +57,15 @@ class EmsAgentConfig:
     """Train mode: exploration noise of the online learner."""
 
 
-def numpy_actor(path: str):
+def numpy_actor(weights: dict, meta: dict):
     """The checkpoint's greedy actor as a numpy float32 function ``obs (3,) → fraction``.
 
     Same layers as ``hev_ems_agent.checkpoint.actor_forward_fn`` (Linear, ReLU, sigmoid output)
     without torch's per-call overhead (one step costs ~20 µs instead of ~120 µs); returns None
-    for actors with layer norm, which keep the torch function.
+    for actors with layer norm, which keep the torch function. The sigmoid is evaluated in its
+    overflow-free form (``exp`` of a non-positive argument only).
     """
-    from hev_ems_agent.checkpoint import load_checkpoint
     from hev_ems_agent.networks import actor_spec
-    weights, meta = load_checkpoint(path)
     arch = meta["architecture"]
     if arch.get("actor_layer_norm"):
         return None
@@ -78,7 +77,10 @@ def numpy_actor(path: str):
         for w, b in layers[:-1]:
             x = np.maximum(w @ x + b, np.float32(0.0))
         z = float((layers[-1][0] @ x + layers[-1][1])[0])
-        return 1.0 / (1.0 + math.exp(-z))
+        if z >= 0.0:
+            return 1.0 / (1.0 + math.exp(-z))
+        e = math.exp(z)
+        return e / (1.0 + e)
     return forward
 
 
@@ -114,6 +116,9 @@ class AgentCore:
         self.learner = learner
         self.obs_norm = None
         self.power_max_w = 0.0
+        from hev_sim.message_bounds import message_bounds
+        self.bounds = message_bounds()         # the actor's inputs are clipped to this box
+        self.clipped = 0                       # states clipped so far
         self.pending: dict[int, _Pending] = {}
         self.ready: list[tuple] = []           # complete transitions awaiting learn()
         self.last_obs: np.ndarray | None = None
@@ -146,26 +151,32 @@ class AgentCore:
     def load_policy(self, path: str, transfer_mode: str = "full") -> dict:
         """Swap in the checkpoint at ``path`` (train: ``transfer_mode`` into the learner).
 
+        The loaded weights are validated first (:func:`hev_ems_agent.policy_check.check_policy`:
+        finite weights, positive scales and limits, a probe forward pass), in infer and train
+        mode, before anything of the running policy is replaced.
+
         Raises:
-            PolicyLoadError: missing/unreadable file or incompatible architecture; the current
-                policy is left untouched.
+            PolicyLoadError: empty, missing or unreadable path, an incompatible architecture or
+                a failed check; the current policy is left untouched.
         """
+        if not str(path).strip():
+            raise PolicyLoadError("policy_path is empty; give the path of a .pt checkpoint")
         if not Path(path).with_suffix(".pt").exists() and not Path(path).exists():
             raise PolicyLoadError(f"policy_path {path!r} does not exist; give a .pt checkpoint")
         try:
-            from hev_ems_agent.checkpoint import load_actor
-            actor_fn, meta = load_actor(path)
-            arch = meta.get("architecture", {})
-            dims = (arch.get("state_dim", 3), arch.get("action_dim", 1))
-            if dims != (3, 1):
-                raise ValueError(f"actor maps {dims[0]} inputs to {dims[1]} outputs; this agent "
-                                 "needs 3 (SoC, v, a) → 1 (engine power fraction)")
+            from hev_ems_agent.checkpoint import actor_forward_fn, load_checkpoint
+            from hev_ems_agent.policy_check import check_policy
+            weights, meta = load_checkpoint(path)
+            check_policy(weights, meta, str(path), self.bounds)
+            arch = meta["architecture"]
+            actor_fn = actor_forward_fn(weights, tuple(arch["hidden_sizes"]),
+                                        bool(arch["actor_layer_norm"]))
+            fast = numpy_actor(weights, meta) if self.learner is None else None
             if self.learner is not None:
                 self.learner.load(path, transfer_mode=transfer_mode)
-        except Exception as exc:  # CheckpointError, torch/JSON errors: all mean "unusable"
+        except Exception as exc:  # CheckpointError, PolicyCheckError, torch/JSON: "unusable"
             raise PolicyLoadError(f"policy_path {path!r} rejected: {exc}") from None
         if self.learner is None:
-            fast = numpy_actor(path)
             self.actor_fn = fast or (lambda obs, fn=actor_fn: float(fn(obs[None, :])[0]))
         self._adopt_meta(meta)
         return meta
@@ -180,13 +191,17 @@ class AgentCore:
 
     # -- stepping -----------------------------------------------------------------------
     def observe_state(self, soc: float, speed_mps: float, accel_mps2: float) -> np.ndarray:
-        """Normalised observation; NaN/inf inputs reuse the last valid observation."""
+        """Normalised observation of the state clipped to :attr:`bounds` (the actor never sees
+        a speed or acceleration beyond the vehicle's); NaN/inf inputs reuse the last valid one."""
+        from hev_msgs_py.bounds import clip_state
         values = (soc, speed_mps, accel_mps2)
         if not all(math.isfinite(v) for v in values):
             if self.last_obs is None:
                 raise ValueError(f"state {values} is not finite and no earlier state exists")
             return self.last_obs
-        obs = self.obs_norm.normalise_scalar(min(max(soc, 0.0), 1.0), speed_mps, accel_mps2)
+        soc, speed_mps, accel_mps2, moved = clip_state(self.bounds, soc, speed_mps, accel_mps2)
+        self.clipped += moved
+        obs = self.obs_norm.normalise_scalar(soc, speed_mps, accel_mps2)
         self.last_obs = obs
         return obs
 

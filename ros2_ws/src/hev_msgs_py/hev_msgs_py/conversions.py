@@ -314,17 +314,47 @@ def episode_event_to_msg(event: EpisodeEvent) -> String:
                                    "t_s": event.t_s, "info": dict(event.info)}))
 
 
-def episode_event_from_msg(msg: String) -> EpisodeEvent:
-    """Parse an ``episode/events`` String into an :class:`EpisodeEvent`."""
+def episode_event_from_msg(msg: String, bounds: Any = None) -> EpisodeEvent:
+    """Parse an ``episode/events`` String into an :class:`EpisodeEvent` (every field checked).
+
+    Args:
+        msg: the String holding one JSON object.
+        bounds: a :class:`hev_msgs_py.bounds.Bounds` (default: the loose defaults).
+
+    Raises:
+        ConversionError: not a JSON object, a missing key, a field of the wrong type or out of
+            its bounds (``t_s`` a string, ``info`` not an object, ``n_steps`` beyond the bound...).
+    """
+    from .bounds import Bounds, check_int, check_range
+    b = bounds or Bounds()
+    if len(msg.data) > b.event_max_bytes:
+        raise ConversionError(f"episode/events data has {len(msg.data)} chars; the bound is "
+                              f"{b.event_max_bytes}")
     try:
         data = json.loads(msg.data)
-        return EpisodeEvent(kind=data["kind"], episode=data["episode"], cycle=str(data["cycle"]),
-                            n_steps=data["n_steps"], t_s=float(data.get("t_s", 0.0)),
-                            info=data.get("info", {}))
-    except (json.JSONDecodeError, TypeError, AttributeError) as exc:
-        raise ConversionError(f"episode/events data is not a JSON object: {exc}") from None
+    except (ValueError, RecursionError) as exc:
+        raise ConversionError(f"episode/events data is not JSON: {str(exc)[:80]}") from None
+    if not isinstance(data, dict):
+        raise ConversionError(f"episode/events data is a JSON {type(data).__name__}, not an object")
+    try:
+        kind, cycle, info = data["kind"], data["cycle"], data.get("info", {})
+        episode, n_steps = data["episode"], data["n_steps"]
     except KeyError as exc:
         raise ConversionError(f"episode/events JSON lacks key {exc.args[0]!r}") from None
+    for name, value in (("kind", kind), ("cycle", cycle)):
+        if not isinstance(value, str) or len(value) > b.text_max_chars:
+            raise ConversionError(f"episode/events {name} = {str(value)[:40]!r}; give a string "
+                                  f"of at most {b.text_max_chars} chars")
+    if not isinstance(info, dict) or not all(isinstance(k, str) for k in info):
+        raise ConversionError(f"episode/events info = {str(info)[:40]!r}; give a JSON object")
+    source = info.get("source", "")
+    if not isinstance(source, str) or len(source) > b.text_max_chars:
+        raise ConversionError(f"episode/events info.source = {str(source)[:40]!r}; give a string")
+    check_int("episode/events episode", episode, 0, b.n_steps_max)
+    check_int("episode/events n_steps", n_steps, 0, b.n_steps_max)
+    t_s = check_range("episode/events t_s", data.get("t_s", 0.0), 0.0, b.t_s_max)
+    return EpisodeEvent(kind=kind, episode=episode, cycle=cycle, n_steps=n_steps, t_s=t_s,
+                        info=info)
 
 
 def clock_msg(t_s: float) -> Clock:

@@ -9,6 +9,7 @@ profiles: they import these.
 | ``COMMAND_QOS`` | reliable | volatile | keep last ``COMMAND_DEPTH`` | ``ems/engine_cmd`` |
 | ``EVENTS_QOS`` | reliable | transient local | keep last ``EVENTS_DEPTH`` | ``episode/events`` |
 | ``CLOCK_QOS`` | reliable | volatile | keep last 1 | ``/clock`` publisher |
+| ``DIAGNOSTICS_QOS`` | reliable | transient local | keep last 1 | ``diagnostics`` (input counts) |
 
 Reliable + volatile is what lock-step needs (no lost step, no replay of stale steps to a late
 joiner). Episode events are transient-local so a node that starts late still learns which
@@ -20,7 +21,7 @@ from __future__ import annotations
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = ["STATE_DEPTH", "COMMAND_DEPTH", "EVENTS_DEPTH", "STATE_QOS", "COMMAND_QOS",
-           "EVENTS_QOS", "CLOCK_QOS", "PROFILES", "profile"]
+           "EVENTS_QOS", "CLOCK_QOS", "DIAGNOSTICS_QOS", "PROFILES", "profile"]
 
 STATE_DEPTH = 10
 """Queue depth of per-step topics: lock-step keeps at most one step in flight, 10 is slack."""
@@ -49,8 +50,14 @@ CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                        durability=DurabilityPolicy.VOLATILE)
 """The ``/clock`` publisher (compatible with rclpy's best-effort time-source subscriber)."""
 
+DIAGNOSTICS_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""A node's latest input counts (latched: a late reader gets the current counts of each node)."""
+
 PROFILES: dict[str, QoSProfile] = {"state": STATE_QOS, "command": COMMAND_QOS,
-                                   "events": EVENTS_QOS, "clock": CLOCK_QOS}
+                                   "events": EVENTS_QOS, "clock": CLOCK_QOS,
+                                   "diagnostics": DIAGNOSTICS_QOS}
 """Profiles by the short name used in :mod:`hev_msgs_py.topics`."""
 
 

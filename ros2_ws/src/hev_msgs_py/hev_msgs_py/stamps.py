@@ -50,13 +50,11 @@ def step_of(header: Any) -> int:
     """The step index carried in ``header.frame_id``.
 
     Raises:
-        ConversionError: when the frame id is not a decimal integer ≥ 0.
+        ConversionError: when the frame id is not a decimal integer ≥ 0 in ASCII digits of
+            at most :data:`hev_msgs_py.bounds.STEP_DIGITS_MAX` digits.
     """
-    text = header.frame_id
-    if not text.isdigit():
-        raise ConversionError(f"header.frame_id = {text!r}; hev topics carry the step index "
-                              "there as a decimal integer ≥ 0")
-    return int(text)
+    from .bounds import check_step_text
+    return check_step_text(header.frame_id)
 
 
 def check_step(step: Any) -> None:

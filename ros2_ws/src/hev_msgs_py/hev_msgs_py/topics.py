@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 __all__ = ["TopicSpec", "CYCLE_SPEED_REF", "CYCLE_ACCEL_REF", "VEHICLE_SPEED", "VEHICLE_ACCEL",
            "VEHICLE_BATTERY", "VEHICLE_ENERGY", "VEHICLE_STEP", "EMS_ENGINE_CMD", "EPISODE_EVENTS",
-           "CLOCK",
+           "DIAGNOSTICS", "CLOCK",
            "TOPICS", "STEP_TOPICS", "topic", "markdown_table"]
 
 CYCLE_SPEED_REF = "cycle/speed_ref"
@@ -58,6 +58,8 @@ EMS_ENGINE_CMD = "ems/engine_cmd"
 """Engine power command for a step (DiagnosticArray, key ``power_eng_w`` in W)."""
 EPISODE_EVENTS = "episode/events"
 """Episode start/end events (std_msgs/String holding one JSON object)."""
+DIAGNOSTICS = "diagnostics"
+"""Each node's input counts: messages accepted, clamped, rejected per topic (hev_msgs_py.validation)."""
 CLOCK = "/clock"
 """Sim time (rosgraph_msgs/Clock), global, published by vehicle_sim or bag_player."""
 
@@ -111,6 +113,11 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(EPISODE_EVENTS, "std_msgs/msg/String", "events", "cycle_player / vehicle_sim",
               'data = JSON {"kind": "start" or "end", "episode", "cycle", "n_steps", "t_s", '
               '"info"}'),
+    TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "diagnostics",
+              "cycle_player / vehicle_sim / ems_agent",
+              "status[0] name hev/inputs/<node>, key/values <topic>.accepted|clamped|rejected "
+              "(counts) and <topic>.last (last reason); level WARN once one was not accepted; "
+              "latched, sent when the counts change (at most every 0.5 s) and at episode ends"),
     TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "clock", "vehicle_sim / bag_player",
               "clock = sim time (use_sim_time:=true on the other nodes)"),
 )

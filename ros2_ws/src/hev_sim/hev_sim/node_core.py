@@ -82,6 +82,14 @@ class VehicleSimConfig:
     """Engine power (W) of the constant fallback; 0 = electric drive, the battery limits still hold."""
     publish_clock: bool = True
     """Publish /clock (cycle time) so use_sim_time nodes follow the simulation."""
+    cmd_max_age_steps: int = field(default=2, metadata={"range": (0, 1_000_000)})
+    """Real-time: a command more than this many steps old (or none this episode) is stale; the
+    step runs on the fallback, counted and logged as such (a dead agent's last command is not
+    held forever)."""
+    ref_timeout_s: float = field(default=30.0, metadata={"range": (0.1, 86400.0)})
+    """An episode whose next reference has not arrived for this long (wall s; real-time: at
+    least 3 reference periods) is ended as aborted (end event info.aborted), so a forged or
+    truncated episode cannot stall the graph."""
     state_topics_every: int = field(default=1, metadata={"range": (1, STATE_TOPICS_EVERY_MAX)})
     """Lock-step speed: publish vehicle/speed|accel|battery|energy every N steps (1 = every step;
     episode ends always); vehicle/step, /clock and the command path are unaffected."""
@@ -227,6 +235,12 @@ class SimCore:
                 "soc": self.soc, "limit_flags": int(r.limit_flags), "cmd_status": status,
                 "episode": self.episode, "done": done}
 
+    def abort(self) -> None:
+        """End the running episode early (its remaining steps are never simulated)."""
+        self.active = False
+        self.speeds.clear()
+        self.accels.clear()
+
     def summary(self) -> dict[str, Any]:
         """Episode summary for the ``episode_end`` event."""
         return {"episode": self.episode, "cycle": self.cycle_name, "n_steps": self.n_steps,
@@ -310,13 +324,22 @@ def spin_loop(fast: Any, slow: Any, poll: Any, fast_timeout_s: float,
         fast_timeout_s: longest wait for a per-step callback, s.
         slow_period_s: period of the main node's ``spin_once(0)``, s.
         should_stop: optional callable; the loop ends when it returns True.
+
+    An exception raised after the context was shut down (rclpy's SIGINT handler runs between
+    any two calls: ``take_message`` then raised RuntimeError and the node exited 1) ends the
+    loop cleanly; one raised while the context is still up propagates.
     """
     import time
     context, next_slow = fast.context, 0.0
     while context.ok() and not (should_stop is not None and should_stop()):
-        fast.spin_once(timeout_sec=fast_timeout_s)
-        now = time.monotonic()
-        if now >= next_slow:
-            slow.spin_once(timeout_sec=0.0)
-            next_slow = now + slow_period_s
-        poll()
+        try:
+            fast.spin_once(timeout_sec=fast_timeout_s)
+            now = time.monotonic()
+            if now >= next_slow:
+                slow.spin_once(timeout_sec=0.0)
+                next_slow = now + slow_period_s
+            poll()
+        except Exception:  # noqa: BLE001 - judged below
+            if context.ok():
+                raise
+            return              # SIGINT shut the context down mid-call (e.g. in take_message)

@@ -24,13 +24,12 @@ from std_srvs.srv import Trigger
 
 from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig, PolicyLoadError
 from hev_msgs_py import conversions as cv
-from hev_msgs_py import qos, topics
-from hev_msgs_py.errors import ConversionError
+from hev_msgs_py import qos, topics, validation
 from hev_msgs_py.params import make_validator
-from hev_msgs_py.step_record import step_record_from_msg
 from hev_sim import configtools
 from hev_sim.node_core import event_source, take_all
-from hev_sim.nodes.graph_runtime import declare_config, deep_qos, node_main, unused_callback
+from hev_sim.nodes.graph_runtime import (InputDiagnostics, declare_config, deep_qos,
+                                         episode_event_or_warn, node_main, unused_callback)
 
 NODE_NAME = "ems_agent"
 """Default node name."""
@@ -43,6 +42,7 @@ class EmsAgent(Node):
         super().__init__(NODE_NAME)
         self.cfg: EmsAgentConfig = declare_config(self, EmsAgentConfig, overrides)
         self.core = AgentCore(self.cfg)
+        self.inputs = InputDiagnostics(self, self.core.bounds)
         self._validate = make_validator(configtools.parameter_specs(EmsAgentConfig))
         self.add_on_set_parameters_callback(self._on_set_parameters)
         st = qos.STATE_QOS
@@ -79,6 +79,9 @@ class EmsAgent(Node):
             return SetParametersResult(successful=False, reason=f"parameters {fixed} are fixed at"
                                        " start-up; restart the node to change them")
         mode = new.get("transfer_mode", self.cfg.transfer_mode)
+        if "policy_path" in new and not str(new["policy_path"]).strip():
+            return SetParametersResult(successful=False, reason="policy_path is empty; give the "
+                                       "path of a .pt checkpoint (the current policy is kept)")
         if new.get("policy_path"):
             try:
                 self.core.load_policy(new["policy_path"], mode)
@@ -98,12 +101,10 @@ class EmsAgent(Node):
     # -- topics ---------------------------------------------------------------------------
     def _on_step(self, msg) -> None:
         t0 = time.monotonic()
-        try:
-            state, energy = step_record_from_msg(msg)
-        except ConversionError as exc:
-            self.get_logger().warn(f"step record rejected ({exc}); no command",
-                                   throttle_duration_sec=1.0)
-            return
+        res = self.inputs.check(topics.VEHICLE_STEP, validation.step_record_checked, msg)
+        if res.value is None:
+            return                          # rejected (counted, logged): no command
+        state, energy = res.value
         if (state.step, state.t_s) == self.served and self.swap is None:
             self.pub_cmd.publish(self.last_cmd)      # the sim re-sent step 0 (handshake)
             return
@@ -137,20 +138,13 @@ class EmsAgent(Node):
     def drain_done(self) -> None:
         """Hand the core an episode's final outcome (``done``; no step record follows it)."""
         for msg in take_all(self.sub_energy):
-            try:
-                rep = cv.energy_from_msg(msg)
-            except ConversionError as exc:
-                self.get_logger().warn(f"ignored energy report: {exc}", throttle_duration_sec=1.0)
-                continue
-            if rep.done:
+            rep = self.inputs.check(topics.VEHICLE_ENERGY, validation.energy_checked, msg).value
+            if rep is not None and rep.done:
                 self._energy(rep)
 
     def _on_event(self, msg) -> None:
-        try:
-            event = cv.episode_event_from_msg(msg)
-        except ConversionError:
-            return
-        if event_source(event) != "vehicle_sim":
+        event = episode_event_or_warn(self, msg)
+        if event is None or event_source(event) != "vehicle_sim":
             return
         if event.kind == "end":              # the core closed the episode on its done report
             self.drain_done()
@@ -160,6 +154,7 @@ class EmsAgent(Node):
             self.get_logger().info(f"episode {event.episode} ({event.cycle}) return {ret:.2f}; "
                                    f"wall in callbacks {self.wall}")
             self.wall = dict.fromkeys(self.wall, 0.0)
+            self.inputs.publish()
 
     # -- services -------------------------------------------------------------------------
     def _on_save(self, _request, response):
@@ -171,7 +166,8 @@ class EmsAgent(Node):
         return response
 
     def poll(self) -> None:
-        """Nothing periodic: the agent only reacts to states."""
+        """Send the input counts when they changed (the agent otherwise only reacts)."""
+        self.inputs.poll()
 
     def _on_reset(self, _request, response):
         self.core.reset()

@@ -18,11 +18,11 @@ import time
 from rclpy.node import Node
 
 from hev_msgs_py import conversions as cv
-from hev_msgs_py import qos, topics
+from hev_msgs_py import qos, topics, validation
 from hev_sim.node_core import (CyclePlayerConfig, ReferenceLoadError, event_source,
                                load_reference, take_all)
-from hev_sim.nodes.graph_runtime import (REF_QOS, declare_config, episode_event_or_warn,
-                                         node_main, unused_callback)
+from hev_sim.nodes.graph_runtime import (REF_QOS, InputDiagnostics, declare_config,
+                                         episode_event_or_warn, node_main, unused_callback)
 
 NODE_NAME = "cycle_player"
 """Default node name."""
@@ -37,6 +37,7 @@ class CyclePlayer(Node):
         super().__init__(NODE_NAME)
         self.cfg: CyclePlayerConfig = declare_config(self, CyclePlayerConfig, overrides)
         self.ref = load_reference(self.cfg.cycle, self.cfg.bag_topic, self.cfg.bag_accel_topic)
+        self.inputs = InputDiagnostics(self)
         st, ev = qos.STATE_QOS, qos.EVENTS_QOS
         self.pub_speed = self.create_publisher(topics.topic(topics.CYCLE_SPEED_REF).msg_type,
                                                topics.CYCLE_SPEED_REF, REF_QOS)
@@ -67,9 +68,11 @@ class CyclePlayer(Node):
 
     def poll(self) -> None:
         """Start the first episode once a sim subscribes; then follow the sim's progress."""
+        self.inputs.poll()
         if self.episode >= 0:
-            msgs = take_all(self.sub_progress)
-            steps = [int(m.header.frame_id) for m in msgs if m.header.frame_id.isdigit()]
+            checked = [self.inputs.check(topics.VEHICLE_SPEED, validation.progress_step_checked,
+                                         m, self.ref.n_steps) for m in take_all(self.sub_progress)]
+            steps = [c.value for c in checked if c.value is not None]
             if steps:
                 self.sim_k = max(self.sim_k, max(steps))
                 self._pump()
@@ -127,6 +130,7 @@ class CyclePlayer(Node):
                                {"source": NODE_NAME, "all_done": True})
         self.pub_events.publish(cv.episode_event_to_msg(done))
         self.get_logger().info(f"played {self.episode + 1} episode(s) of {self.ref.name}; done")
+        self.inputs.publish()
         self.finished_wall = time.monotonic()
 
 

@@ -11,14 +11,13 @@ import copy
 import dataclasses
 import time
 
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
-from hev_msgs_py import conversions as cv
-from hev_msgs_py import qos, topics
-from hev_msgs_py.errors import ConversionError
+from hev_msgs_py import qos, topics, validation
 from hev_msgs_py.params import add_validator, declare_from_specs
 from hev_sim import configtools
+from hev_sim.message_bounds import message_bounds
 from hev_sim.node_core import cli_overrides, spin_loop, take_one
 
 REF_STREAM_DEPTH = 4096
@@ -32,6 +31,8 @@ SLOW_PERIOD_S = 0.05
 """Period of the main node's ``spin_once(0)`` (parameters, services, episode events), s. Each
 call rebuilds rclpy's wait set (~0.3–0.8 ms here), so 100 Hz cost 3–8 % of a lock-step graph's
 time; 20 Hz keeps a parameter set or service call within 50 ms of its arrival."""
+DIAGNOSTICS_PERIOD_S = 0.5
+"""Shortest interval between two ``diagnostics`` messages of one node (sent only on change)."""
 
 
 def deep_qos(profile, depth: int = REF_STREAM_DEPTH):
@@ -47,12 +48,44 @@ def deep_qos(profile, depth: int = REF_STREAM_DEPTH):
 
 
 def episode_event_or_warn(node: Node, msg):
-    """The :class:`EpisodeEvent` of an ``episode/events`` message, or None (logged) if malformed."""
-    try:
-        return cv.episode_event_from_msg(msg)
-    except ConversionError as exc:
-        node.get_logger().warn(f"ignored episode event: {exc}")
-        return None
+    """The :class:`EpisodeEvent` of an ``episode/events`` message, or None if malformed (then
+    counted and logged, rate-limited, by the node's :class:`InputDiagnostics`)."""
+    return node.inputs.check(topics.EPISODE_EVENTS, validation.episode_event_checked, msg).value
+
+
+class InputDiagnostics:
+    """A node's :class:`hev_msgs_py.validation.InputGuard` and its ``diagnostics`` publisher.
+
+    ``check(topic, checker, msg, ...)`` returns the checker's :class:`Checked` verdict (never
+    raises); :meth:`poll` publishes the counts when they changed, at most every
+    :data:`DIAGNOSTICS_PERIOD_S`, and :meth:`publish` at once (episode ends, start-up).
+    """
+
+    def __init__(self, node: Node, bounds=None) -> None:
+        self.guard = validation.InputGuard(node.get_name(), node.get_logger().warn,
+                                           bounds or message_bounds())
+        self.pub = make_pub(node, topics.DIAGNOSTICS, qos.DIAGNOSTICS_QOS)
+        self.next_s = 0.0
+        self.publish()
+
+    @property
+    def bounds(self):
+        """The value envelope the guard applies."""
+        return self.guard.bounds
+
+    def check(self, topic: str, checker, msg, *args):
+        """The guard's verdict on ``msg`` (counted, logged if bad)."""
+        return self.guard.check(topic, checker, msg, *args)
+
+    def publish(self) -> None:
+        """Send the counts now."""
+        self.pub.publish(self.guard.to_msg())
+        self.next_s = time.monotonic() + DIAGNOSTICS_PERIOD_S
+
+    def poll(self) -> None:
+        """Send the counts if they changed and the period has passed."""
+        if self.guard.changed and time.monotonic() >= self.next_s:
+            self.publish()
 
 
 def unused_callback(_msg) -> None:
@@ -127,7 +160,7 @@ def node_main(argv, cls: type, name: str, doc: str | None, build, load_errors=()
     except tuple(load_errors) as exc:
         print(f"{name}: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         try_shutdown()

@@ -17,16 +17,21 @@ import time
 from rclpy.node import Node
 
 from hev_msgs_py import conversions as cv
-from hev_msgs_py import qos, topics
-from hev_msgs_py.errors import ConversionError
+from hev_msgs_py import qos, topics, validation
 from hev_msgs_py.step_record import step_record_to_msg
+from hev_sim.message_bounds import message_bounds
 from hev_sim.node_core import (SimCore, VehicleSimConfig, event_source, publishes_state_topics,
                                take_all)
-from hev_sim.nodes.graph_runtime import (REF_QOS, declare_config, episode_event_or_warn,
-                                         make_pub, node_main, unused_callback)
+from hev_sim.nodes.graph_runtime import (REF_QOS, InputDiagnostics, declare_config,
+                                         episode_event_or_warn, make_pub, node_main,
+                                         unused_callback)
 
 NODE_NAME = "vehicle_sim"
 """Default node name."""
+START_QUEUE_MAX = qos.EVENTS_DEPTH
+"""Most episode starts queued behind the running one (more are dropped, counted)."""
+
+
 class VehicleSim(Node):
     """ROS wrapper of :class:`SimCore` (one vehicle, one episode at a time)."""
 
@@ -34,6 +39,7 @@ class VehicleSim(Node):
         super().__init__(NODE_NAME)
         self.cfg: VehicleSimConfig = declare_config(self, VehicleSimConfig, overrides)
         self.core = SimCore(self.cfg)
+        self.inputs = InputDiagnostics(self, message_bounds(self.core.pt.params))
         st, ev = REF_QOS, qos.EVENTS_QOS      # STATE_QOS, deep history for slow recorders
         self.pub_speed, self.pub_accel, self.pub_batt, self.pub_energy = (
             make_pub(self, name, st) for name in (topics.VEHICLE_SPEED, topics.VEHICLE_ACCEL,
@@ -54,10 +60,12 @@ class VehicleSim(Node):
         self.sub_accel_ref = self.refs.create_subscription(
             topics.topic(topics.CYCLE_ACCEL_REF).msg_type, topics.CYCLE_ACCEL_REF, unused_callback, REF_QOS)
         self.queued: list[cv.EpisodeEvent] = []
+        self.begun: cv.EpisodeEvent | None = None    # the start event of the running episode
         self.published_k = -1            # step whose state is out, awaiting its command
         self.sent_wall = 0.0             # wall time that state went out
         self.episode_wall = 0.0          # wall time the episode began (agent wait)
-        self.latest_cmd_w: float | None = None
+        self.latest_cmd: tuple[int, float] | None = None   # real-time: (step, W) of the last
+        self.ref_wait_since: float | None = None          # wall time step k's ref was awaited
         self.wall = {"agent_s": 0.0, "sim_s": 0.0}
         self.voltage_v, self.current_a = 0.0, 0.0
         self.last_report: cv.EnergyReport | None = None
@@ -72,15 +80,21 @@ class VehicleSim(Node):
         if event is None:
             return
         if event_source(event) == "cycle_player" and event.kind == "start":
+            if event in self.queued or event == self.begun or len(self.queued) >= START_QUEUE_MAX:
+                self.inputs.guard.count(topics.EPISODE_EVENTS, "rejected",
+                                        f"start of episode {event.episode} is a duplicate or "
+                                        f"beyond the {START_QUEUE_MAX} queued")
+                return
             self.queued.append(event)
             self._maybe_begin()
 
     def _maybe_begin(self) -> None:
         if self.core.active or not self.queued:
             return
-        event = self.queued.pop(0)
-        dt_s = float(event.info.get("dt_s", 1.0))
+        event = self.begun = self.queued.pop(0)
+        dt_s = validation.start_dt_s(event, self.inputs.bounds)    # checked on arrival
         self.core.begin(event.episode, event.cycle, event.n_steps, dt_s)
+        self.latest_cmd, self.ref_wait_since = None, None
         if self.timer is not None:
             self.timer.timer_period_ns = int(1e9 * dt_s / self.cfg.rate)
         self.published_k, self.episode_wall = -1, time.monotonic()
@@ -90,28 +104,27 @@ class VehicleSim(Node):
 
     def drain_refs(self) -> None:
         """Take every waiting cycle reference (speed, then accel) into the core."""
-        for sub, key, get in ((self.sub_speed_ref, "speed_mps", lambda m: m.twist.linear.x),
-                              (self.sub_accel_ref, "accel_mps2", lambda m: m.accel.linear.x)):
+        for sub, topic, key, kind in (
+                (self.sub_speed_ref, topics.CYCLE_SPEED_REF, "speed_mps", "speed"),
+                (self.sub_accel_ref, topics.CYCLE_ACCEL_REF, "accel_mps2", "accel")):
             for msg in take_all(sub):
-                try:
-                    step = cv.step_of(msg.header)
-                except ConversionError as exc:
-                    self.get_logger().warn(f"ignored reference: {exc}")
-                    continue
-                if self.core.add_ref(step, **{key: get(msg)}) != "ok":
-                    self.get_logger().warn(f"reference step {step} {key} sanitised "
-                                           "(NaN/inf/negative)")
+                res = self.inputs.check(topic, validation.reference_checked, msg, kind,
+                                        self.core.n_steps)
+                if res.step is None:
+                    continue                     # unreadable step: dropped (counted, logged)
+                value = float("nan") if res.value is None else res.value   # NaN: the core holds
+                if self.core.add_ref(res.step, **{key: value}) != "ok":
+                    self.get_logger().warn(f"reference step {res.step} {key} sanitised "
+                                           "(NaN/inf/out of bounds)", throttle_duration_sec=1.0)
 
     def _on_cmd(self, msg) -> None:
-        try:
-            step = cv.step_of(msg.header)
-            power_w = cv.engine_command_from_msg(msg).power_eng_w
-        except ConversionError as exc:
-            self.get_logger().warn(f"engine command rejected ({exc}); using the fallback")
-            power_w = float("nan")
-            step = int(msg.header.frame_id) if msg.header.frame_id.isdigit() else -1
+        res = self.inputs.check(topics.EMS_ENGINE_CMD, validation.engine_command_checked, msg)
+        if res.step is None:
+            return                                   # no step: nothing to answer (counted)
+        step, power_w = res.step, (float("nan") if res.value is None else res.value)
         if self.cfg.mode == "realtime":
-            self.latest_cmd_w = power_w if power_w == power_w else None
+            if res.value is not None and step <= self.published_k:
+                self.latest_cmd = (step, power_w)    # a future step is not a command yet
         elif step == self.published_k and step == self.core.k:
             self._advance(power_w)
 
@@ -177,6 +190,7 @@ class VehicleSim(Node):
         if rec["done"]:
             self._publish_energy(report)         # the last one: the agent's done
             self._event("end", {**self.core.summary(), "wall": dict(self.wall)})
+            self.inputs.publish()
             self.get_logger().info(f"episode {rec['episode']} done: {self.core.summary()}, "
                                    f"wall {self.wall}")
             self._maybe_begin()
@@ -184,15 +198,30 @@ class VehicleSim(Node):
             self._maybe_publish_state()
 
     def _on_tick(self) -> None:
-        """Real-time mode: apply the latest command (ZOH) to the published step, then the next."""
+        """Real-time mode: apply the latest command (ZOH) to the published step, then the next.
+
+        A command more than ``cmd_max_age_steps`` steps old (or none yet this episode) is stale:
+        the step runs on the fallback (``cmd_status`` fallback, ``cmd_fallback`` = 1), logged.
+        """
         if self.published_k == self.core.k and self.core.active:
-            self._advance(self.latest_cmd_w)
+            cmd = self.latest_cmd
+            if cmd is not None and self.core.k - cmd[0] <= self.cfg.cmd_max_age_steps:
+                self._advance(cmd[1])
+                return
+            age = "none this episode" if cmd is None else f"{self.core.k - cmd[0]} steps old"
+            self.get_logger().warn(f"step {self.core.k}: latest command {age} (limit "
+                                   f"{self.cfg.cmd_max_age_steps}); fallback",
+                                   throttle_duration_sec=1.0)
+            self._advance(None)
         else:
             self._maybe_publish_state()
 
     def poll(self) -> None:
         """Lock-step housekeeping between callbacks: command timeout, late agent start."""
+        self.inputs.poll()
         if not self.core.active:
+            return
+        if self._ref_timed_out():
             return
         if self.cfg.mode != "lockstep":
             self.drain_refs()
@@ -211,6 +240,28 @@ class VehicleSim(Node):
                                    f"{self.cfg.cmd_timeout_s} s; fallback",
                                    throttle_duration_sec=1.0)
             self._advance(None)
+
+    def _ref_timed_out(self) -> bool:
+        """End the episode (aborted) when step k's reference is ``ref_timeout_s`` overdue."""
+        if self.core.ready:
+            self.ref_wait_since = None
+            return False
+        now = time.monotonic()
+        if self.ref_wait_since is None:
+            self.ref_wait_since = now
+            return False
+        limit = self.cfg.ref_timeout_s
+        if self.cfg.mode == "realtime":
+            limit = max(limit, 3.0 * self.core.dt_s / self.cfg.rate)
+        if now - self.ref_wait_since <= limit:
+            return False
+        reason = f"no reference for step {self.core.k} within {limit} s"
+        self.get_logger().error(f"episode {self.core.episode} aborted: {reason}")
+        self.core.abort()
+        self._event("end", {**self.core.summary(), "aborted": reason, "wall": dict(self.wall)})
+        self.inputs.publish()
+        self._maybe_begin()
+        return True
 
     def _event(self, kind: str, info: dict) -> None:
         event = cv.EpisodeEvent(kind, max(self.core.episode, 0), self.core.cycle_name,

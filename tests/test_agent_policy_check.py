@@ -1,0 +1,118 @@
+"""A swapped-in checkpoint is validated before it replaces anything (infer and train mode)."""
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+import torch
+
+from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig, PolicyLoadError
+from hev_ems_agent.checkpoint import load_checkpoint, save_checkpoint
+from hev_ems_agent.config import DDPGConfig
+from test_graph_helpers import write_checkpoint
+
+HIDDEN = (8, 8, 8)
+"""Small networks: the checks do not depend on the size."""
+
+
+def _corrupt(tmp_path, name: str, weights_fn=None, meta_fn=None):
+    """A copy of a good checkpoint with its weights and/or metadata edited."""
+    good = write_checkpoint(tmp_path / "good.pt", seed=1, hidden=HIDDEN)
+    weights, meta = load_checkpoint(good)
+    if weights_fn:
+        weights_fn(weights)
+    if meta_fn:
+        meta_fn(meta)
+    meta.pop("format_version", None)
+    return save_checkpoint(tmp_path / f"{name}.pt", weights, meta)
+
+
+BAD = {
+    "nan actor weight": dict(weights_fn=lambda w: w[next(k for k in w if k.startswith("actor"))]
+                             .view(-1).__setitem__(0, math.nan)),
+    "inf critic weight": dict(weights_fn=lambda w: w[next(k for k in w if k.startswith("critic"))]
+                              .view(-1).__setitem__(0, math.inf)),
+    "obs_norm scale 0": dict(meta_fn=lambda m: m["obs_norm"].__setitem__("scale", [0.2, 0.0, 1.0])),
+    "obs_norm scale -1": dict(meta_fn=lambda m: m["obs_norm"].__setitem__("scale", [-1, 1, 1])),
+    "obs_norm mean nan": dict(meta_fn=lambda m: m["obs_norm"].__setitem__("mean", [math.nan, 0, 0])),
+    "power_eng_max_w < 0": dict(meta_fn=lambda m: m.__setitem__("power_eng_max_w", -56000.0)),
+    "power_eng_max_w 0": dict(meta_fn=lambda m: m.__setitem__("power_eng_max_w", 0.0)),
+    "power_eng_max_w string": dict(meta_fn=lambda m: m.__setitem__("power_eng_max_w", "56k")),
+    "state_dim 4": dict(meta_fn=lambda m: m["architecture"].__setitem__("state_dim", 4)),
+}
+"""Checkpoint corruptions a swap must refuse (NaN weights were adopted and killed the agent;
+obs_norm.scale 0 crashed the parameter callback after the learner had replaced its weights;
+a negative power limit kept the engine off silently)."""
+
+
+def _core(mode: str, tmp_path) -> AgentCore:
+    path = write_checkpoint(tmp_path / "start.pt", seed=2, hidden=HIDDEN)
+    cfg = EmsAgentConfig(mode=mode, policy_path=str(path), ddpg=DDPGConfig(hidden_sizes=HIDDEN))
+    return AgentCore(cfg)
+
+
+def _snapshot(core: AgentCore):
+    cmd = core.act(1, 0.6, 10.0, 0.2) if core.learner is None else None
+    weights = (None if core.learner is None else
+               {k: v.clone() for k, v in core.learner.net.agent_weights(0).items()})
+    return cmd, weights, core.obs_norm, core.power_max_w
+
+
+@pytest.mark.parametrize("mode", ["infer", "train"])
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_checkpoint_swap_is_rejected_and_the_policy_kept(tmp_path, mode, case):
+    core = _core(mode, tmp_path)
+    before = _snapshot(core)
+    bad = _corrupt(tmp_path, case.replace(" ", "_"), **BAD[case])
+    with pytest.raises(PolicyLoadError, match="rejected"):
+        core.load_policy(str(bad))
+    after = _snapshot(core)
+    assert after[0] == before[0] and after[2:] == before[2:]
+    if mode == "train":
+        assert all(torch.equal(before[1][k], after[1][k]) for k in before[1])
+    cmd_w = core.act(2, 0.6, 10.0, 0.2)
+    assert math.isfinite(cmd_w) and 0.0 <= cmd_w <= core.power_max_w
+
+
+@pytest.mark.parametrize("mode", ["infer", "train"])
+def test_empty_policy_path_is_refused(tmp_path, mode):
+    core = _core(mode, tmp_path)
+    for path in ("", "  "):
+        with pytest.raises(PolicyLoadError, match="empty"):
+            core.load_policy(path)
+
+
+def test_a_good_swap_still_works(tmp_path):
+    core = _core("infer", tmp_path)
+    other = write_checkpoint(tmp_path / "other.pt", seed=9, hidden=HIDDEN)
+    a = core.act(1, 0.6, 10.0, 0.2)
+    core.load_policy(str(other))
+    assert core.act(1, 0.6, 10.0, 0.2) != a
+
+
+@pytest.mark.parametrize("speed_mps", [1e4, 1e9, 1e300, -1e6])
+def test_absurd_finite_speeds_give_a_finite_command(tmp_path, speed_mps):
+    """|v| ≥ 1e4 m/s overflowed the actor's exp and sent NaN on; now clipped to the vehicle box."""
+    core = _core("infer", tmp_path)
+    for accel in (0.0, 1e6, -1e6):
+        cmd_w = core.act(1, 0.6, speed_mps, accel)
+        assert math.isfinite(cmd_w) and 0.0 <= cmd_w <= core.power_max_w
+    assert core.clipped >= 3
+    top = core.act(1, 0.6, core.bounds.speed_max_mps, 0.0)
+    if speed_mps > 0:
+        assert core.act(1, 0.6, speed_mps, 0.0) == top
+
+
+def test_the_probe_pass_is_run_on_the_weights(tmp_path):
+    """Finite weights whose forward pass overflows (huge) must fail the probe, not the agent."""
+    def huge(w):
+        for k in w:
+            if k.startswith("actor") and k.endswith("weight"):
+                w[k].mul_(1e30)
+    bad = _corrupt(tmp_path, "huge", weights_fn=huge)
+    meta = json.loads(bad.with_suffix(".json").read_text())
+    assert meta["power_eng_max_w"] > 0
+    core = _core("infer", tmp_path)
+    with pytest.raises(PolicyLoadError, match="probe|NaN|inf"):
+        core.load_policy(str(bad))

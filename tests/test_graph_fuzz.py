@@ -1,0 +1,226 @@
+"""Fuzz the running graph: malformed messages on every subscribed topic, bad policy swaps.
+
+Three real node processes (ems_agent, vehicle_sim, cycle_player) on a private domain. Before the
+episode starts, a probe publishes a generated set of malformed messages on every topic a node
+subscribes to (wrong types in fields, out of range, huge, empty, unicode in ids) and asks the
+agent to swap to corrupt checkpoints; then the episode plays. Every node must stay alive, the
+episode must complete exactly as a clean one (every command ok, the in-process result), and each
+node's ``diagnostics`` counts must equal the number of malformed messages it was sent.
+
+Why before the episode: the agent reads ``vehicle/energy`` and the player ``vehicle/speed`` only
+at episode boundaries / once playing (depth-10 queues), so malformed messages sent then are all
+read; sent mid-episode, the sim's own messages would push some out of the queues and the counts
+would depend on timing. Messages are sized to those queues (≤ 8 per such topic).
+"""
+from __future__ import annotations
+
+import copy
+import json
+import math
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import AccelStamped, TwistStamped
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+
+from hev_msgs_py import conversions as cv
+from hev_msgs_py import qos, topics
+from hev_msgs_py.step_record import step_record_to_msg
+from hev_msgs_py.validation import inputs_from_msg
+from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
+from test_agent_policy_check import BAD as BAD_CHECKPOINTS, _corrupt
+from test_graph_helpers import SIM, write_checkpoint
+from test_msgs_validation import BAD_EVENTS, BAD_FRAME_IDS
+
+pytestmark = pytest.mark.ros
+CYCLE, N_STEPS = "ECE15", 195
+"""A short built-in cycle and its number of steps."""
+TIMEOUT_S = 120.0
+"""Generous bound for each wait (start-up, one episode) on a loaded 2-core machine."""
+BEYOND = str(10 ** 8)
+"""A well-formed step index beyond every bound (n_steps_max is 10⁷)."""
+
+
+def _deep(profile):
+    out = copy.copy(profile)
+    out.depth = 5000
+    return out
+
+
+def _twist(frame_id, value=5.0):
+    msg = TwistStamped()
+    msg.header.frame_id, msg.twist.linear.x = frame_id, value
+    return msg
+
+
+def _accel(frame_id, value=0.0):
+    msg = AccelStamped()
+    msg.header.frame_id, msg.accel.linear.x = frame_id, value
+    return msg
+
+
+def _diag(frame_id, name, pairs):
+    msg = DiagnosticArray(status=[DiagnosticStatus(
+        name=name, values=[KeyValue(key=k, value=v) for k, v in pairs])])
+    msg.header.frame_id = frame_id
+    return msg
+
+
+def _state(step=3, speed=10.0, soc=0.6, accel=0.0):
+    state = cv.VehicleState.__new__(cv.VehicleState)
+    for k, v in dict(step=step, t_s=float(step), speed_mps=speed, accel_mps2=accel, soc=soc,
+                     voltage_v=200.0, current_a=1.0).items():
+        object.__setattr__(state, k, v)
+    return state
+
+
+def _record(label=None, data=None, **state):
+    msg = step_record_to_msg(_state(**state))
+    if label is not None:
+        msg.layout.dim[0].label = label
+    if data is not None:
+        msg.data = data
+    return msg
+
+
+def _energy_msg(**override):
+    good = dict(fuel_rate_g_s="1.0", fuel_g="1.0", power_batt_w="0.0", power_eng_w="0.0",
+                soc="0.6", limit_flags="0", episode="0", done="false", step="3", t_s="3.0")
+    good.update(override)
+    return _diag("", cv.ENERGY_STATUS_NAME, [(k, v) for k, v in good.items() if v is not None])
+
+
+def fuzz_cases() -> dict[str, list]:
+    """topic → malformed messages; each must be rejected (R) or clamped (C) by its reader.
+
+    Returned as ``{topic: [(msg, outcome), ...]}``.
+    """
+    R, C = "rejected", "clamped"
+    big = Float64MultiArray(data=[0.0] * 5000)
+    big.layout.dim = [MultiArrayDimension(label="hev/step:" + ",".join(["x"] * 5000))]
+    two_dims = _record()
+    two_dims.layout.dim = list(two_dims.layout.dim) * 2
+    return {
+        topics.CYCLE_SPEED_REF: [(_twist(f), R) for f in BAD_FRAME_IDS]
+        + [(_twist(str(N_STEPS)), R), (_twist(BEYOND, math.nan), R)],
+        topics.CYCLE_ACCEL_REF: [(_accel(f), R) for f in BAD_FRAME_IDS[:5]]
+        + [(_accel("99999", 1e9), R)],
+        topics.EMS_ENGINE_CMD: [(_diag(f, cv.COMMAND_STATUS_NAME, [("power_eng_w", "1.0")]), R)
+                                for f in BAD_FRAME_IDS]
+        + [(_diag("1000000", cv.COMMAND_STATUS_NAME, [("power_eng_w", v)]), R)
+           for v in ("abc", "nan", "", "1" * 5000)]
+        + [(_diag("1000000", "other", [("power_eng_w", "1.0")]), R),
+           (_diag("1000000", cv.COMMAND_STATUS_NAME, [("power", "1.0")]), R),
+           (_diag("1000000", cv.COMMAND_STATUS_NAME, [("power_eng_w", "-5")]), C),
+           (_diag("1000000", cv.COMMAND_STATUS_NAME, [("power_eng_w", "1e30")]), C)],
+        topics.EPISODE_EVENTS: [(msg, R) for msg in BAD_EVENTS.values()],
+        topics.VEHICLE_SPEED: [(_twist(f), R) for f in ("abc", "²", "1" * 5000, "", "٣")]
+        + [(_twist(str(N_STEPS)), R), (_twist(BEYOND), R)],
+        topics.VEHICLE_STEP: [(_record(label="nope:step"), R), (_record(data=[1.0, 2.0]), R),
+                              (_record(soc=3.0), R), (_record(speed=math.nan), R),
+                              (_record(step=10 ** 9), R), (big, R), (two_dims, R),
+                              (_record(step=10 ** 6, speed=1e4), C),
+                              (_record(step=10 ** 6 + 1, speed=1e9, accel=-1e9), C)],
+        topics.VEHICLE_ENERGY: [(_energy_msg(t_s="abc"), R), (_energy_msg(step="²"), R),
+                                (_energy_msg(step="1" * 5000), R), (_energy_msg(soc=None), R),
+                                (_energy_msg(fuel_g="-1"), R), (_energy_msg(soc="7"), R),
+                                (_diag("", "other", []), R),
+                                (_energy_msg(power_batt_w="1e300"), R)],
+    }
+
+
+READERS = {topics.CYCLE_SPEED_REF: ["vehicle_sim"], topics.CYCLE_ACCEL_REF: ["vehicle_sim"],
+           topics.EMS_ENGINE_CMD: ["vehicle_sim"],
+           topics.EPISODE_EVENTS: ["vehicle_sim", "cycle_player", "ems_agent"],
+           topics.VEHICLE_SPEED: ["cycle_player"], topics.VEHICLE_STEP: ["ems_agent"],
+           topics.VEHICLE_ENERGY: ["ems_agent"]}
+"""Which node reads each subscribed topic (every subscription of the three nodes)."""
+QOS = {topics.EPISODE_EVENTS: qos.EVENTS_QOS, topics.EMS_ENGINE_CMD: _deep(qos.COMMAND_QOS)}
+
+
+def _expected(cases) -> dict:
+    out: dict = {}
+    for topic, rows in cases.items():
+        for node in READERS[topic]:
+            row = out.setdefault(node, {}).setdefault(topic, {"clamped": 0, "rejected": 0})
+            for _, outcome in rows:
+                row[outcome] += 1
+    return out
+
+
+def test_fuzzed_graph_survives_counts_every_rejection_and_completes_the_episode(ros_domain,
+                                                                                tmp_path):
+    from hev_ems_agent.actor_policy import ActorPolicy
+    from hev_sim.cycles import get_cycle
+    from hev_sim.evaluate import evaluate
+    cases = fuzz_cases()
+    assert set(cases) == set(READERS)
+    ckpt = write_checkpoint(tmp_path / "agent.pt", seed=3)
+    probe = ros_domain.node("fuzz")
+    pubs = {t: probe.create_publisher(topics.topic(t).msg_type, t, QOS.get(t, _deep(qos.STATE_QOS)))
+            for t in cases}
+    events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
+    diags = ros_domain.collect(probe, DiagnosticArray, topics.DIAGNOSTICS, _deep(qos.DIAGNOSTICS_QOS))
+    agent = ros_domain.start(["-m", "hev_ems_agent.nodes.ems_agent", "--policy-path", str(ckpt)],
+                             name="ems_agent")
+    sim = ros_domain.start(SIM, name="vehicle_sim")
+    player = ros_domain.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", CYCLE,
+                               "--min-subscribers", "2", "--start-timeout-s", "600"],
+                              name="player")
+    for topic, pub in pubs.items():                    # volatile topics: every reader matched
+        ros_domain.wait_for_match(pub, len(READERS[topic]), timeout_s=TIMEOUT_S)
+    bad_ckpts = [_corrupt(tmp_path, f"bad{i}", **BAD_CHECKPOINTS[k])
+                 for i, k in enumerate(sorted(BAD_CHECKPOINTS))]
+    for topic, rows in cases.items():
+        for msg, _ in rows:
+            pubs[topic].publish(msg)
+    from rclpy.parameter_client import AsyncParameterClient
+    client = AsyncParameterClient(probe, "ems_agent")
+    assert client.wait_for_services(timeout_sec=TIMEOUT_S)
+    for path in [*bad_ckpts, "", tmp_path / "missing.pt"]:
+        fut = client.set_parameters([Parameter("policy_path", value=str(path))])
+        ros_domain.spin_until(fut.done, 30.0, "set_parameters reply")
+        res = fut.result().results[0]
+        assert not res.successful and res.reason, f"swap to {path!r} must be refused"
+
+    def latest():
+        out = {}
+        for msg in diags.msgs:
+            out.update(inputs_from_msg(msg))
+        return out
+
+    def immediate_ok():     # topics read as they arrive (events, commands, step records)
+        got = latest()
+        return all(got.get(n, {}).get(t, {}).get(k) == v
+                   for n, rows in _expected(cases).items() for t, row in rows.items()
+                   for k, v in row.items() if t in (topics.EPISODE_EVENTS, topics.EMS_ENGINE_CMD,
+                                                    topics.VEHICLE_STEP))
+    ros_domain.spin_until(immediate_ok, TIMEOUT_S, "the immediate topics' rejection counts")
+    ros_domain.collect(probe, TwistStamped, topics.CYCLE_SPEED_REF, _deep(qos.STATE_QOS))
+    ros_domain.collect(probe, AccelStamped, topics.CYCLE_ACCEL_REF, _deep(qos.STATE_QOS))
+
+    def ended():
+        return [e for e in map(cv.episode_event_from_msg, events.msgs)
+                if e.kind == "end" and e.info.get("source") == "vehicle_sim"]
+    ros_domain.spin_until(ended, TIMEOUT_S, f"{CYCLE} end")
+    assert player.wait(TIMEOUT_S) == 0
+    expected = _expected(cases)
+
+    def counts_final():
+        got = latest()
+        return all({k: got.get(n, {}).get(t, {}).get(k) for k in row} == row
+                   for n, rows in expected.items() for t, row in rows.items())
+    try:
+        ros_domain.spin_until(counts_final, 30.0, "every node's final counts")
+    finally:
+        print(json.dumps(latest(), indent=1))
+    (end,) = ended()
+    assert end.info["commands"] == {"ok": N_STEPS, "clamped": 0, "rejected": 0, "fallback": 0}
+    assert "aborted" not in end.info
+    ref = evaluate(ActorPolicy.from_checkpoint(ckpt), get_cycle(CYCLE), soc0=0.6)
+    assert end.info["fuel_g"] == pytest.approx(ref.fuel_g, rel=1e-9, abs=1e-9)
+    assert end.info["soc_final"] == pytest.approx(ref.soc_final, rel=1e-9)
+    assert agent.alive() and sim.alive()
+    assert agent.output().count("policy swap:") == 0, "no bad checkpoint may take effect"
+    assert agent.stop() == 0 and sim.stop() == 0, "a clean SIGINT stop exits 0"
