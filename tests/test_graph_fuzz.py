@@ -27,6 +27,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_msgs_py.step_record import step_record_to_msg
+from hev_msgs_py import validation as va
 from hev_msgs_py.validation import inputs_from_msg
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
 from test_agent_policy_check import BAD as BAD_CHECKPOINTS, _corrupt
@@ -136,6 +137,11 @@ READERS = {topics.CYCLE_SPEED_REF: ["vehicle_sim"], topics.CYCLE_ACCEL_REF: ["ve
            topics.VEHICLE_SPEED: ["cycle_player"], topics.VEHICLE_STEP: ["ems_agent"],
            topics.VEHICLE_ENERGY: ["ems_agent"]}
 """Which node reads each subscribed topic (every subscription of the three nodes)."""
+IMMEDIATE = (topics.EPISODE_EVENTS, topics.EMS_ENGINE_CMD, topics.VEHICLE_STEP)
+"""Topics their readers take as they arrive (the others wait in deep or depth-10 queues)."""
+BURST = 8
+"""Messages published at once on an immediate topic before waiting for their counts: the
+readers' keep-last queues hold 10, a larger burst could lose some under load."""
 QOS = {topics.EPISODE_EVENTS: qos.EVENTS_QOS, topics.EMS_ENGINE_CMD: _deep(qos.COMMAND_QOS)}
 
 
@@ -155,6 +161,7 @@ def test_fuzzed_graph_survives_counts_every_rejection_and_completes_the_episode(
     from hev_sim.cycles import get_cycle
     from hev_sim.evaluate import evaluate
     cases = fuzz_cases()
+    fuzz_events = {m.data for m, _ in cases[topics.EPISODE_EVENTS]}
     assert set(cases) == set(READERS)
     ckpt = write_checkpoint(tmp_path / "agent.pt", seed=3)
     probe = ros_domain.node("fuzz")
@@ -172,9 +179,26 @@ def test_fuzzed_graph_survives_counts_every_rejection_and_completes_the_episode(
         ros_domain.wait_for_match(pub, len(READERS[topic]), timeout_s=TIMEOUT_S)
     bad_ckpts = [_corrupt(tmp_path, f"bad{i}", **BAD_CHECKPOINTS[k])
                  for i, k in enumerate(sorted(BAD_CHECKPOINTS))]
+
+
+    def latest():
+        out = {}
+        for msg in diags.msgs:
+            out.update(inputs_from_msg(msg))
+        return out
+
+    def bad_count(node, topic):
+        row = latest().get(node, {}).get(topic, {})
+        return row.get("rejected", 0) + row.get("clamped", 0)
     for topic, rows in cases.items():
-        for msg, _ in rows:
-            pubs[topic].publish(msg)
+        for start in range(0, len(rows), BURST):          # never more than a reader queue holds
+            for msg, _ in rows[start:start + BURST]:
+                pubs[topic].publish(msg)
+            if topic in IMMEDIATE:
+                done = min(start + BURST, len(rows))
+                ros_domain.spin_until(lambda: all(bad_count(n, topic) >= done
+                                                  for n in READERS[topic]),
+                                      TIMEOUT_S, f"{done} bad {topic} messages counted")
     from rclpy.parameter_client import AsyncParameterClient
     client = AsyncParameterClient(probe, "ems_agent")
     assert client.wait_for_services(timeout_sec=TIMEOUT_S)
@@ -184,25 +208,26 @@ def test_fuzzed_graph_survives_counts_every_rejection_and_completes_the_episode(
         res = fut.result().results[0]
         assert not res.successful and res.reason, f"swap to {path!r} must be refused"
 
-    def latest():
-        out = {}
-        for msg in diags.msgs:
-            out.update(inputs_from_msg(msg))
-        return out
-
     def immediate_ok():     # topics read as they arrive (events, commands, step records)
         got = latest()
         return all(got.get(n, {}).get(t, {}).get(k) == v
                    for n, rows in _expected(cases).items() for t, row in rows.items()
                    for k, v in row.items() if t in (topics.EPISODE_EVENTS, topics.EMS_ENGINE_CMD,
                                                     topics.VEHICLE_STEP))
-    ros_domain.spin_until(immediate_ok, TIMEOUT_S, "the immediate topics' rejection counts")
+    try:
+        ros_domain.spin_until(immediate_ok, TIMEOUT_S, "the immediate topics' rejection counts")
+    except AssertionError:
+        print("expected", json.dumps(_expected(cases)), "\ngot", json.dumps(latest()))
+        for proc in (agent, sim, player):
+            print(proc.output()[-3000:])
+        raise
     ros_domain.collect(probe, TwistStamped, topics.CYCLE_SPEED_REF, _deep(qos.STATE_QOS))
     ros_domain.collect(probe, AccelStamped, topics.CYCLE_ACCEL_REF, _deep(qos.STATE_QOS))
 
     def ended():
-        return [e for e in map(cv.episode_event_from_msg, events.msgs)
-                if e.kind == "end" and e.info.get("source") == "vehicle_sim"]
+        parsed = [va.episode_event_checked(m, va.Bounds()) for m in events.msgs
+                  if m.data not in fuzz_events]                  # the probe's own are bad
+        return [e for e in parsed if e.kind == "end" and e.info.get("source") == "vehicle_sim"]
     ros_domain.spin_until(ended, TIMEOUT_S, f"{CYCLE} end")
     assert player.wait(TIMEOUT_S) == 0
     expected = _expected(cases)
@@ -223,4 +248,6 @@ def test_fuzzed_graph_survives_counts_every_rejection_and_completes_the_episode(
     assert end.info["soc_final"] == pytest.approx(ref.soc_final, rel=1e-9)
     assert agent.alive() and sim.alive()
     assert agent.output().count("policy swap:") == 0, "no bad checkpoint may take effect"
-    assert agent.stop() == 0 and sim.stop() == 0, "a clean SIGINT stop exits 0"
+    codes = {"ems_agent": agent.stop(), "vehicle_sim": sim.stop()}
+    assert codes == {"ems_agent": 0, "vehicle_sim": 0}, (codes, agent.output()[-2000:],
+                                                          sim.output()[-2000:])

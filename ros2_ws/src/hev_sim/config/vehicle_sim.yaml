@@ -19,6 +19,14 @@
     fallback_power_eng_w: 0.0
     # Publish /clock (cycle time) so use_sim_time nodes follow the simulation.
     publish_clock: true
+    # Real-time: a command more than this many steps old (or none this episode) is stale; the
+    # step runs on the fallback, counted and logged as such (a dead agent's last command is not
+    # held forever).
+    cmd_max_age_steps: 2
+    # An episode whose next reference has not arrived for this long (wall s; real-time: at
+    # least 3 reference periods) is ended as aborted (end event info.aborted), so a forged or
+    # truncated episode cannot stall the graph.
+    ref_timeout_s: 30.0
     # Lock-step speed: publish vehicle/speed|accel|battery|energy every N steps (1 = every step;
     # episode ends always); vehicle/step, /clock and the command path are unaffected.
     state_topics_every: 1
