@@ -18,6 +18,8 @@ from test_graph_helpers import SIM, actor_command_w, wait_graph_up, write_checkp
 pytestmark = pytest.mark.ros
 AGENT = "hev_ems_agent.nodes.ems_agent"
 PLAYER = "hev_sim.nodes.cycle_player"
+EXACT_REL = 1e-9
+"""Graph vs in-process agreement (the train-mode test asserts the same)."""
 EPISODE_TIMEOUT_S = 120.0
 """Generous bound for one NEDC episode on a loaded 2-core machine (typ. 2-10 s)."""
 
@@ -47,8 +49,10 @@ def test_nedc_infer_matches_in_process_evaluate(ros_domain, tmp_path):
     ros_domain.spin_until(lambda: len(energy) >= 1180, 10.0, "all energy reports")
     steps = [cv.energy_from_msg(m).step for m in energy.msgs]
     assert steps == list(range(1180)), "a step was missed or repeated"
-    assert end.info["fuel_g"] == pytest.approx(ref.fuel_g, rel=5e-3)
-    assert end.info["soc_final"] == pytest.approx(ref.soc_final, rel=5e-3)
+    # the node and evaluate run the same cores (numpy vs torch actor, same float32 weights):
+    # they agree to rounding, so anything looser would hide a real divergence
+    assert end.info["fuel_g"] == pytest.approx(ref.fuel_g, rel=EXACT_REL)
+    assert end.info["soc_final"] == pytest.approx(ref.soc_final, rel=EXACT_REL)
     assert sim.alive()
 
 

@@ -1,0 +1,70 @@
+"""Real-time mode: a stale command falls back after cmd_max_age_steps and says so (issue 14.6)."""
+from __future__ import annotations
+
+import json
+
+import pytest
+from std_msgs.msg import String
+
+from hev_msgs_py import conversions as cv
+from hev_msgs_py import topics
+from hev_msgs_py.step_record import record_step
+from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
+from test_graph_faults import GOOD_COMMAND_W, _deep, _fake_player, _play_episode, _raw_cmd
+
+pytestmark = pytest.mark.ros
+RATE = 5.0
+"""Real-time factor: 200 ms per step, so a loaded machine answers well within 2 steps."""
+N_STEPS, LAST_ANSWERED = 30, 9
+"""Steps of the first episode; the fake agent answers steps 0..LAST_ANSWERED, then dies."""
+MAX_AGE = 2
+"""vehicle_sim cmd_max_age_steps (the default)."""
+
+
+def test_dead_agent_in_realtime_falls_back_after_max_age_and_across_episodes(ros_domain):
+    probe, deep, pubs, energy = _fake_player(ros_domain)
+    events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, deep)
+
+    def agent(msg):
+        k = record_step(msg)
+        if k <= LAST_ANSWERED and not ended():
+            pubs[3].publish(_raw_cmd(k, GOOD_COMMAND_W))
+    probe.create_subscription(topics.topic(topics.VEHICLE_STEP).msg_type, topics.VEHICLE_STEP,
+                              agent, _deep(deep))
+    sim = ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim", "--mode", "realtime", "--rate",
+                            str(RATE), "--cmd-max-age-steps", str(MAX_AGE)], name="vehicle_sim")
+
+    def ended():
+        return [e for e in map(cv.episode_event_from_msg, events.msgs)
+                if e.kind == "end" and e.info.get("source") == "vehicle_sim"]
+    _play_episode(ros_domain, pubs, N_STEPS, lambda k: 5.0, 0.0)
+    ros_domain.spin_until(lambda: len(ended()) == 1, 120.0, "end of episode 0")
+    reps = [cv.energy_from_msg(m) for m in energy.msgs]
+    flags = {r.step: r.extras["cmd_fallback"] for r in reps}
+    power = {r.step: r.extras["power_eng_cmd_w"] for r in reps}
+    assert sorted(flags) == list(range(N_STEPS))
+    assert all(flags[k] == 0.0 and power[k] == GOOD_COMMAND_W for k in range(1, LAST_ANSWERED))
+    stale = range(LAST_ANSWERED + MAX_AGE + 1, N_STEPS)
+    assert all(flags[k] == 1.0 and power[k] == 0.0 for k in stale), flags
+    counts = ended()[0].info["commands"]
+    assert counts["fallback"] >= len(stale)
+    assert "latest command" in sim.output() and "fallback" in sim.output()
+    # the next episode: the dead agent's last command must not carry over the boundary
+    n_before = len(energy)
+    pubs[2].publish(String(data=json.dumps({"kind": "start", "episode": 1, "cycle": "fake",
+                                            "n_steps": 5, "t_s": float(N_STEPS),
+                                            "info": {"source": "cycle_player", "dt_s": 1.0}})))
+    from geometry_msgs.msg import AccelStamped, TwistStamped
+    from hev_msgs_py.stamps import set_header
+    for k in range(5):
+        twist, accel = TwistStamped(), AccelStamped()
+        set_header(twist.header, k, float(N_STEPS + k))
+        set_header(accel.header, k, float(N_STEPS + k))
+        twist.twist.linear.x = 5.0
+        pubs[1].publish(accel)
+        pubs[0].publish(twist)
+    ros_domain.spin_until(lambda: len(ended()) == 2, 120.0, "end of episode 1")
+    second = [cv.energy_from_msg(m) for m in energy.msgs[n_before:]]
+    assert [r.extras["cmd_fallback"] for r in second] == [1.0] * 5
+    assert "none this episode" in sim.output()
+    assert sim.alive() and sim.stop() == 0
