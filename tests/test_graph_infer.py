@@ -74,6 +74,11 @@ class _StateLog:
         self.batt = dom.collect(node, BatteryState, topics.VEHICLE_BATTERY, deep)
         self.cmds = dom.collect(node, DiagnosticArray, topics.EMS_ENGINE_CMD, _deep(qos.COMMAND_QOS))
 
+    def has_last_state(self, last: int = 1179) -> bool:
+        """True once the probe holds step ``last``'s speed, acceleration and battery."""
+        return all(any(cv.step_of(m.header) == last for m in c.msgs[-3:])
+                   for c in (self.speed, self.accel, self.batt))
+
     def first_step(self):
         """Step of the first command the probe received."""
         return cv.engine_command_from_msg(self.cmds.msgs[0]).step
@@ -134,6 +139,7 @@ def test_policy_path_reload_switches_at_the_next_command(ros_domain, tmp_path):
     (end,) = _sim_events(events, "end")
     assert end.info["commands"] == {"ok": 1180, "clamped": 0, "rejected": 0, "fallback": 0}
     ros_domain.spin_until(lambda: len(log.cmds) >= 1180 - log.first_step(), 10.0, "all commands")
+    ros_domain.spin_until(log.has_last_state, 30.0, "the last step's state messages")
     assert len(SWAP_LOG.findall(agent.output())) == 1, "a rejected path must not swap"
     rows = log.rows()
     steps = [r[0] for r in rows]

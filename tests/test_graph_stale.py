@@ -1,4 +1,5 @@
-"""Real-time mode: a stale command falls back after cmd_max_age_steps and says so (issue 14.6)."""
+"""Stale inputs end in a counted fallback, never a hang: real-time commands older than
+cmd_max_age_steps (issue 14.6) and an episode whose references stop (a forged n_steps, 14.3)."""
 from __future__ import annotations
 
 import json
@@ -68,3 +69,38 @@ def test_dead_agent_in_realtime_falls_back_after_max_age_and_across_episodes(ros
     assert [r.extras["cmd_fallback"] for r in second] == [1.0] * 5
     assert "none this episode" in sim.output()
     assert sim.alive() and sim.stop() == 0
+
+
+def test_episode_whose_references_stop_is_aborted_not_stalled(ros_domain):
+    """A start announcing more steps than references arrive (a forged, in-bounds n_steps)."""
+    probe, deep, pubs, energy = _fake_player(ros_domain)
+    events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, deep)
+    probe.create_subscription(topics.topic(topics.VEHICLE_STEP).msg_type, topics.VEHICLE_STEP,
+                              lambda m: pubs[3].publish(_raw_cmd(record_step(m), GOOD_COMMAND_W)),
+                              _deep(deep))
+    sim = ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim", "--ref-timeout-s", "2",
+                            "--cmd-timeout-s", "5"], name="vehicle_sim")
+    announced, streamed = 1000, 6
+    for pub in pubs:
+        ros_domain.wait_for_match(pub, 1, timeout_s=60.0)
+    pubs[2].publish(String(data=json.dumps({"kind": "start", "episode": 0, "cycle": "forged",
+                                            "n_steps": announced, "t_s": 0.0,
+                                            "info": {"source": "cycle_player", "dt_s": 1.0}})))
+    from geometry_msgs.msg import AccelStamped, TwistStamped
+    from hev_msgs_py.stamps import set_header
+    for k in range(streamed):
+        twist, accel = TwistStamped(), AccelStamped()
+        set_header(twist.header, k, float(k))
+        set_header(accel.header, k, float(k))
+        twist.twist.linear.x = 5.0
+        pubs[1].publish(accel)
+        pubs[0].publish(twist)
+
+    def ended():
+        return [e for e in map(cv.episode_event_from_msg, events.msgs)
+                if e.kind == "end" and e.info.get("source") == "vehicle_sim"]
+    ros_domain.spin_until(ended, 120.0, "the aborted episode's end event")
+    (end,) = ended()
+    assert end.info["steps_done"] == streamed and end.info["n_steps"] == announced
+    assert "no reference for step 6" in end.info["aborted"]
+    assert "aborted" in sim.output() and sim.alive()
