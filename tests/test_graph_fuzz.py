@@ -158,8 +158,8 @@ def _expected(cases) -> dict:
 def test_fuzzed_graph_survives_counts_every_rejection_and_completes_the_episode(ros_domain,
                                                                                 tmp_path):
     from hev_ems_agent.actor_policy import ActorPolicy
-    from hev_sim.cycles import get_cycle
-    from hev_sim.evaluate import evaluate
+    from hev_sim.cycles.library import get_cycle
+    from hev_sim.control.evaluate import evaluate
     cases = fuzz_cases()
     fuzz_events = {m.data for m, _ in cases[topics.EPISODE_EVENTS]}
     assert set(cases) == set(READERS)

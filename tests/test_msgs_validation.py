@@ -14,7 +14,7 @@ from hev_msgs_py import validation as va
 from hev_msgs_py.bounds import Bounds, check_step_text, clip_state
 from hev_msgs_py.errors import ConversionError
 from hev_msgs_py.step_record import step_record_to_msg
-from hev_sim.message_bounds import message_bounds
+from hev_sim.nodes.message_bounds import message_bounds
 
 BAD_FRAME_IDS = ["abc", "²", "", "-1", "1e3", " 1", "٣", "1" * 5000, "9" * 16, "1.0"]
 """frame_id values that are not a step index (``"²"`` passes str.isdigit; 5000 digits exceed

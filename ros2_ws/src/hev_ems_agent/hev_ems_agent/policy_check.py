@@ -46,7 +46,7 @@ def _check_tensors(weights: dict, where: str) -> None:
 
 
 def check_policy(weights: dict, meta: dict, where: str, bounds: Any = None):
-    """Validate a loaded checkpoint; returns its :class:`hev_sim.env.ObsNorm`.
+    """Validate a loaded checkpoint; returns its :class:`hev_sim.envs.config.ObsNorm`.
 
     Args:
         weights: the state dict (``actor.*`` and ``critic.*`` tensors).
@@ -58,8 +58,8 @@ def check_policy(weights: dict, meta: dict, where: str, bounds: Any = None):
         PolicyCheckError: the first failed check, with the value.
     """
     from hev_ems_agent.checkpoint import actor_forward_fn
-    from hev_sim.env import ObsNorm
-    from hev_sim.message_bounds import message_bounds
+    from hev_sim.envs.config import ObsNorm
+    from hev_sim.nodes.message_bounds import message_bounds
     _check_tensors(weights, where)
     try:
         norm = ObsNorm.from_dict(meta["obs_norm"])

@@ -3,7 +3,7 @@
 No ROS, no message types: the nodes' boundary layer (:mod:`hev_msgs_py.validation`) and the
 cores (the agent clips its actor's inputs with :func:`clip_state`) share these. The defaults are
 deliberately loose envelopes; a node builds the real ones from its vehicle parameters
-(``hev_sim.message_bounds.message_bounds(prius())``), so a value a correct publisher can produce
+(``hev_sim.nodes.message_bounds.message_bounds(prius())``), so a value a correct publisher can produce
 always passes and anything else is named.
 
 A value outside its bounds is *clamped* when the nearest bound is a sound substitute (a

@@ -27,7 +27,7 @@ from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics, validation
 from hev_msgs_py.params import make_validator
 from hev_sim import configtools
-from hev_sim.node_core import event_source, take_all
+from hev_sim.nodes.core import event_source, take_all
 from hev_sim.nodes.graph_runtime import (InputDiagnostics, declare_config, deep_qos,
                                          episode_event_or_warn, node_main, unused_callback)
 

@@ -17,8 +17,8 @@ from rclpy.node import Node
 from hev_msgs_py import qos, topics, validation
 from hev_msgs_py.params import add_validator, declare_from_specs
 from hev_sim import configtools
-from hev_sim.message_bounds import message_bounds
-from hev_sim.node_core import cli_overrides, spin_loop, take_one
+from hev_sim.nodes.core import cli_overrides, spin_loop, take_one
+from hev_sim.nodes.message_bounds import message_bounds
 
 REF_STREAM_DEPTH = 4096
 """History depth of the streamed cycle references (cycle_player → vehicle_sim): the player runs
