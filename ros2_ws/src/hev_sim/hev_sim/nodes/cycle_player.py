@@ -69,9 +69,9 @@ class CyclePlayer(Node):
     def poll(self) -> None:
         """Start the first episode once a sim subscribes; then follow the sim's progress."""
         self.inputs.poll()
-        if self.episode >= 0:
-            checked = [self.inputs.check(topics.VEHICLE_SPEED, validation.progress_step_checked,
-                                         m, self.ref.n_steps) for m in take_all(self.sub_progress)]
+        checked = [self.inputs.check(topics.VEHICLE_SPEED, validation.progress_step_checked,
+                                     m, self.ref.n_steps) for m in take_all(self.sub_progress)]
+        if self.episode >= 0:          # (drained before too: no stale step waits in the queue)
             steps = [c.value for c in checked if c.value is not None]
             if steps:
                 self.sim_k = max(self.sim_k, max(steps))
