@@ -10,6 +10,7 @@ Examples::
 
     hev-ems train --name src_udds --cycles UDDS --episodes 1000 --agents 3 --noise.action ou \\
         --noise.action-variance 0.09 --workers 2
+    hev-ems train ... --agents 15 --backend ray --ray-address auto   # shards as Ray tasks
     hev-ems transfer --name nedc --from runs/src_udds/seed0/checkpoints/latest.pt
     hev-ems evaluate runs/nedc/seed0/checkpoints/latest.pt --cycles NEDC,UDDS
 """
@@ -23,6 +24,7 @@ import sys
 from pathlib import Path
 
 from hev_sim import configtools
+from hev_ems_agent.backend import BackendConfig
 from hev_ems_agent.config import AgentSpec, NoiseConfig, TrainerConfig, target_domain_ddpg
 
 STUDY_MODULE = "hev_ems_agent.study.cli"
@@ -41,6 +43,7 @@ def _add_run_flags(p: argparse.ArgumentParser, base: TrainerConfig) -> None:
                         "on 2 cores (default: 1, all agents in this process)")
     configtools.add_arguments(p, TrainerConfig, defaults=base)
     configtools.add_arguments(p, NoiseConfig, prefix="noise.")
+    configtools.add_arguments(p, BackendConfig)
 
 
 def _resolve(args: argparse.Namespace, base: TrainerConfig) -> tuple[TrainerConfig, NoiseConfig]:
@@ -55,8 +58,9 @@ def _resolve(args: argparse.Namespace, base: TrainerConfig) -> tuple[TrainerConf
 def _run(args: argparse.Namespace, base: TrainerConfig, init: str = "", mode: str = "all-but-output",
          freeze: bool = False) -> int:
     from hev_ems_agent.plots import plot_learning_curves
-    from hev_ems_agent.parallel import train_agents
+    from hev_ems_agent.backend import train_agents
     cfg, noise = _resolve(args, base)
+    backend = configtools.from_namespace(BackendConfig, args)
     if args.agents < 1 or args.workers < 1:
         raise configtools.ConfigError("--agents and --workers must be ≥ 1")
     specs = [AgentSpec(name=f"seed{args.seed + i}", seed=args.seed + i, noise=noise,
@@ -67,7 +71,7 @@ def _run(args: argparse.Namespace, base: TrainerConfig, init: str = "", mode: st
                 "agents": [configtools.to_dict(s) for s in specs]}
     import yaml
     configtools.atomic_write_text(run_dir / "config.yaml", yaml.safe_dump(resolved, sort_keys=False))
-    curves = train_agents(cfg, specs, run_dir, args.workers)
+    curves = train_agents(cfg, specs, run_dir, args.workers, backend=backend)
     png = plot_learning_curves(curves, run_dir / "learning_curve.png", title=args.name)
     for name, rows in curves.items():
         last = rows[-1]

@@ -46,10 +46,23 @@ def worker_threads(threads: int, workers: int) -> int:
     return max(1, threads // workers) if threads > 0 else 1
 
 
+def job_dict(cfg, group: list, run_dir: Path) -> dict:
+    """A worker's job: its TrainerConfig, run folder and agents, as plain JSON-able data."""
+    return {"trainer": configtools.to_dict(cfg), "run_dir": str(run_dir),
+            "agents": [configtools.to_dict(s) for s in group]}
+
+
 def _write_job(path: Path, cfg, group: list, run_dir: Path) -> None:
-    job = {"trainer": configtools.to_dict(cfg), "run_dir": str(run_dir),
-           "agents": [configtools.to_dict(s) for s in group]}
-    atomic_write_text(path, json.dumps(job, indent=1))
+    atomic_write_text(path, json.dumps(job_dict(cfg, group, run_dir), indent=1))
+
+
+def run_job(job: dict) -> None:
+    """Train a job's agents in this process: the code every worker runs (local or Ray)."""
+    from hev_ems_agent.config import AgentSpec, TrainerConfig
+    from hev_ems_agent.trainer import BatchedTrainer
+    cfg = configtools.from_dict(TrainerConfig, job["trainer"])
+    specs = [configtools.from_dict(AgentSpec, s) for s in job["agents"]]
+    BatchedTrainer(cfg, specs, job["run_dir"]).train()
 
 
 def _stop(procs: list) -> None:
@@ -135,17 +148,12 @@ def train_agents(cfg, specs: Sequence, run_dir: str | Path, workers: int = 1,
 
 def main(argv: list[str] | None = None) -> int:
     """Worker entry point: train the job file's agents (``python -m hev_ems_agent.parallel``)."""
-    from hev_ems_agent.config import AgentSpec, TrainerConfig
-    from hev_ems_agent.trainer import BatchedTrainer
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 1:
         print("usage: python -m hev_ems_agent.parallel JOB.json", file=sys.stderr)
         return 2
-    job = json.loads(Path(argv[0]).read_text())
-    cfg = configtools.from_dict(TrainerConfig, job["trainer"])
-    specs = [configtools.from_dict(AgentSpec, s) for s in job["agents"]]
     try:
-        BatchedTrainer(cfg, specs, job["run_dir"]).train()
+        run_job(json.loads(Path(argv[0]).read_text()))
     except KeyboardInterrupt:
         return 130
     return 0

@@ -112,6 +112,26 @@ class StudyConfig:
     """Processes each phase's batch is split over, each with threads/workers torch threads
     (1 = the whole batch in this process); 2 single-threaded workers ran the source phase ~2×
     faster than one 2-thread process on 2 cores."""
+    backend: Literal["local", "ray"] = "local"
+    """Where each phase's agents train: local (this machine, in-process or over --workers
+    processes) or ray (shards of agents as Ray tasks on a cluster; the run folder must be a path
+    every node sees)."""
+    ray_address: str = "auto"
+    """Ray cluster to join with --backend ray: auto (the cluster `ray start` runs on this node,
+    or RAY_ADDRESS), host:port of the head node, ray://host:port (Ray Client), or local (a
+    private instance on this machine)."""
+    ray_agents_per_task: int = field(default=0, metadata={"range": (0, 10**6)})
+    """Agents per Ray task (one stacked batch each); 0 = chosen from the measured per-agent rate
+    and the cluster's free CPUs (ray_backend.agents_per_task)."""
+    ray_cpus_per_task: int = field(default=1, metadata={"range": (1, 1024)})
+    """CPUs each Ray task requests (its torch threads); 1 = the single-threaded worker the local
+    split uses."""
+    ray_gpus_per_task: float = field(default=1.0, metadata={"range": (0.0, 64.0)})
+    """GPUs each Ray task requests when the device is cuda (a fraction shares one GPU); ignored
+    on cpu."""
+    ray_max_retries: int = field(default=2, metadata={"range": (0, 100)})
+    """Retries of a failed Ray task (its worker died or raised) before the phase stops with the
+    worker's error; a retry resumes from the shard's last checkpoint."""
     progress: bool = True
     """Show progress bars with ETA."""
 

@@ -68,12 +68,14 @@ def _agent_steps(run_dir: Path, names: Sequence[str]) -> dict[str, int]:
 
 
 def run_phase(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, log=print,
-              workers: int = 1) -> dict:
+              workers: int = 1, backend=None) -> dict:
     """Train every agent of a phase (or skip it when its DONE marker matches).
 
     ``workers`` > 1 splits the batch over that many single-threaded processes
     (:func:`hev_ems_agent.parallel.train_split`); the results and files are the same as one
     process's (to float32 rounding), so a phase may resume with another worker count.
+    ``backend`` (a :class:`hev_ems_agent.backend.BackendConfig`) with ``backend="ray"`` trains
+    the batch as Ray tasks instead (:mod:`hev_ems_agent.ray_backend`); ``workers`` is then unused.
 
     Returns:
         The phase timing {wall_s, agent_steps, agent_steps_per_s, agents, skipped}.
@@ -81,7 +83,7 @@ def run_phase(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, log=print
     Raises:
         ConfigError: when ``run_dir`` holds the same phase started with another protocol.
     """
-    from hev_ems_agent.parallel import train_agents
+    from hev_ems_agent.backend import describe, train_agents
     run_dir = Path(run_dir)
     fp = fingerprint(trainer_cfg, specs)
     done = _read_json(run_dir / "DONE.json")
@@ -97,14 +99,15 @@ def run_phase(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, log=print
                                                           "agents": [s.name for s in specs]}))
     names = [s.name for s in specs]
     before = {n: len(episode_steps(run_dir, n)) for n in names}
-    where = "in one batch" if workers <= 1 else f"split over {workers} worker processes"
+    where = describe(backend, workers)
     log(f"[{phase}] training {len(specs)} agents × {trainer_cfg.episodes} episodes {where}"
         + (f" (resuming at {sum(before.values())} finished episodes)"
            if any(before.values()) else ""))
     t0 = time.perf_counter()
-    poll, close = _worker_progress(phase, trainer_cfg, specs, run_dir, workers, before, log)
+    poll, close = _worker_progress(phase, trainer_cfg, specs, run_dir, workers, before, log,
+                                   backend)
     try:
-        train_agents(trainer_cfg, specs, run_dir, workers, on_poll=poll)
+        train_agents(trainer_cfg, specs, run_dir, workers, backend=backend, on_poll=poll)
     finally:
         close()
     wall = time.perf_counter() - t0
@@ -118,21 +121,28 @@ def run_phase(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, log=print
 
 
 def _worker_progress(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, workers: int,
-                     before: dict, log):
-    """(on_poll, close) for :func:`hev_ems_agent.parallel.train_agents`: with workers, a
-    progress bar over finished episodes (read from the agents' metrics, so it moves at each
-    checkpoint window); in one process the trainer draws its own bar: (None, no-op)."""
+                     before: dict, log, backend=None):
+    """(on_poll, close) for :func:`hev_ems_agent.backend.train_agents`: with workers or Ray
+    tasks, a progress bar over finished episodes (read from the agents' metrics, so it moves at
+    each checkpoint window); in one process the trainer draws its own bar: (None, no-op)."""
     from hev_ems_agent.parallel import split_agents, worker_threads
-    if workers <= 1 or len(specs) <= 1:
+    on_ray = backend is not None and backend.backend == "ray"
+    if not on_ray and (workers <= 1 or len(specs) <= 1):
         return None, lambda: None
-    n = len(split_agents(specs, workers))
-    log(f"[{phase}] {n} worker processes, {worker_threads(trainer_cfg.threads, n)} torch "
-        f"thread(s) each; logs in {run_dir / 'workers'}")
+    if on_ray:
+        desc = f"{phase} (ray)"
+        log(f"[{phase}] Ray tasks of {backend.ray_cpus_per_task} CPU(s) each; attempts and "
+            f"per-shard rates in {run_dir / 'workers'}")
+    else:
+        n = len(split_agents(specs, workers))
+        desc = f"{phase} ({n} workers)"
+        log(f"[{phase}] {n} worker processes, {worker_threads(trainer_cfg.threads, n)} torch "
+            f"thread(s) each; logs in {run_dir / 'workers'}")
     if not trainer_cfg.progress:
         return None, lambda: None
     from tqdm import tqdm
     bar = tqdm(total=len(specs) * trainer_cfg.episodes, initial=sum(before.values()),
-               desc=f"{phase} ({n} workers)", unit="ep", dynamic_ncols=True)
+               desc=desc, unit="ep", dynamic_ncols=True)
     last = [0.0]
 
     def refresh() -> None:

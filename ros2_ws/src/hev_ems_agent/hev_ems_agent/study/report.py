@@ -67,8 +67,9 @@ class ReportInputs:
 def config_deviations(cfg: StudyConfig) -> list[str]:
     """Fields of ``cfg`` that differ from the paper profile, as 'field: ours (paper: x)'."""
     ours, paper = configtools.to_dict(cfg), configtools.to_dict(profile("paper"))
+    from hev_ems_agent.backend import BACKEND_FIELDS   # where it ran is not the protocol
     skip = {"name", "runs_dir", "progress", "threads", "device", "paper_values", "write_bags",
-            "extra_cycles"}
+            "extra_cycles", *BACKEND_FIELDS}
     return [f"`{k}`: {ours[k]!r} (paper profile: {paper[k]!r})" for k in ours
             if k not in skip and ours[k] != paper[k]]
 

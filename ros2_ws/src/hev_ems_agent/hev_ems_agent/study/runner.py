@@ -91,10 +91,12 @@ def _write_config(cfg: StudyConfig, paths: StudyPaths) -> None:
 
 def run_training(cfg: StudyConfig, paths: StudyPaths, log=print) -> dict:
     """Source phase → selection → target phase. Returns the training facts for the outputs."""
+    from hev_ems_agent.backend import backend_config
     src_cfg, tgt_cfg = trainer_configs(cfg)
     src_runs = grid.source_runs(cfg)
+    backend = backend_config(cfg)
     t_src = phases.run_phase("source", src_cfg, [r.spec() for r in src_runs], paths.source, log,
-                             cfg.workers)
+                             cfg.workers, backend)
     src_curves = {r.name: phases.learning_curve(paths.source, r.name) for r in src_runs}
     choices = selection.select_sources(src_runs, src_curves, cfg.selection_window,
                                        cfg.selection_converged_tol)
@@ -106,7 +108,7 @@ def run_training(cfg: StudyConfig, paths: StudyPaths, log=print) -> dict:
              for init, ch in choices.items()}
     tgt_runs = grid.target_runs(cfg)
     t_tgt = phases.run_phase("target", tgt_cfg, [r.spec(ckpts) for r in tgt_runs],
-                             paths.target, log, cfg.workers)
+                             paths.target, log, cfg.workers, backend)
     tgt_curves = {r.name: phases.learning_curve(paths.target, r.name) for r in tgt_runs}
     return {"src_runs": src_runs, "src_curves": src_curves, "choices": choices,
             "tgt_runs": tgt_runs, "tgt_curves": tgt_curves,

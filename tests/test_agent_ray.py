@@ -1,0 +1,191 @@
+"""hev_ems_agent.ray_backend: a phase as Ray tasks trains like the local backend, survives a
+killed worker, fails clearly; without --backend ray nothing imports Ray.
+
+One local Ray instance (127.0.0.1 only, 2 CPUs, no dashboard) is started per module and shared:
+Ray's start-up costs seconds on 2 cores.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from hev_sim import configtools
+from hev_ems_agent import runio
+from hev_ems_agent.backend import BACKEND_FIELDS, BackendConfig, backend_config, train_agents
+from hev_ems_agent.config import AgentSpec, DDPGConfig, NoiseConfig, TrainerConfig
+from hev_ems_agent.ray_backend import RayUnavailableError, agents_per_task
+from hev_ems_agent.study.config import StudyConfig, profile
+
+pytestmark = pytest.mark.timeout(900)  # a guard for a loaded machine, not a speed goal
+
+SMALL = DDPGConfig(hidden_sizes=(16, 8), buffer_size=500, batch_size=8, learning_starts=20)
+TRAIN_FLAGS = ["--cycles", "ECE15", "--norm-cycles", "ECE15", "--checkpoint-every", "1",
+               "--threads", "1", "--progress", "false", "--ddpg.hidden-sizes", "16,8",
+               "--ddpg.buffer-size", "500", "--ddpg.batch-size", "8",
+               "--ddpg.learning-starts", "20", "--noise.action", "gaussian",
+               "--noise.action-variance", "0.01"]
+TABLES = ("table3", "fuel_target", "fuel_source", "generalisation")
+
+
+@pytest.fixture(scope="module")
+def ray_address():
+    """GCS address of a private local Ray instance, shut down after the module."""
+    import ray
+    ray.init(address="local", num_cpus=2, include_dashboard=False,
+             _node_ip_address="127.0.0.1", object_store_memory=200 * 2**20,
+             log_to_driver=False)
+    try:
+        yield ray.get_runtime_context().gcs_address
+    finally:
+        ray.shutdown()
+
+
+def _hev_ems(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "hev_ems_agent.cli", *args],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_study_config_carries_the_backend_fields():
+    docs_b, docs_s = configtools.field_docs(BackendConfig), configtools.field_docs(StudyConfig)
+    for name in BACKEND_FIELDS:
+        assert docs_s[name] == docs_b[name]
+        assert getattr(StudyConfig(), name) == getattr(BackendConfig(), name)
+    cfg = profile("tiny", backend="ray", ray_agents_per_task=3)
+    assert backend_config(cfg) == BackendConfig(backend="ray", ray_agents_per_task=3)
+
+
+def test_shard_size_rule():
+    # a long phase fills every slot once: 15 agents on 4 slots → 4 per task (4 tasks)
+    assert agents_per_task(15, slots=4, agent_steps_each=1e6, cpu_rate=700.0) == 4
+    assert agents_per_task(15, slots=64, agent_steps_each=1e6, cpu_rate=700.0) == 1
+    # a phase of seconds is not spread over tasks that would be mostly start-up
+    assert agents_per_task(15, slots=64, agent_steps_each=390, cpu_rate=700.0) == 15
+    # in between: at most as many tasks as keep start-up ≤ 5 % of the CPU time
+    k = agents_per_task(40, slots=64, agent_steps_each=40_000, cpu_rate=800.0)
+    n_tasks = math.ceil(40 / k)
+    assert n_tasks * 10.0 <= 0.05 / 0.95 * 40 * 40_000 / 800.0 + 1e-9 and k < 40
+
+
+def test_local_backend_never_imports_ray(tmp_path):
+    code = ("import sys\n"
+            "from hev_ems_agent.cli import main\n"
+            "import hev_ems_agent.study.runner, hev_ems_agent.study.cli, hev_ems_agent.backend\n"
+            f"rc = main(['train', '--name', 'r', '--runs-dir', {str(tmp_path)!r}, '--agents', '2',"
+            f" '--workers', '2', '--episodes', '1', *{TRAIN_FLAGS!r}])\n"
+            "assert rc == 0, rc\n"
+            "print('RAY_IMPORTED' if 'ray' in sys.modules else 'NO_RAY')\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().endswith("NO_RAY")
+
+
+def test_ray_missing_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)          # import ray → ImportError
+    cfg = TrainerConfig(ddpg=SMALL, episodes=1, cycles=("ECE15",), progress=False)
+    with pytest.raises(RayUnavailableError, match="ray package.*ray=="):
+        train_agents(cfg, [AgentSpec("a", seed=1)], tmp_path, backend=BackendConfig("ray"))
+
+
+def test_unreachable_address_names_it(tmp_path):
+    address = f"127.0.0.1:{_free_port()}"                  # nobody listens there
+    out = _hev_ems("train", "--name", "r", "--runs-dir", str(tmp_path), "--agents", "2",
+                   "--episodes", "1", *TRAIN_FLAGS, "--backend", "ray", "--ray-address", address,
+                   timeout=120)
+    assert out.returncode != 0
+    assert address in out.stderr and "cannot reach the Ray cluster" in out.stderr
+
+
+def test_failing_task_is_retried_then_quoted(ray_address, tmp_path):
+    cfg = TrainerConfig(ddpg=SMALL, episodes=1, cycles=("ECE15",), norm_cycles=("ECE15",),
+                        threads=1, progress=False)
+    bad = AgentSpec("bad", seed=1, init_checkpoint=str(tmp_path / "missing.pt"))
+    backend = BackendConfig("ray", ray_address=ray_address, ray_agents_per_task=1,
+                            ray_max_retries=1)
+    with pytest.raises(RuntimeError, match=r"(?s)Ray task 0 \(1 agents: bad\) failed after 2 "
+                                           r"attempt.*missing\.pt"):
+        train_agents(cfg, [bad], tmp_path / "run", backend=backend)
+    attempts = (tmp_path / "run" / "workers" / "ray_shard_0.jsonl").read_text().splitlines()
+    assert len(attempts) == 2
+
+
+def _metrics(run_dir: Path, name: str) -> list[dict]:
+    return runio.read_metrics(runio.agent_dir(run_dir, name) / "metrics.csv")
+
+
+def test_killed_worker_is_retried_without_losing_or_repeating_episodes(ray_address, tmp_path):
+    episodes = 8
+    common = ["--agents", "2", "--episodes", str(episodes), *TRAIN_FLAGS]
+    proc = subprocess.Popen([sys.executable, "-m", "hev_ems_agent.cli", "train", "--name", "ray",
+                             "--runs-dir", str(tmp_path), *common, "--backend", "ray",
+                             "--ray-address", ray_address, "--ray-agents-per-task", "1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    attempts = tmp_path / "ray" / "workers" / "ray_shard_0.jsonl"
+    metrics = runio.agent_dir(tmp_path / "ray", "seed0") / "metrics.csv"
+    deadline = time.monotonic() + 300
+    try:
+        while not (attempts.exists() and metrics.exists() and 1 <= len(_metrics(
+                tmp_path / "ray", "seed0")) < episodes):
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stdout.read()
+            time.sleep(0.05)
+        os.kill(json.loads(attempts.read_text().splitlines()[0])["pid"], signal.SIGKILL)
+        out, _ = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, out[-3000:]
+    assert len(attempts.read_text().splitlines()) == 2       # the shard was retried once
+    assert _hev_ems("train", "--name", "local", "--runs-dir", str(tmp_path),
+                    *common).returncode == 0
+    for name in ("seed0", "seed1"):
+        ray_rows, local_rows = _metrics(tmp_path / "ray", name), _metrics(tmp_path / "local", name)
+        assert [int(r["episode"]) for r in ray_rows] == list(range(episodes))
+        for a, b in zip(ray_rows, local_rows, strict=True):
+            assert float(a["return"]) == pytest.approx(float(b["return"]), rel=1e-4)
+            assert float(a["soc_final"]) == pytest.approx(float(b["soc_final"]), rel=1e-4)
+
+
+def _table(path: Path) -> list[dict]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _same_cell(a: str, b: str) -> bool:
+    try:
+        x, y = float(a), float(b)
+    except ValueError:
+        return a == b
+    return (math.isnan(x) and math.isnan(y)) or x == pytest.approx(y, rel=1e-4, abs=1e-9)
+
+
+def test_tiny_study_on_ray_gives_the_local_tables(ray_address, tmp_path):
+    from hev_ems_agent.study.runner import run_study
+    local = run_study(profile("tiny", runs_dir=str(tmp_path / "local"), write_bags=False))
+    on_ray = run_study(profile("tiny", runs_dir=str(tmp_path / "ray"), write_bags=False,
+                               backend="ray", ray_address=ray_address, ray_agents_per_task=4))
+    shards = json.loads((on_ray.parent / "source" / "workers" / "ray_shards.json").read_text())
+    assert [s["agents"] for s in shards["shards"]] == [4, 4, 4, 3]       # 15 agents, 4 per task
+    for stem in TABLES:
+        a = _table(local.parent / "tables" / f"{stem}.csv")
+        b = _table(on_ray.parent / "tables" / f"{stem}.csv")
+        assert len(a) == len(b) > 0
+        for ra, rb in zip(a, b):
+            assert ra.keys() == rb.keys()
+            bad = {k: (ra[k], rb[k]) for k in ra if not _same_cell(ra[k], rb[k])}
+            assert not bad, f"{stem}: {bad}"
