@@ -10,6 +10,7 @@ import csv
 import json
 import math
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -34,20 +35,93 @@ TRAIN_FLAGS = ["--cycles", "ECE15", "--norm-cycles", "ECE15", "--checkpoint-ever
                "--ddpg.buffer-size", "500", "--ddpg.batch-size", "8",
                "--ddpg.learning-starts", "20", "--noise.action", "gaussian",
                "--noise.action-variance", "0.01"]
+HEAD_START_S = 300
+"""Seconds the test Ray head may take to start on a loaded machine."""
+HEAD_START_TRIES = 3
+"""Tries to start the test Ray head (see the ray_address fixture)."""
+OBJECT_STORE_BYTES = 200 * 2**20
+"""Object store of the test head (jobs and results are small)."""
+AGENT_PORT_FLAGS = ("metrics-export-port", "dashboard-agent-grpc-port",
+                    "dashboard-agent-listen-port", "runtime-env-agent-port")
+"""ray start flags of the agent ports the fixture fixes."""
 TABLES = ("table3", "fuel_target", "fuel_source", "generalisation")
 
 
-@pytest.fixture(scope="module")
-def ray_address():
-    """GCS address of a private local Ray instance, shut down after the module."""
-    import ray
-    ray.init(address="local", num_cpus=2, include_dashboard=False,
-             _node_ip_address="127.0.0.1", object_store_memory=200 * 2**20,
-             log_to_driver=False)
+def _start_head(temp: Path) -> tuple[subprocess.Popen, str] | None:
+    """``ray start --head --block`` on 127.0.0.1 with fixed ports; (process, address), or None
+    when it exited during start-up."""
+    port, *agent_ports = (_free_port() for _ in range(5))
+    cmd = [str(Path(sys.executable).parent / "ray"), "start", "--head", "--block",
+           "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=2", "--num-gpus=0",
+           "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={temp}",
+           f"--object-store-memory={OBJECT_STORE_BYTES}",
+           *(f"--{flag}={p}" for flag, p in zip(AGENT_PORT_FLAGS, agent_ports))]
+    head = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
+                            env={**os.environ, "RAY_USAGE_STATS_ENABLED": "0"})
+    deadline = time.monotonic() + HEAD_START_S
+    while not (temp / "ray_current_cluster").exists():
+        if head.poll() is not None:
+            return None
+        if time.monotonic() > deadline:
+            _stop_head(head)
+            return None
+        _persist_listen_port(temp, agent_ports[AGENT_PORT_FLAGS.index("dashboard-agent-listen-port")])
+        time.sleep(0.2)
+    return head, f"127.0.0.1:{port}"
+
+
+def _persist_listen_port(temp: Path, port: int) -> None:
+    """Write the dashboard agent's listen-port file the raylet waits for, with the port the
+    agent was told to use (what the agent itself writes once started).
+
+    Ray 2.61 passes --dashboard-agent-listen-port to the agent but not to the raylet, which so
+    always waits for the agent's port file and aborts after 15 s — on a loaded 2-core machine
+    the agent's Python start-up alone takes longer.
+    """
+    raylet_log = temp / "session_latest" / "logs" / "raylet.out"
     try:
-        yield ray.get_runtime_context().gcs_address
+        found = re.search(r"node_id=([0-9a-f]{20,})", raylet_log.read_text())
+    except OSError:
+        return
+    if found is None:
+        return
+    path = raylet_log.parents[1].resolve() / f"dashboard_agent_listen_port_{found.group(1)}"
+    if not path.exists():
+        configtools.atomic_write_text(path, str(port))
+
+
+def _stop_head(head: subprocess.Popen) -> None:
+    head.send_signal(signal.SIGINT)                   # ray start --block stops its node
+    try:
+        head.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        head.kill()
+        head.wait()
+
+
+@pytest.fixture(scope="module")
+def ray_address(tmp_path_factory):
+    """host:port of a private Ray head on 127.0.0.1 (2 CPUs, no dashboard), this process
+    connected to it; stopped after the module.
+
+    On a loaded machine the head's raylet may abort waiting for its dashboard agent
+    (:func:`_persist_listen_port`); at most HEAD_START_TRIES tries, each reported.
+    """
+    import ray
+    started = None
+    for attempt in range(HEAD_START_TRIES):
+        started = _start_head(tmp_path_factory.mktemp("ray"))
+        if started is not None:
+            break
+        print(f"ray head start attempt {attempt + 1} failed (see its temp dir's logs)")
+    assert started is not None, f"the Ray head did not start in {HEAD_START_TRIES} tries"
+    head, address = started
+    try:
+        ray.init(address=address, log_to_driver=False)
+        yield address
     finally:
         ray.shutdown()
+        _stop_head(head)
 
 
 def _hev_ems(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
