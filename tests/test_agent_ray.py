@@ -1,8 +1,8 @@
 """hev_ems_agent.ray_backend: a phase as Ray tasks trains like the local backend, survives a
 killed worker, fails clearly; without --backend ray nothing imports Ray.
 
-One local Ray instance (127.0.0.1 only, 2 CPUs, no dashboard) is started per module and shared:
-Ray's start-up costs seconds on 2 cores.
+One private Ray head (127.0.0.1 only, 2 CPUs, no dashboard; hev_ems_agent.ray_local) is
+started per module and shared: Ray's start-up costs tens of seconds on 2 loaded cores.
 """
 from __future__ import annotations
 
@@ -10,9 +10,7 @@ import csv
 import json
 import math
 import os
-import re
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -23,8 +21,9 @@ import pytest
 from hev_sim import configtools
 from hev_ems_agent import runio
 from hev_ems_agent.backend import BACKEND_FIELDS, BackendConfig, backend_config, train_agents
-from hev_ems_agent.config import AgentSpec, DDPGConfig, NoiseConfig, TrainerConfig
+from hev_ems_agent.config import AgentSpec, DDPGConfig, TrainerConfig
 from hev_ems_agent.ray_backend import RayUnavailableError, agents_per_task
+from hev_ems_agent.ray_local import LOOPBACK_ENV, free_port, local_head
 from hev_ems_agent.study.config import StudyConfig, profile
 
 pytestmark = pytest.mark.timeout(900)  # a guard for a loaded machine, not a speed goal
@@ -35,104 +34,34 @@ TRAIN_FLAGS = ["--cycles", "ECE15", "--norm-cycles", "ECE15", "--checkpoint-ever
                "--ddpg.buffer-size", "500", "--ddpg.batch-size", "8",
                "--ddpg.learning-starts", "20", "--noise.action", "gaussian",
                "--noise.action-variance", "0.01"]
-HEAD_START_S = 300
-"""Seconds the test Ray head may take to start on a loaded machine."""
-HEAD_START_TRIES = 3
-"""Tries to start the test Ray head (see the ray_address fixture)."""
-OBJECT_STORE_BYTES = 200 * 2**20
-"""Object store of the test head (jobs and results are small)."""
-AGENT_PORT_FLAGS = ("metrics-export-port", "dashboard-agent-grpc-port",
-                    "dashboard-agent-listen-port", "runtime-env-agent-port")
-"""ray start flags of the agent ports the fixture fixes."""
 TABLES = ("table3", "fuel_target", "fuel_source", "generalisation")
-
-
-def _start_head(temp: Path) -> tuple[subprocess.Popen, str] | None:
-    """``ray start --head --block`` on 127.0.0.1 with fixed ports; (process, address), or None
-    when it exited during start-up."""
-    port, *agent_ports = (_free_port() for _ in range(5))
-    cmd = [str(Path(sys.executable).parent / "ray"), "start", "--head", "--block",
-           "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=2", "--num-gpus=0",
-           "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={temp}",
-           f"--object-store-memory={OBJECT_STORE_BYTES}",
-           *(f"--{flag}={p}" for flag, p in zip(AGENT_PORT_FLAGS, agent_ports))]
-    head = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
-                            env={**os.environ, "RAY_USAGE_STATS_ENABLED": "0"})
-    deadline = time.monotonic() + HEAD_START_S
-    while not (temp / "ray_current_cluster").exists():
-        if head.poll() is not None:
-            return None
-        if time.monotonic() > deadline:
-            _stop_head(head)
-            return None
-        _persist_listen_port(temp, agent_ports[AGENT_PORT_FLAGS.index("dashboard-agent-listen-port")])
-        time.sleep(0.2)
-    return head, f"127.0.0.1:{port}"
-
-
-def _persist_listen_port(temp: Path, port: int) -> None:
-    """Write the dashboard agent's listen-port file the raylet waits for, with the port the
-    agent was told to use (what the agent itself writes once started).
-
-    Ray 2.61 passes --dashboard-agent-listen-port to the agent but not to the raylet, which so
-    always waits for the agent's port file and aborts after 15 s — on a loaded 2-core machine
-    the agent's Python start-up alone takes longer.
-    """
-    raylet_log = temp / "session_latest" / "logs" / "raylet.out"
-    try:
-        found = re.search(r"node_id=([0-9a-f]{20,})", raylet_log.read_text())
-    except OSError:
-        return
-    if found is None:
-        return
-    path = raylet_log.parents[1].resolve() / f"dashboard_agent_listen_port_{found.group(1)}"
-    if not path.exists():
-        configtools.atomic_write_text(path, str(port))
-
-
-def _stop_head(head: subprocess.Popen) -> None:
-    head.send_signal(signal.SIGINT)                   # ray start --block stops its node
-    try:
-        head.wait(timeout=60)
-    except subprocess.TimeoutExpired:
-        head.kill()
-        head.wait()
 
 
 @pytest.fixture(scope="module")
 def ray_address(tmp_path_factory):
     """host:port of a private Ray head on 127.0.0.1 (2 CPUs, no dashboard), this process
-    connected to it; stopped after the module.
-
-    On a loaded machine the head's raylet may abort waiting for its dashboard agent
-    (:func:`_persist_listen_port`); at most HEAD_START_TRIES tries, each reported.
-    """
+    connected to it; stopped after the module (hev_ems_agent.ray_local)."""
+    saved = {name: os.environ.get(name) for name in LOOPBACK_ENV}
+    os.environ.update(LOOPBACK_ENV)           # before ray is imported; subprocesses inherit it
     import ray
-    started = None
-    for attempt in range(HEAD_START_TRIES):
-        started = _start_head(tmp_path_factory.mktemp("ray"))
-        if started is not None:
-            break
-        print(f"ray head start attempt {attempt + 1} failed (see its temp dir's logs)")
-    assert started is not None, f"the Ray head did not start in {HEAD_START_TRIES} tries"
-    head, address = started
     try:
-        ray.init(address=address, log_to_driver=False)
-        yield address
+        with local_head(tmp_path_factory.mktemp("ray"), num_cpus=2) as address:
+            ray.init(address=address, log_to_driver=False)
+            try:
+                yield address
+            finally:
+                ray.shutdown()
     finally:
-        ray.shutdown()
-        _stop_head(head)
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 def _hev_ems(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "hev_ems_agent.cli", *args],
                           capture_output=True, text=True, timeout=timeout)
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def test_study_config_carries_the_backend_fields():
@@ -178,7 +107,7 @@ def test_ray_missing_is_a_clear_error(tmp_path, monkeypatch):
 
 
 def test_unreachable_address_names_it(tmp_path):
-    address = f"127.0.0.1:{_free_port()}"                  # nobody listens there
+    address = f"127.0.0.1:{free_port()}"                  # nobody listens there
     out = _hev_ems("train", "--name", "r", "--runs-dir", str(tmp_path), "--agents", "2",
                    "--episodes", "1", *TRAIN_FLAGS, "--backend", "ray", "--ray-address", address,
                    timeout=120)
@@ -229,7 +158,9 @@ def test_killed_worker_is_retried_without_losing_or_repeating_episodes(ray_addre
                     *common).returncode == 0
     for name in ("seed0", "seed1"):
         ray_rows, local_rows = _metrics(tmp_path / "ray", name), _metrics(tmp_path / "local", name)
-        assert [int(r["episode"]) for r in ray_rows] == list(range(episodes))
+        numbers = [int(r["episode"]) for r in ray_rows]
+        assert numbers == [int(r["episode"]) for r in local_rows]
+        assert len(numbers) == len(set(numbers)) == episodes          # none lost, none twice
         for a, b in zip(ray_rows, local_rows, strict=True):
             assert float(a["return"]) == pytest.approx(float(b["return"]), rel=1e-4)
             assert float(a["soc_final"]) == pytest.approx(float(b["soc_final"]), rel=1e-4)

@@ -1,0 +1,122 @@
+"""A private, loopback-only Ray head on this machine, for the tests and ``scripts/bench_ray.py``.
+
+:func:`local_head` runs ``ray start --head --block`` on 127.0.0.1 with every port fixed, a
+private ``--temp-dir`` and no dashboard, and stops it (by its process id) on exit. Nothing here
+is needed to use a real cluster (docs/study.md: ``ray start --head`` there).
+
+Why not ``ray.init(address="local")``: on a loaded 2-core machine Ray 2.61's raylet aborts its
+start-up ("Timed out waiting for file …/dashboard_agent_listen_port_<node>") because it waits at
+most 15 s for the dashboard agent to report its listen port, and that agent's Python start-up
+alone takes longer there. ``ray start`` passes a fixed ``--dashboard-agent-listen-port`` to the
+agent but not to the raylet, so :func:`_persist_listen_port` writes that port file for the
+raylet (what the agent writes itself once up, with the same port).
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Iterator
+
+from hev_sim.configtools import atomic_write_text
+
+START_TIMEOUT_S = 300.0
+"""Seconds one head start may take on a loaded machine."""
+START_TRIES = 3
+"""Head starts tried before giving up."""
+STOP_TIMEOUT_S = 60.0
+"""Seconds the head gets to stop after SIGINT before it is killed."""
+OBJECT_STORE_BYTES = 200 * 2**20
+"""Object store of the private head (jobs and results are small)."""
+LOOPBACK_ENV = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0"}
+"""Environment of the head (and of drivers that join it, set before ``import ray``): Ray then
+resolves "this node" to 127.0.0.1 instead of the outward interface's address, and sends no
+usage statistics."""
+AGENT_PORT_FLAGS = ("metrics-export-port", "dashboard-agent-grpc-port",
+                    "dashboard-agent-listen-port", "runtime-env-agent-port")
+"""``ray start`` flags of the agent ports that are fixed (dynamic ones are waited for)."""
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nobody listens on now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _persist_listen_port(temp: Path, port: int) -> None:
+    """Write the dashboard agent's listen-port file the raylet waits for (see the module doc)."""
+    raylet_log = temp / "session_latest" / "logs" / "raylet.out"
+    try:
+        found = re.search(r"node_id=([0-9a-f]{20,})", raylet_log.read_text())
+    except OSError:
+        return
+    if found is None:
+        return
+    path = raylet_log.parents[1].resolve() / f"dashboard_agent_listen_port_{found.group(1)}"
+    if not path.exists():
+        atomic_write_text(path, str(port))
+
+
+def _stop(head: subprocess.Popen) -> None:
+    if head.poll() is None:
+        head.send_signal(signal.SIGINT)              # ray start --block stops its node
+    try:
+        head.wait(timeout=STOP_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        head.kill()
+        head.wait()
+
+
+def _start(temp: Path, num_cpus: int) -> tuple[subprocess.Popen, str] | None:
+    """One try: (process, 'host:port'), or None when the head exited or timed out."""
+    temp.mkdir(parents=True, exist_ok=True)
+    port, *agent_ports = (free_port() for _ in range(1 + len(AGENT_PORT_FLAGS)))
+    cmd = [str(Path(sys.executable).parent / "ray"), "start", "--head", "--block",
+           "--node-ip-address=127.0.0.1", f"--port={port}", f"--num-cpus={num_cpus}",
+           "--num-gpus=0", "--include-dashboard=false", "--disable-usage-stats",
+           f"--temp-dir={temp}", f"--object-store-memory={OBJECT_STORE_BYTES}",
+           *(f"--{flag}={p}" for flag, p in zip(AGENT_PORT_FLAGS, agent_ports))]
+    head = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
+                            env={**os.environ, **LOOPBACK_ENV})
+    listen_port = agent_ports[AGENT_PORT_FLAGS.index("dashboard-agent-listen-port")]
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while not (temp / "ray_current_cluster").exists():
+        if head.poll() is not None or time.monotonic() > deadline:
+            _stop(head)
+            return None
+        _persist_listen_port(temp, listen_port)
+        time.sleep(0.2)
+    return head, f"127.0.0.1:{port}"
+
+
+@contextlib.contextmanager
+def local_head(temp_dir: str | Path, num_cpus: int = 2) -> Iterator[str]:
+    """Run a private Ray head on 127.0.0.1; yields its address ('127.0.0.1:port').
+
+    Args:
+        temp_dir: Ray's temp/session folder for this head (each try gets a subfolder; keep the
+            path short: Ray's socket paths must stay under ~107 characters).
+        num_cpus: CPUs the head offers.
+
+    Raises:
+        RuntimeError: the head did not start in :data:`START_TRIES` tries (logs in temp_dir).
+    """
+    for attempt in range(START_TRIES):
+        started = _start(Path(temp_dir) / f"try{attempt}", num_cpus)
+        if started is not None:
+            break
+    else:
+        raise RuntimeError(f"a local Ray head did not start in {START_TRIES} tries; its logs are "
+                           f"under {temp_dir}/try*/session_latest/logs")
+    head, address = started
+    try:
+        yield address
+    finally:
+        _stop(head)
