@@ -17,6 +17,7 @@ setup(
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],
     install_requires=["numpy", "torch", "hev_sim"],
+    extras_require={"ray": ["ray==2.61.0"]},  # --backend ray (hev_ems_agent.ray_backend)
     zip_safe=False,
     maintainer="hev-ems maintainers",
     maintainer_email="maintainers@hev-ems.invalid",
