@@ -21,6 +21,7 @@ import argparse
 import json
 import math
 import os
+import signal
 import sys
 import tempfile
 import time
@@ -75,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
                                                      "2-CPU head on 127.0.0.1)")
     p.add_argument("--json", default="", help="also write the figures here")
     args = p.parse_args(argv)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))   # unwind: the private head stops
     from hev_ems_agent.backend import BackendConfig, train_agents
     from hev_ems_agent.config import TrainerConfig
     cycles = tuple(c.strip() for c in args.cycles.split(","))

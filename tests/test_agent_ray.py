@@ -179,10 +179,12 @@ def _same_cell(a: str, b: str) -> bool:
     return (math.isnan(x) and math.isnan(y)) or x == pytest.approx(y, rel=1e-4, abs=1e-9)
 
 
+@pytest.mark.timeout(2400)   # two tiny studies; ~30 min at load 20 on 2 cores
 def test_tiny_study_on_ray_gives_the_local_tables(ray_address, tmp_path):
     from hev_ems_agent.study.runner import run_study
-    local = run_study(profile("tiny", runs_dir=str(tmp_path / "local"), write_bags=False))
-    on_ray = run_study(profile("tiny", runs_dir=str(tmp_path / "ray"), write_bags=False,
+    runs = str(tmp_path)                       # one runs_dir: the DP cache is computed once
+    local = run_study(profile("tiny", name="local", runs_dir=runs, write_bags=False))
+    on_ray = run_study(profile("tiny", name="ray", runs_dir=runs, write_bags=False,
                                backend="ray", ray_address=ray_address, ray_agents_per_task=4))
     shards = json.loads((on_ray.parent / "source" / "workers" / "ray_shards.json").read_text())
     assert [s["agents"] for s in shards["shards"]] == [4, 4, 4, 3]       # 15 agents, 4 per task
