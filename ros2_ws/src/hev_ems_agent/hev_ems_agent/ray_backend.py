@@ -50,8 +50,9 @@ DEFAULT_CPU_RATE = 738.0
 measurement: the paper source phase (K = 15) on 2 single-threaded workers ran 1477 agent-steps/s
 (scripts/bench_study.py --steps 600 under load, docs/study.md) → 1477 / 2 CPUs."""
 TASK_OVERHEAD_S = 10.0
-"""Seconds a task spends before training (worker start, imports, trainer construction), about
-what a task took on this 2-CPU VM (docs/study.md, "Ray")."""
+"""Seconds a task is assumed to spend before training (a fresh worker importing torch, the
+trainer's construction): an estimate, not measured (this VM was at load 20–35 when the Ray
+backend was built; docs/study.md "On a Ray cluster")."""
 OVERHEAD_FRACTION = 0.05
 """Start-up of all tasks may cost at most this fraction of a phase's CPU time."""
 
