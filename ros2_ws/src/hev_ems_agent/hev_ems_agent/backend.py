@@ -31,7 +31,7 @@ class BackendConfig:
     private instance on this machine)."""
     ray_agents_per_task: int = field(default=0, metadata={"range": (0, 10**6)})
     """Agents per Ray task (one stacked batch each); 0 = chosen from the measured per-agent rate
-    and the cluster's free CPUs (ray_backend.agents_per_task)."""
+    and the cluster's CPUs (ray_backend.agents_per_task)."""
     ray_cpus_per_task: int = field(default=1, metadata={"range": (1, 1024)})
     """CPUs each Ray task requests (its torch threads); 1 = the single-threaded worker the local
     split uses."""
