@@ -56,7 +56,7 @@ def paper_projection(shard_rate: float, startup_s: float) -> dict[str, dict[int,
     so read the figures as lower bounds, most for n near K.
     """
     from hev_ems_agent.study.config import profile
-    from hev_ems_agent.study.runner import phase_workload
+    from hev_ems_agent.study.projection import phase_workload
     out: dict[str, dict[int, float]] = {}
     for phase, w in phase_workload(profile("paper")).items():
         each = w["agent_steps"] / w["agents"]

@@ -146,7 +146,7 @@ def agents_per_task(n_agents: int, slots: int, agent_steps_each: float, cpu_rate
 
 
 def _agent_steps_each(cfg) -> float:
-    from hev_sim.cycles import get_cycle
+    from hev_sim.cycles.library import get_cycle
     steps = [get_cycle(c).n_steps for c in cfg.cycles]
     return cfg.episodes * sum(steps) / len(steps)
 
