@@ -138,9 +138,9 @@ class BatchedTrainer:
     # ------------------------------------------------------------------ the loop
     def train(self) -> dict[str, list[dict]]:
         """Run every agent to ``cfg.episodes`` episodes; returns ``{name: metric rows}``."""
-        from tqdm.auto import tqdm
+        from hev_ems_agent.progress import progress_bar
         total = self.cfg.episodes * self.k
-        bar = tqdm(total=total, initial=sum(a.episode for a in self.agents),
+        bar = progress_bar(total=total, initial=sum(a.episode for a in self.agents),
                    disable=not self.cfg.progress, desc="episodes", unit="ep")
         while any(a.episode < self.cfg.episodes for a in self.agents):
             targets = [min(a.episode + self.cfg.checkpoint_every, self.cfg.episodes)

@@ -250,16 +250,23 @@ def _cached(canonical: str, dt_s: float) -> Cycle:
 
 
 def get_cycle(name: str, dt_s: float = 1.0) -> Cycle:
-    """A built-in cycle by (case-insensitive) name, optionally resampled to ``dt_s``.
+    """A built-in cycle by (case-insensitive) name, or a cycle file, at step ``dt_s``.
+
+    A built-in is resampled to ``dt_s``; a file spec (a path, optionally ``?overrides``, see
+    :mod:`hev_sim.cycle_load`) must step ``dt_s`` or ask for ``?resample=linear``.
 
     Raises:
-        CycleError: for an unknown name (the message lists the known ones).
+        CycleError: for an unknown name (the message lists the known ones) or a bad file.
     """
+    from hev_sim import cycle_load
+    if isinstance(name, Path) or cycle_load.looks_like_path(str(name)):
+        return cycle_load.resolve_cycle(str(name), float(dt_s))
     names = {n.lower().replace("-", "").replace("_", ""): n for n in available_cycles()}
     key = str(name).lower().replace("-", "").replace("_", "")
     if key not in names:
-        raise CycleError(f"unknown cycle {name!r}; known cycles: {list(available_cycles())} "
-                         f"(or load your own with load_cycle_csv)")
+        raise CycleError(f"unknown cycle {name!r}; known cycles: {list(available_cycles())}, "
+                         f"or a cycle file path (.csv, .tsv, .txt, .mat, .mcap; see "
+                         f"docs/cycles.md)")
     return _cached(names[key], float(dt_s))
 
 
@@ -272,7 +279,8 @@ CYCLE_SETS: dict[str, tuple[str, ...]] = {
 
 
 def cycle_set(name: str, dt_s: float = 1.0) -> tuple[Cycle, ...]:
-    """An ordered tuple of cycles: a set name from :data:`CYCLE_SETS` or comma-separated cycle names.
+    """An ordered tuple of cycles: a set name from :data:`CYCLE_SETS` or comma-separated cycle names
+    or file paths (each as :func:`get_cycle` takes it).
 
     Raises:
         CycleError: for an unknown set or cycle name.
@@ -284,5 +292,5 @@ def cycle_set(name: str, dt_s: float = 1.0) -> tuple[Cycle, ...]:
         members = tuple(part.strip() for part in key.split(","))
     else:
         raise CycleError(f"unknown cycle set {name!r}; known sets: {sorted(CYCLE_SETS)} "
-                         f"or a comma-separated list of {list(available_cycles())}")
+                         f"or a comma-separated list of {list(available_cycles())} or file paths")
     return tuple(get_cycle(m, dt_s) for m in members)

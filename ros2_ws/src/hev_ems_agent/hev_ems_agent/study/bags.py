@@ -115,7 +115,7 @@ def write_episode_bag(path: Path, label: str, cycle_name: str, traj, steps: "_Ro
 
 def write_eval_bags(cfg, paths, facts: dict, ev: dict, log=print) -> list[Path]:
     """Bags of the DP optimum and every cell's seed-0 final policy on the target cycle."""
-    from tqdm.auto import tqdm
+    from hev_ems_agent.progress import progress_bar
     from hev_sim.powertrain import Powertrain
     vehicle, cycle = Powertrain(), ev["target_cycle"]
     jobs = [("dp_optimum", "DP optimum", ev["dp"][cfg.target_cycle][1].trajectory)]
@@ -125,7 +125,7 @@ def write_eval_bags(cfg, paths, facts: dict, ev: dict, log=print) -> list[Path]:
     every = [paths.bags / j[0] for j in jobs]
     jobs = [j for j in jobs if not (paths.bags / j[0] / "metadata.yaml").exists()]
     results = replay_steps([j[2] for j in jobs], vehicle, cycle.dt_s) if jobs else []
-    for i, (name, label, traj) in enumerate(tqdm(jobs, desc="bags", disable=not cfg.progress,
+    for i, (name, label, traj) in enumerate(progress_bar(jobs, desc="bags", disable=not cfg.progress,
                                                  unit="bag")):
         write_episode_bag(paths.bags / name, label, cycle.name, traj, _Row(results, i),
                           len(results), cycle.dt_s)

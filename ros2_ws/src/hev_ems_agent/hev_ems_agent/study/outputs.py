@@ -24,8 +24,8 @@ from .report import ReportInputs, write_report
 
 
 def _progress(items, desc: str, enabled: bool):
-    from tqdm.auto import tqdm
-    return tqdm(items, desc=desc, disable=not enabled, unit="cycle")
+    from hev_ems_agent.progress import progress_bar
+    return progress_bar(items, desc=desc, disable=not enabled, unit="cycle")
 
 
 def _cell_keys(run) -> dict:

@@ -130,8 +130,8 @@ def _worker_progress(phase: str, trainer_cfg, specs: Sequence, run_dir: Path, wo
         f"thread(s) each; logs in {run_dir / 'workers'}")
     if not trainer_cfg.progress:
         return None, lambda: None
-    from tqdm import tqdm
-    bar = tqdm(total=len(specs) * trainer_cfg.episodes, initial=sum(before.values()),
+    from hev_ems_agent.progress import progress_bar
+    bar = progress_bar(total=len(specs) * trainer_cfg.episodes, initial=sum(before.values()),
                desc=f"{phase} ({n} workers)", unit="ep", dynamic_ncols=True)
     last = [0.0]
 

@@ -1,0 +1,152 @@
+"""The one front door for cycles: ``load_cycle(path_or_name, **overrides)``.
+
+A *cycle spec* is a built-in name (``"US06"``, case-insensitive) or a file path, optionally with
+overrides after ``?`` so that a path carries them wherever a name goes (CLI ``--cycles``, YAML,
+ROS parameters)::
+
+    load_cycle("NEDC")
+    load_cycle("trip.csv")                                   # units from the header
+    load_cycle("trip.csv", speed_unit="km/h", resample="linear", dt_s=1.0)
+    load_cycle("speeds.mat?key=cyc_mph&sample_dt_s=1")       # the same as keyword overrides
+    load_cycle("US06.csv")                                   # named "file:US06", never "US06"
+
+A file's cycle is named after its stem; a stem that is a built-in's name becomes ``file:<stem>``
+(``name=`` overrides). The overrides (all optional) are :data:`OPTIONS` plus every
+:class:`hev_sim.cycle_checks.CycleLimits` field (``max_speed_kmh=250``, ``max_file_bytes=…``).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from urllib.parse import parse_qsl
+
+from hev_sim.cycles import Cycle, CycleError
+from hev_sim.cycle_checks import RESAMPLE_METHODS, CycleLimits, to_grid
+from hev_sim.cycle_files import FILE_SUFFIXES, load_cycle_file
+
+OPTIONS: dict[str, str] = {
+    "name": "cycle name (default: the file stem, file:<stem> if that is a built-in's name)",
+    "dt_s": "wanted step, s (default: the file's own); also the sample step of speed-only data",
+    "sample_dt_s": "sample step of a speed-only trace (no time column), s",
+    "speed_unit": "m/s | km/h | mph (and spellings mps, kmh, kph, mi/h …); overrides the header",
+    "time_unit": "s | ms | min | h; overrides the header (a time column without unit is in s)",
+    "time_column": "time column: header name or 0-based index",
+    "speed_column": "speed column: header name or 0-based index",
+    "key": ".mat variable holding the speed (or [time, speed]) array",
+    "topic": "bag topic (TwistStamped, m/s) holding the speed; default cycle/speed_ref",
+    "resample": "put a non-uniform or other-rate trace on the dt_s grid: linear | previous",
+    "force": "skip the plausibility checks (an odd but real trace); caps still apply",
+}
+"""Keyword overrides of :func:`load_cycle` (besides the CycleLimits fields)."""
+_FLOATS = ("dt_s", "sample_dt_s")
+_TRUE = ("1", "true", "yes", "on")
+
+
+def split_spec(spec: str) -> tuple[str, dict[str, str]]:
+    """``"trip.csv?speed_unit=km/h&force=1"`` → (``"trip.csv"``, {speed_unit: km/h, force: 1})."""
+    text = str(spec).strip()
+    if "?" not in text:
+        return text, {}
+    base, _, query = text.partition("?")
+    pairs = parse_qsl(query, keep_blank_values=True, strict_parsing=False)
+    if not pairs and query:
+        raise CycleError(f"cycle spec {spec!r}: cannot read the overrides after '?'; write "
+                         f"FILE?key=value&key=value")
+    return base, dict(pairs)
+
+
+def looks_like_path(spec: str) -> bool:
+    """True if ``spec`` names a file rather than a built-in: a known suffix, a separator, or '?'."""
+    base, _ = split_spec(spec)
+    p = Path(base)
+    return ("?" in str(spec) or "/" in base or "\\" in base or p.suffix.lower() in FILE_SUFFIXES
+            or p.exists())
+
+
+def _builtin_keys() -> dict[str, str]:
+    from hev_sim.cycles import available_cycles
+    return {n.lower().replace("-", "").replace("_", ""): n for n in available_cycles()}
+
+
+def file_cycle_name(path: str | Path) -> str:
+    """The default name of a file's cycle: its stem, or ``file:<stem>`` if that is a built-in's."""
+    p = Path(path)
+    stem = p.name if p.is_dir() else p.stem
+    return f"file:{stem}" if stem.lower().replace("-", "").replace("_", "") in _builtin_keys() \
+        else stem
+
+
+def _typed(opts: dict) -> dict:
+    out = dict(opts)
+    for k in _FLOATS:
+        if isinstance(out.get(k), str):
+            try:
+                out[k] = float(out[k])
+            except ValueError:
+                raise CycleError(f"{k}={out[k]!r} is not a number of seconds") from None
+    if isinstance(out.get("force"), str):
+        out["force"] = out["force"].strip().lower() in _TRUE
+    for k in ("time_column", "speed_column"):
+        if isinstance(out.get(k), str) and out[k].isdigit():
+            out[k] = int(out[k])
+    return out
+
+
+def _split_limits(opts: dict) -> tuple[dict, CycleLimits]:
+    from dataclasses import fields
+    names = {f.name for f in fields(CycleLimits)}
+    lim = {k: opts.pop(k) for k in list(opts) if k in names}
+    unknown = sorted(set(opts) - set(OPTIONS))
+    if unknown:
+        raise CycleError(f"unknown cycle option(s) {unknown}; known: {sorted(OPTIONS)} and the "
+                         f"limits {sorted(names)}")
+    try:
+        return opts, CycleLimits.with_overrides(**lim)
+    except (TypeError, ValueError) as exc:
+        raise CycleError(f"bad cycle limit in {lim}: {exc}") from None
+
+
+def load_cycle(path_or_name: str | Path, **overrides) -> Cycle:
+    """A cycle from a built-in name or a file of any accepted form (see the module docstring).
+
+    Args:
+        path_or_name: built-in name, or file path (``.csv``/``.tsv``/``.txt``/…, ``.mat``,
+            ``.mcap`` or a rosbag2 folder), optionally followed by ``?key=value&…`` overrides.
+        **overrides: :data:`OPTIONS` and :class:`CycleLimits` fields; keywords win over the
+            ``?`` part.
+
+    Raises:
+        CycleError: unknown name, unreadable or implausible file; the message names the file,
+            the problem and the fix.
+    """
+    base, query = split_spec(str(path_or_name))
+    opts = _typed({**query, **overrides})
+    if not looks_like_path(str(path_or_name)):
+        from hev_sim.cycles import get_cycle
+        extra = sorted(set(opts) - {"dt_s"})
+        if extra:
+            raise CycleError(f"{base!r} is a built-in cycle; the options {extra} apply to files")
+        return get_cycle(base, opts.get("dt_s") or 1.0)
+    name = opts.pop("name", None) or file_cycle_name(base)
+    opts, limits = _split_limits(opts)
+    if opts.get("resample") is not None and opts["resample"] not in RESAMPLE_METHODS:
+        raise CycleError(f"unknown resample method {opts['resample']!r}; use one of "
+                         f"{list(RESAMPLE_METHODS)}")
+    return load_cycle_file(base, name, limits=limits, **opts)
+
+
+def resolve_cycle(spec: str, dt_s: float = 1.0) -> Cycle:
+    """What ``get_cycle`` does for a file spec: load it and check it steps ``dt_s``.
+
+    A file on another grid is resampled only if its spec asks (``?resample=linear``).
+    """
+    base, query = split_spec(spec)
+    cyc = load_cycle(spec)
+    if abs(cyc.dt_s - dt_s) <= 1e-9 * dt_s:
+        return cyc
+    method = query.get("resample")
+    if method is None:
+        raise CycleError(f"cycle {spec!r} steps {cyc.dt_s:g} s but {dt_s:g} s is wanted; add "
+                         f"?resample=linear to the path (e.g. {base}?resample=linear)")
+    step, trace = to_grid(f"cycle {spec!r}", cyc.trace_time_s, cyc.trace_speed_mps, dt_s=dt_s,
+                          resample=method)
+    return Cycle(cyc.name, step, trace, source=cyc.source + f" (resampled {method} to {dt_s} s)")

@@ -1,0 +1,156 @@
+"""Streamed reading of delimited text cycle files (CSV, TSV, semicolon, whitespace).
+
+What is accepted: a UTF-8 file (with or without BOM) or UTF-16 with BOM (Excel's "Unicode text"),
+LF or CRLF line ends, comment lines starting with ``#``, ``%`` or ``//``, a delimiter sniffed from
+the first rows (``,`` ``;`` tab ``|`` or runs of blanks), a decimal comma in ``;`` or tab files,
+an optional header row. Rows are parsed one by one into two float arrays (never a list of rows),
+so memory is ≈ 16 bytes per sample; the file-size and sample caps are checked as it reads.
+Binary content (NUL bytes without a UTF-16 BOM, an Excel workbook) is refused up front, naming
+the file. :func:`read_text_columns` returns the raw columns and their header cells; choosing the
+columns and units is :mod:`hev_sim.cycle_files`' job.
+"""
+from __future__ import annotations
+
+import codecs
+import csv
+import re
+from array import array
+from pathlib import Path
+from typing import Iterator
+
+from hev_sim.cycles import CycleError
+
+SNIFF_BYTES = 8192
+"""Bytes looked at to detect encoding and binary content."""
+COMMENT_PREFIXES = ("#", "%", "//")
+"""Lines starting with these (after blanks) are comments."""
+DELIMITERS = ("\t", ";", ",", "|")
+"""Delimiters tried, in order, before falling back to runs of blanks."""
+_DECIMAL_COMMA = re.compile(r"^\s*[-+]?\d+,\d*(?:[eE][-+]?\d+)?\s*$")
+
+
+def detect_encoding(path: Path) -> str:
+    """The text encoding to read ``path`` with; raises :class:`CycleError` for binary files."""
+    with path.open("rb") as fh:
+        head = fh.read(SNIFF_BYTES)
+    if head.startswith(codecs.BOM_UTF8):
+        return "utf-8-sig"
+    if head.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)):
+        return "utf-16"
+    if head.startswith(b"PK\x03\x04") or head.startswith(b"\xd0\xcf\x11\xe0"):
+        raise CycleError(f"cycle file {path} is a spreadsheet workbook (zip/OLE binary), not "
+                         f"text; save it as CSV (UTF-8) and load that")
+    if b"\x00" in head:
+        raise CycleError(f"cycle file {path} is binary (NUL byte at offset {head.index(0)}); a "
+                         f"cycle file is CSV/TSV text (UTF-8, or UTF-16 with BOM), .mat or .mcap")
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        if exc.start < len(head) - 4:  # not just a multi-byte character cut at the sniff end
+            raise CycleError(f"cycle file {path} is not UTF-8 text (byte 0x{head[exc.start]:02x} "
+                             f"at offset {exc.start}); save it as UTF-8 CSV") from None
+    return "utf-8"
+
+
+def _content_lines(fh, path: Path) -> Iterator[tuple[int, str]]:
+    """(line number, line) of non-blank, non-comment lines, decoding errors named."""
+    lineno = 0
+    try:
+        for lineno, line in enumerate(fh, start=1):
+            s = line.strip()
+            if s and not s.startswith(COMMENT_PREFIXES):
+                if "\x00" in line:
+                    raise CycleError(f"cycle file {path}, line {lineno}: NUL characters; the file "
+                                     f"is binary or corrupt")
+                yield lineno, line.rstrip("\r\n")
+    except UnicodeDecodeError as exc:
+        raise CycleError(f"cycle file {path}: not valid text after line {lineno} ({exc.reason}); "
+                         f"save it as UTF-8 CSV") from None
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+        return True
+    except ValueError:
+        return False
+
+
+def sniff_delimiter(first: str, second: str | None) -> str | None:
+    """The delimiter splitting both lines into the same ≥ 2 fields; None = blanks; '' = one column."""
+    for d in DELIMITERS:
+        n1 = len(next(csv.reader([first], delimiter=d)))
+        if n1 >= 2 and (second is None or len(next(csv.reader([second], delimiter=d))) == n1):
+            return d
+    n1 = len(first.split())
+    if n1 >= 2 and (second is None or len(second.split()) == n1):
+        return None
+    return ""
+
+
+class TextColumns:
+    """Header cells (or None) and a row splitter of a text cycle file, with its line iterator."""
+
+    def __init__(self, path: Path, lines: Iterator[tuple[int, str]]):
+        self.path = path
+        first = next(lines, None)
+        if first is None:
+            raise CycleError(f"cycle file {path} has no data rows (empty or only comments)")
+        second = next(lines, None)
+        self.delimiter = sniff_delimiter(first[1], second[1] if second else None)
+        cells = self.split(first[1])
+        self.header = None if all(_is_number(c) for c in cells) else [c.strip() for c in cells]
+        peek = self.split(second[1]) if second else []
+        self.decimal_comma = self.delimiter in ("\t", ";") and any(
+            _DECIMAL_COMMA.match(c) for c in peek)
+        head = [] if self.header is not None else [first]
+        self._rows = (r for part in (head, [second] if second else [], lines) for r in part)
+
+    def split(self, line: str) -> list[str]:
+        """Cells of one line."""
+        if self.delimiter == "":
+            return [line.strip()]
+        if self.delimiter is None:
+            return line.split()
+        return next(csv.reader([line], delimiter=self.delimiter))
+
+    def read(self, cols: tuple[int, ...], max_samples: int) -> list[array]:
+        """Float arrays of columns ``cols`` (0-based), streamed; errors name the line."""
+        out = [array("d") for _ in cols]
+        for lineno, line in self._rows:
+            cells = self.split(line)
+            for arr, c in zip(out, cols):
+                if c >= len(cells):
+                    raise CycleError(f"cycle file {self.path}, line {lineno}: {len(cells)} "
+                                     f"field(s), column {c + 1} is missing")
+                text = cells[c].strip()
+                if self.decimal_comma:
+                    text = text.replace(",", ".")
+                try:
+                    arr.append(float(text))
+                except ValueError:
+                    raise CycleError(f"cycle file {self.path}, line {lineno}: {cells[c]!r} is not "
+                                     f"a number (column {c + 1})") from None
+            if len(out[0]) > max_samples:
+                raise CycleError(f"cycle file {self.path}: more than max_samples = {max_samples} "
+                                 f"rows; raise the cap (max_samples=…) for a longer trace")
+        return out
+
+
+def open_text(path: Path):
+    """Open a text cycle file for :class:`TextColumns` (encoding detected, universal newlines)."""
+    return path.open("r", encoding=detect_encoding(path), newline=None, errors="strict")
+
+
+def read_text_columns(path: Path, choose, max_samples: int) -> tuple[list[array], object]:
+    """Stream ``path``; ``choose(TextColumns) -> (cols, info)`` picks the columns after the header.
+
+    Returns the float arrays of the chosen columns and ``info``.
+    """
+    with open_text(path) as fh:
+        tc = TextColumns(path, _content_lines(fh, path))
+        cols, info = choose(tc)
+        arrays = tc.read(cols, max_samples)
+    if len(arrays[0]) < 2:
+        raise CycleError(f"cycle file {path}: needs ≥ 2 data rows, found {len(arrays[0])}")
+    return arrays, info
