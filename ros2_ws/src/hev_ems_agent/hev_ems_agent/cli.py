@@ -1,4 +1,4 @@
-"""``hev-ems``: train | transfer | evaluate DDPG agents (and ``study``, from hev_ems_agent.study).
+"""``hev-ems``: train | transfer | evaluate DDPG agents, list/plot cycles (and ``study``).
 
 Every flag comes from the config dataclasses (``hev_sim.configtools``): ``--episodes``,
 ``--ddpg.lr-actor``, ``--noise.action ou`` …; ``--config FILE`` loads a YAML with sections
@@ -81,7 +81,7 @@ def _run(args: argparse.Namespace, base: TrainerConfig, init: str = "", mode: st
 def cmd_evaluate(args: argparse.Namespace) -> int:
     """Greedy evaluation of a checkpoint on cycles with ``hev_sim.evaluate``."""
     from hev_sim.cycles import cycle_set
-    from hev_sim.evaluate import evaluate
+    from hev_sim.evaluate import evaluate, infeasible_warning
     from hev_ems_agent.actor_policy import ActorPolicy
     policy = ActorPolicy.from_checkpoint(args.checkpoint)
     out = []
@@ -89,11 +89,35 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         r = evaluate(policy, cyc, soc0=args.soc0, name="ddpg")
         row = {"cycle": cyc.name, "fuel_g": r.fuel_g, "fuel_l_100km": r.fuel_l_per_100km,
                "fuel_corr_l_100km": r.fuel_l_per_100km_corrected, "soc_final": r.soc_final,
-               "reward_mean": r.reward_mean, "engine_starts": r.engine_starts}
+               "reward_mean": r.reward_mean, "engine_starts": r.engine_starts,
+               "infeasible_share": r.infeasible_share}
         out.append(row)
         print(json.dumps(row))
+        warning = infeasible_warning(r, cyc.name)
+        if warning:
+            print(warning, file=sys.stderr)
     if args.out:
         configtools.atomic_write_text(args.out, json.dumps(out, indent=2))
+    return 0
+
+
+def cmd_cycles(args: argparse.Namespace) -> int:
+    """``hev-ems cycles``: the built-ins' figures; ``cycles show SPEC``: a cycle's figures + PNG."""
+    from hev_sim import cycle_show
+    from hev_sim.cycles import available_cycles, get_cycle
+    if args.action is None:
+        print(cycle_show.table([cycle_show.summary(get_cycle(n)) for n in available_cycles()]))
+        print("\nhev-ems cycles show NAME_OR_FILE  prints one cycle and writes a PNG of its trace")
+        return 0
+    if args.action != "show" or not args.spec:
+        raise configtools.ConfigError("usage: hev-ems cycles [show NAME_OR_FILE [--out PNG]]")
+    from hev_sim.cycle_load import load_cycle
+    cyc = load_cycle(args.spec)
+    row = cycle_show.summary(cyc)
+    print(cycle_show.table([row]))
+    print(f"step {row['dt_s']:g} s; source: {row['source']}")
+    png = cycle_show.plot_cycle(cyc, args.out or cycle_show.png_name(cyc.name))
+    print(f"wrote {png}")
     return 0
 
 
@@ -110,9 +134,14 @@ def build_parser(with_study: bool = False) -> argparse.ArgumentParser:
     tf.add_argument("--freeze", action="store_true", help="freeze the transferred hidden layers")
     ev = sub.add_parser("evaluate", help="greedy evaluation of a checkpoint")
     ev.add_argument("checkpoint", help="checkpoint .pt")
-    ev.add_argument("--cycles", default="NEDC", help="cycle set or comma-separated cycle names")
+    ev.add_argument("--cycles", default="NEDC", help="cycle set, or comma-separated cycle names "
+                    "or cycle files (FILE?speed_unit=km/h&… for options, see docs/cycles.md)")
     ev.add_argument("--soc0", type=float, default=0.6, help="initial SoC (0–1)")
     ev.add_argument("--out", default=None, help="also write the results as JSON here")
+    cy = sub.add_parser("cycles", help="list the built-in cycles; 'cycles show X' plots one")
+    cy.add_argument("action", nargs="?", choices=["show"], help="show one cycle")
+    cy.add_argument("spec", nargs="?", help="built-in name or cycle file (with ?options)")
+    cy.add_argument("--out", default=None, help="PNG path (default: <cycle name>.png here)")
     st = sub.add_parser("study", help="the comparative study (provided by hev_ems_agent.study)",
                         add_help=with_study)
     if with_study:
@@ -142,6 +171,8 @@ def main(argv: list[str] | None = None) -> int:
             return _run(args, _transfer_base(), args.init, args.transfer_mode, args.freeze)
         if args.command == "evaluate":
             return cmd_evaluate(args)
+        if args.command == "cycles":
+            return cmd_cycles(args)
         return importlib.import_module(STUDY_MODULE).run(args)
     except (configtools.ConfigError, ValueError) as exc:
         print(f"hev-ems: error: {exc}", file=sys.stderr)

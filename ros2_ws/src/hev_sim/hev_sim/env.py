@@ -63,6 +63,7 @@ The simulator enforces the SoC window itself, so nothing else ends an episode.
 """
 from __future__ import annotations
 
+import os
 from typing import Any, Sequence
 
 import gymnasium as gym
@@ -79,15 +80,16 @@ OBS_BOUND_MARGIN = 1e-3
 __all__ = ["HevEnv", "VecHevEnv", "EnvConfig", "ObsNorm", "EpisodeSummary", "RewardConfig"]
 
 
-CycleSpec = Cycle | str | Sequence[Cycle | str] | None
-"""A cycle, a cycle name, a sequence of them, or None (the config's set)."""
+CycleSpec = Cycle | str | os.PathLike | Sequence[Cycle | str | os.PathLike] | None
+"""A cycle, a cycle name or file path, a sequence of them, or None (the config's set)."""
 
 
 def _as_cycles(cycles: CycleSpec, config: EnvConfig) -> tuple[Cycle, ...]:
     if cycles is None:
         return config.resolve_cycles()
-    items = [cycles] if isinstance(cycles, (Cycle, str)) else list(cycles)
-    out = tuple(get_cycle(c, config.dt_s) if isinstance(c, str) else c for c in items)
+    items = [cycles] if isinstance(cycles, (Cycle, str, os.PathLike)) else list(cycles)
+    out = tuple(get_cycle(str(c), config.dt_s) if isinstance(c, (str, os.PathLike)) else c
+                for c in items)
     if not out:
         raise CycleError("HevEnv needs at least one cycle")
     return out

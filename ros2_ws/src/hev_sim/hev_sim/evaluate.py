@@ -65,6 +65,20 @@ class Trajectory:
         return {"t_s": cols.pop("t_s"), "soc_start": self.soc[:-1], "soc_end": self.soc[1:], **cols}
 
 
+UNMET_TOLERANCE_W = 1.0
+"""A step's traction shortfall above this counts it as infeasible, W (float noise below)."""
+
+
+def infeasible_warning(result, cycle_name: str) -> str | None:
+    """A loud one-line warning when some steps of ``result`` could not follow the cycle."""
+    share = result.infeasible_share
+    if share <= 0:
+        return None
+    return (f"WARNING: {cycle_name}: {100 * share:.1f} % of steps could not deliver the traction "
+            f"demand (unmet {result.unmet_traction_j / 1e3:.1f} kJ); the fuel figure is for a "
+            f"slower drive than the cycle and not comparable")
+
+
 @dataclass(frozen=True)
 class EvalResult:
     """Summary of one policy over one cycle, with its trajectory."""
@@ -109,11 +123,21 @@ class EvalResult:
         """soc_final − soc0."""
         return self.soc_final - self.soc0
 
+    @property
+    def infeasible_share(self) -> float:
+        """Fraction of steps whose traction demand the vehicle could not deliver (0–1).
+
+        Above 0 the fuel figure is for a slower drive than the cycle's: report it with the share.
+        """
+        unmet = np.asarray(self.trajectory.power_unmet_w)
+        return float(np.mean(unmet > UNMET_TOLERANCE_W)) if unmet.size else 0.0
+
     def summary(self) -> dict:
         """Flat scalar dict (no trajectory) for tables and JSON; limits as ``limit_<NAME>_s``."""
         out = {f.name: getattr(self, f.name) for f in fields(self)
                if f.name not in ("trajectory", "time_at_limit_s")}
         out["delta_soc"] = self.delta_soc
+        out["infeasible_share"] = self.infeasible_share
         out.update({f"limit_{k}_s": v for k, v in self.time_at_limit_s.items()})
         return out
 

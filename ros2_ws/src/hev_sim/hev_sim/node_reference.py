@@ -44,7 +44,8 @@ def load_reference(source: str, bag_topic: str = "cycle/speed_ref",
     """Load the reference a player streams.
 
     Args:
-        source: a built-in cycle name (case-insensitive), a ``.csv`` file in the cycles CSV format,
+        source: a built-in cycle name (case-insensitive), a cycle file of any form
+            :func:`hev_sim.cycle_load.load_cycle` reads (``.csv``, ``.mat``, … with ``?options``),
             or an MCAP bag (``.mcap`` file or rosbag2 folder) holding ``bag_topic``.
         bag_topic: TwistStamped topic whose ``twist.linear.x`` (m/s) is the speed, for bags.
         bag_accel_topic: AccelStamped topic with the per-step acceleration; when the bag lacks
@@ -56,11 +57,9 @@ def load_reference(source: str, bag_topic: str = "cycle/speed_ref",
     from hev_sim import cycles
     path = Path(source)
     try:
-        if path.suffix.lower() == ".csv":
-            return Reference.from_cycle(cycles.load_cycle_csv(path))
         if path.suffix.lower() == ".mcap" or (path / "metadata.yaml").exists():
             return _reference_from_bag(path, bag_topic, bag_accel_topic)
-        return Reference.from_cycle(cycles.get_cycle(source))
+        return Reference.from_cycle(cycles.get_cycle(source))  # a name or any cycle file
     except cycles.CycleError as exc:
         raise ReferenceLoadError(f"cycle '{source}': {exc}") from None
 

@@ -21,11 +21,12 @@ a tuple of :class:`hev_sim.env_config.EpisodeSummary` for the envs that finished
 """
 from __future__ import annotations
 
+import os
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from hev_sim.cycles import Cycle, CycleError
+from hev_sim.cycles import Cycle, CycleError, cycle_set, get_cycle
 from hev_sim.env_config import EnvConfig, ObsNorm, summarise
 from hev_sim.reward import paper_reward
 
@@ -88,6 +89,8 @@ class VecHevEnv:
     # ----------------------------------------------------------------- cycle table
     def cycle_id(self, cycle: Cycle) -> int:
         """Index of ``cycle`` in the table (added if new); validates its ``dt_s``."""
+        if isinstance(cycle, (str, os.PathLike)):  # a name or a cycle file path
+            cycle = get_cycle(str(cycle), self.config.dt_s)
         if not isinstance(cycle, Cycle):
             raise CycleError(f"expected a hev_sim.cycles.Cycle, got {type(cycle).__name__}")
         if abs(cycle.dt_s - self.config.dt_s) > 1e-12:
@@ -115,7 +118,10 @@ class VecHevEnv:
             return None
         if cycles_per_env is None:
             cycles_per_env = self.config.resolve_cycles()
-        items = list(cycles_per_env)
+        if isinstance(cycles_per_env, (str, os.PathLike)):  # a set, a name list or a file path
+            cycles_per_env = cycle_set(str(cycles_per_env), self.config.dt_s)
+        items = [get_cycle(str(c), self.config.dt_s) if isinstance(c, (str, os.PathLike)) else c
+                 for c in cycles_per_env]
         if not items:
             raise CycleError("cycles_per_env is empty; give at least one Cycle")
         if all(isinstance(c, Cycle) for c in items):

@@ -92,9 +92,27 @@ def fuel_entry(res, dp_res, dp_feasible: bool = True, **keys) -> dict:
             "dp_l_100km": dp_l if math.isfinite(dp_l) else None, "dp_feasible": bool(dp_feasible)}
 
 
+def check_cycles(cfg) -> dict:
+    """Load every cycle the study names (target, sources, extras) before any training starts.
+
+    Returns ``{spec: Cycle}``; raises ``ConfigError`` naming the config field and the file's
+    problem, so a bad ``--extra-cycles`` file fails in seconds, not after all the training.
+    """
+    from hev_sim.configtools import ConfigError
+    from hev_sim.cycles import CycleError
+    out = {}
+    for field_name, specs in (("target_cycle", (cfg.target_cycle,)),
+                              ("source_cycles", cfg.source_cycles),
+                              ("extra_cycles", cfg.extra_cycles)):
+        for spec in specs:
+            try:
+                out[spec] = resolve_cycle(spec)
+            except CycleError as exc:
+                raise ConfigError(f"config field '{field_name}': {exc}") from None
+    return out
+
+
 def resolve_cycle(spec: str):
-    """A cycle from a built-in name (``get_cycle``) or a CSV path (``load_cycle_csv``)."""
-    from hev_sim.cycles import get_cycle, load_cycle_csv
-    if spec.lower().endswith(".csv") or Path(spec).is_file():
-        return load_cycle_csv(spec)
+    """A cycle from a built-in name or a cycle file path (``get_cycle`` takes both)."""
+    from hev_sim.cycles import get_cycle
     return get_cycle(spec)

@@ -232,7 +232,9 @@ def describe_projection(p: Mapping, name: str = "paper") -> str:
 
 def run_study(cfg: StudyConfig, log=print) -> Path:
     """Run (or resume) the whole study; returns the path of REPORT.md."""
+    from .evaluation import check_cycles
     from .outputs import write_outputs
+    check_cycles(cfg)  # every cycle file is read and checked before the first episode
     paths = StudyPaths(Path(cfg.runs_dir) / cfg.name)
     _write_config(cfg, paths)
     t0 = time.perf_counter()

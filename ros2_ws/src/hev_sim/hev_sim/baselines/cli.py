@@ -30,7 +30,7 @@ class BaselinesConfig:
     """What ``hev-baselines`` runs and where it writes."""
 
     cycles: tuple = DEFAULT_CYCLES
-    """Cycle names (hev_sim.cycles.get_cycle), comma-separated on the CLI."""
+    """Cycle names or cycle file paths (hev_sim.cycles.get_cycle), comma-separated on the CLI."""
     soc0: float = field(default=0.6, metadata={"range": (0.0, 1.0)})
     """Initial SoC of every run (DP's terminal target too)."""
     out_dir: str = "runs/baselines"
@@ -76,7 +76,7 @@ def run(cfg: BaselinesConfig, vehicle=None, log=print) -> tuple[list[dict], dict
     from hev_sim.baselines.ecms import EcmsPolicy
     from hev_sim.baselines.rule import RuleBasedPolicy
     from hev_sim.cycles import get_cycle
-    from hev_sim.evaluate import evaluate
+    from hev_sim.evaluate import evaluate, infeasible_warning
     from hev_sim.powertrain import Powertrain
 
     vehicle = vehicle or Powertrain()
@@ -98,6 +98,10 @@ def run(cfg: BaselinesConfig, vehicle=None, log=print) -> tuple[list[dict], dict
                              cfg.soc0, name="rule"),
         }
         results[cycle.name] = by_policy
+        for pol, res in by_policy.items():
+            warning = infeasible_warning(res, f"{cycle.name} ({pol})")
+            if warning:
+                log(warning)
         if cfg.same_soc_dp:
             same[cycle.name] = _same_soc_fuel(cfg, cycle, vehicle, by_policy)
         log(f"{cycle.name}: DP solve {sol.solve_time_s:.1f} s, total {time.perf_counter() - t0:.1f} s")
