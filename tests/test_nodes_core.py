@@ -71,7 +71,9 @@ def test_load_reference_named_csv_bag_and_errors(tmp_path):
     assert ref.n_steps == cyc.n_steps and np.array_equal(ref.accel_mps2, cyc.accel_mps2)
     csv = tmp_path / "mine.csv"
     csv.write_text("time_s,speed_kmh\n0,0\n10,36\n20,0\n")
-    mine = load_reference(str(csv))
+    with pytest.raises(ReferenceLoadError, match="resample=linear"):   # 10 s samples: only
+        load_reference(str(csv))                                     # resampled when asked
+    mine = load_reference(f"{csv}?resample=linear")
     assert mine.n_steps == 20 and mine.accel_mps2[0] == pytest.approx(1.0)
     bag = REPO / "bags" / "nedc_train_seed0"
     if not bag.exists():

@@ -1,0 +1,63 @@
+"""A cycle file path works wherever a cycle name does, through the CLI entry points."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from hev_ems_agent import cli
+
+DATA = Path(__file__).parent / "data" / "cycles"
+ECE_FILE = str(DATA / "ece15_kmh.csv")
+TINY = ["--ddpg.hidden-sizes", "16,8", "--ddpg.learning-starts", "50", "--ddpg.batch-size", "16",
+        "--progress", "false", "--threads", "1", "--episodes", "1", "--norm-cycles", "ECE15"]
+
+
+def test_cycles_lists_builtins_and_shows_a_file(tmp_path, capsys):
+    assert cli.main(["cycles"]) == 0
+    out = capsys.readouterr().out
+    assert "WLTC3b" in out and "1180" in out and "top km/h" in out
+    png = tmp_path / "us06.png"
+    assert cli.main(["cycles", "show", str(DATA / "US06.csv"), "--out", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "file:US06" in out and "12.888" in out and "129.23" in out
+    assert png.stat().st_size > 20_000
+    assert cli.main(["cycles", "show", str(DATA / "bad_constant_1e9.csv")]) == 2
+    assert "top speed" in capsys.readouterr().err
+
+
+def test_train_and_evaluate_take_cycle_files(tmp_path, capsys):
+    runs = str(tmp_path / "runs")
+    assert cli.main(["train", "--name", "f", "--runs-dir", runs, "--cycles", ECE_FILE] + TINY) == 0
+    ckpt = tmp_path / "runs" / "f" / "seed0" / "checkpoints" / "latest.pt"
+    out_json = tmp_path / "ev.json"
+    spec = f"{DATA / 'ece15_speed_only_mph.csv'}?sample_dt_s=1"
+    assert cli.main(["evaluate", str(ckpt), "--cycles", f"{ECE_FILE},{spec},ECE15",
+                     "--out", str(out_json)]) == 0
+    rows = json.loads(out_json.read_text())
+    assert [r["cycle"] for r in rows] == ["ece15_kmh", "ece15_speed_only_mph", "ECE15"]
+    for r in rows[:2]:                                # the same trace, to the files' 6 decimals
+        assert abs(r["fuel_g"] - rows[2]["fuel_g"]) < 1e-6 * rows[2]["fuel_g"]
+    assert all(r["infeasible_share"] == 0.0 for r in rows)
+    capsys.readouterr()
+    assert cli.main(["evaluate", str(ckpt), "--cycles", str(DATA / "bad_nul_filled.csv")]) == 2
+    assert "bad_nul_filled.csv is binary" in capsys.readouterr().err
+
+
+def test_baselines_take_a_cycle_file(tmp_path, capsys):
+    from hev_sim.baselines import cli as bcli
+    out = tmp_path / "b"
+    argv = ["--cycles", str(DATA / "US06.csv").replace("US06.csv", "ece15_cyc_mph.mat"),
+            "--out-dir", str(out), "--cache-dir", "", "--plots", "false",
+            "--same-soc-dp", "false", "--dp.soc-step", "0.01", "--dp.power-step-w", "8000"]
+    assert bcli.main(argv) == 0
+    assert "ece15_cyc_mph" in (out / "baselines.md").read_text()
+
+
+def test_study_checks_extra_cycles_before_the_first_episode(tmp_path, capsys):
+    runs = tmp_path / "runs"
+    rc = cli.main(["study", "--profile", "tiny", "--runs-dir", str(runs), "--name", "s",
+                   "--extra-cycles", f"EUDC,{DATA / 'bad_ftp75_kmh_as_mps.csv'}"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "extra_cycles" in err and "looks like km/h" in err
+    assert not any(runs.rglob("metrics.csv"))              # nothing was trained
