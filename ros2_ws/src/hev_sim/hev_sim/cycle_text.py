@@ -117,8 +117,19 @@ class TextColumns:
     def read(self, cols: tuple[int, ...], max_samples: int) -> list[array]:
         """Float arrays of columns ``cols`` (0-based), streamed; errors name the line."""
         out = [array("d") for _ in cols]
-        for lineno, line in self._rows:
-            cells = self.split(line)
+        where = [0]
+
+        def lines():
+            for lineno, line in self._rows:
+                where[0] = lineno
+                yield line
+
+        if self.delimiter in DELIMITERS:    # one csv reader for the whole stream (fast path)
+            rows = csv.reader(lines(), delimiter=self.delimiter)
+        else:
+            rows = (self.split(line) for line in lines())
+        for cells in rows:
+            lineno = where[0]
             for arr, c in zip(out, cols):
                 if c >= len(cells):
                     raise CycleError(f"cycle file {self.path}, line {lineno}: {len(cells)} "
