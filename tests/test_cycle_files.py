@@ -188,3 +188,24 @@ def test_progress_lines_in_a_non_terminal():
     assert list(progress_bar(range(3), desc="x", file=buf)) == [0, 1, 2]
     assert buf.getvalue().splitlines()[-1].startswith("x: 3/3")
     assert progress_bar(total=5, disable=True, file=buf).disable
+
+
+def test_infeasible_share_is_reported_loudly(tmp_path):
+    """A forced, too-hard trace: the share of steps with unmet demand is counted and flagged."""
+    from hev_ems_agent.study import tables
+    from hev_sim.evaluate import evaluate, infeasible_warning
+    from hev_sim.policy import ConstantPolicy
+    p = tmp_path / "drag.csv"
+    t = np.arange(0, 41)
+    v = np.minimum(t * 4.5, 180.0)                        # 0–180 km/h at 4.5 m/s² (not a Prius)
+    p.write_text("time_s,speed_mps\n" + "".join(f"{a},{b / 3.6:.4f}\n" for a, b in zip(t, v)))
+    cyc = load_cycle(p, force=True)
+    res = evaluate(ConstantPolicy(56000.0), cyc)
+    assert 0 < res.infeasible_share < 1
+    assert res.summary()["infeasible_share"] == res.infeasible_share
+    assert "% of steps could not deliver" in infeasible_warning(res, cyc.name)
+    assert infeasible_warning(evaluate(ConstantPolicy(0.0), get_cycle("ECE15")), "ECE15") is None
+    entry = {"cell": "a", "fuel_l_100km_corr": 5.0, "soc_final": 0.6, "pct_of_dp": 90.0,
+             "dp_l_100km": 4.0, "infeasible_share": res.infeasible_share}
+    rows, md = tables.fuel_rows([entry], ["cell"])
+    assert rows[0]["infeasible_share_max"] == res.infeasible_share and "demand unmet on" in md

@@ -89,7 +89,8 @@ def fuel_entry(res, dp_res, dp_feasible: bool = True, **keys) -> dict:
     return {**keys, "cycle": res.cycle, "fuel_l_100km_corr": pol,
             "fuel_l_100km_raw": float(res.fuel_l_per_100km), "soc_final": float(res.soc_final),
             "reward_mean": float(res.reward_mean), "pct_of_dp": pct_of_dp(pol, dp_l),
-            "dp_l_100km": dp_l if math.isfinite(dp_l) else None, "dp_feasible": bool(dp_feasible)}
+            "dp_l_100km": dp_l if math.isfinite(dp_l) else None, "dp_feasible": bool(dp_feasible),
+            "infeasible_share": float(res.infeasible_share)}
 
 
 def check_cycles(cfg) -> dict:

@@ -149,6 +149,10 @@ def fuel_rows(entries: Sequence[Mapping[str, Any]], group_keys: Sequence[str]) -
             st = seed_stat([float(i[q]) for i in items])
             row.update(_stat_fields(q, st))
             md.append(st.format(digits))
+        unmet = max(float(i.get("infeasible_share", 0.0)) for i in items)
+        row["infeasible_share_max"] = unmet
+        if unmet > 0:  # the fuel figure is for a slower drive than the cycle: say so loudly
+            md[len(group_keys)] += f" (**demand unmet on {100 * unmet:.1f} % of steps!**)"
         dp, feasible = items[0].get("dp_l_100km"), items[0].get("dp_feasible", True)
         row["dp_l_100km"], row["dp_feasible"] = dp, feasible
         md.append("n/a" if dp is None else f"{dp:.4g}" + ("" if feasible else " (infeasible!)"))
