@@ -146,7 +146,7 @@ class TrainerConfig:
     episodes: int = field(default=1000, metadata={"range": (1, 10**7)})
     """Episodes per agent (paper: 1000 source, 300 target)."""
     cycles: tuple = ("UDDS",)
-    """Default training cycles of every agent (cycle names, or a set: source, target, all)."""
+    """Default training cycles of every agent (cycle names or files, or a set: source, target, all)."""
     norm_cycles: tuple = ("source",)
     """Cycles (or sets: source, target, all) whose statistics fix the observation normalisation;
     ignored for agents that start from a checkpoint, whose normalisation is reused."""

@@ -144,15 +144,15 @@ def to_grid(name: str, time_s, speed_mps, *, dt_s: float | None = None,
     n = _check_duration(name, float(t[-1]), want, limits)
     if on_grid:
         return want, v
+    if resample is None and uniform:
+        raise CycleError(f"{name}: it is sampled every {own_dt:g} s, but a uniform step of "
+                         f"{want:g} s is wanted; pass resample='linear' (or 'previous') to "
+                         f"resample it, or dt_s={own_dt:g}")
     if resample is None:
         k = int(np.argmax(np.abs(steps - median)))
-        why = (f"its step varies from {steps.min():g} to {steps.max():g} s (largest at "
-               f"t = {t[k]:g} s)" if not uniform else f"it is sampled every {own_dt:g} s")
-        raise CycleError(f"{name}: {why}, but a uniform step of {want:g} s is wanted; pass "
-                         f"resample='linear' (or 'previous') to resample it, or dt_s={own_dt:g}"
-                         if uniform else
-                         f"{name}: {why}; pass resample='linear' (or 'previous') to put it on a "
-                         f"{want:g} s grid")
+        raise CycleError(f"{name}: its step varies from {steps.min():g} to {steps.max():g} s "
+                         f"(largest at t = {t[k]:g} s); pass resample='linear' (or 'previous') "
+                         f"to put it on a {want:g} s grid")
     if resample not in RESAMPLE_METHODS:
         raise CycleError(f"{name}: unknown resample method {resample!r}; use one of "
                          f"{list(RESAMPLE_METHODS)}")
@@ -199,14 +199,13 @@ def _gentle(stats: dict[str, float], limits: CycleLimits) -> bool:
             and max(stats["max_accel_mps2"], stats["max_decel_mps2"]) < limits.gentle_accel_mps2)
 
 
-def _plausible_units(trace_mps: np.ndarray, dt_s: float, declared: str,
-                     limits: CycleLimits) -> list[str]:
+def plausible_units(raw_speed: np.ndarray, dt_s: float,
+                    limits: CycleLimits = DEFAULT_LIMITS) -> list[str]:
+    """The speed units in which raw file values ``raw_speed`` would be a plausible trace."""
+    raw = np.asarray(raw_speed, dtype=np.float64)
     out = []
     for unit, factor in SPEED_UNITS.items():
-        if unit == declared:
-            continue
-        alt = trace_mps * (factor / SPEED_UNITS[declared])
-        s = trace_stats(alt, dt_s)
+        s = trace_stats(raw * factor, dt_s)
         if not _problems(s, limits) and not _gentle(s, limits):
             out.append(unit)
     return out
@@ -228,7 +227,8 @@ def check_plausible(name: str, trace_mps: np.ndarray, dt_s: float, declared_unit
     if not problems and not gentle:
         return
     declared = declared_unit if declared_unit in SPEED_UNITS else "m/s"
-    alts = _plausible_units(np.asarray(trace_mps), dt_s, declared, limits)
+    raw = np.asarray(trace_mps) / SPEED_UNITS[declared]
+    alts = [u for u in plausible_units(raw, dt_s, limits) if u != declared]
     if gentle:
         if not alts:
             return

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from hev_sim.cycles import Cycle, CycleError
-from hev_sim.cycle_checks import CycleLimits, check_plausible, to_grid
+from hev_sim.cycle_checks import CycleLimits, check_plausible, plausible_units, to_grid
 from hev_sim.cycle_text import read_text_columns
 from hev_sim.cycle_units import (SPEED_UNITS, parse_header, speed_factor, time_factor,
                                  unit_from_key)
@@ -75,8 +75,7 @@ def _choose_columns(tc, path: Path, time_column, speed_column):
 
 
 def _unit_hint(raw: np.ndarray, dt_s: float, limits: CycleLimits) -> str:
-    from hev_sim.cycle_checks import _problems, trace_stats
-    ok = [u for u, f in SPEED_UNITS.items() if not _problems(trace_stats(raw * f, dt_s), limits)]
+    ok = plausible_units(raw, dt_s, limits)
     return f" (plausible from the values: {ok})" if ok else ""
 
 

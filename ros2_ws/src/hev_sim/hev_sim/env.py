@@ -106,7 +106,8 @@ class HevEnv(gym.Env):
         """Create the env.
 
         Args:
-            cycles: a Cycle, a cycle name, or a sequence of them (default: ``config.cycles``).
+            cycles: a Cycle, a cycle name or file path, or a sequence of them (default:
+                ``config.cycles``).
             config: :class:`EnvConfig` (default values = the paper's).
             powertrain: a ``hev_sim.powertrain.Powertrain``-like model (default ``Powertrain()``).
             obs_norm: normalisation (default :meth:`ObsNorm.default`).

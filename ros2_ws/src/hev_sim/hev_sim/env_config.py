@@ -30,7 +30,7 @@ class EnvConfig:
     """Configuration of HevEnv / VecHevEnv (the cycles, start state, reward and episode end)."""
 
     cycles: str = "target"
-    """Cycle set name (source, target, all) or comma-separated cycle names the env drives."""
+    """Cycle set name (source, target, all) or comma-separated cycle names / files the env drives."""
     dt_s: float = field(default=1.0, metadata={"range": (0.01, 10.0)})
     """Simulation step, s (cycles are resampled to it)."""
     soc_init: float = field(default=0.6, metadata={"range": (0.0, 1.0)})

@@ -98,7 +98,7 @@ class StudyConfig:
     dp_power_step_w: float = field(default=1000.0, metadata={"range": (10.0, 56e3)})
     """DP engine-power grid step, W (issue 3 default 1 kW)."""
     extra_cycles: tuple = ()
-    """Generalisation cycles no agent trained on: names (get_cycle) or CSV paths."""
+    """Generalisation cycles no agent trained on: names or cycle files (get_cycle), checked first."""
     write_bags: bool = True
     """Write MCAP bags of the final NEDC evaluation episodes."""
     paper_values: str = ""
