@@ -209,3 +209,9 @@ def test_infeasible_share_is_reported_loudly(tmp_path):
              "dp_l_100km": 4.0, "infeasible_share": res.infeasible_share}
     rows, md = tables.fuel_rows([entry], ["cell"])
     assert rows[0]["infeasible_share_max"] == res.infeasible_share and "demand unmet on" in md
+
+
+def test_decimal_comma_seen_only_after_integer_rows(tmp_path):
+    p = tmp_path / "de.csv"
+    p.write_text("Zeit (s);Geschwindigkeit (km/h)\n0;0\n1;3,6\n2;7,2\n3;0\n")
+    np.testing.assert_allclose(load_cycle(p).trace_speed_mps, [0, 1, 2, 0])

@@ -114,6 +114,12 @@ class TextColumns:
             return line.split()
         return next(csv.reader([line], delimiter=self.delimiter))
 
+    def _late_decimal_comma(self, text: str) -> bool:
+        """Switch to decimal commas when a ; or tab file shows its first one."""
+        if self.delimiter in ("\t", ";") and not self.decimal_comma and _DECIMAL_COMMA.match(text):
+            self.decimal_comma = True
+        return self.decimal_comma and _DECIMAL_COMMA.match(text) is not None
+
     def read(self, cols: tuple[int, ...], max_samples: int) -> list[array]:
         """Float arrays of columns ``cols`` (0-based), streamed; errors name the line."""
         out = [array("d") for _ in cols]
@@ -140,6 +146,9 @@ class TextColumns:
                 try:
                     arr.append(float(text))
                 except ValueError:
+                    if self._late_decimal_comma(text):   # "0;0" rows first, "1;15,5" later
+                        arr.append(float(text.replace(",", ".")))
+                        continue
                     raise CycleError(f"cycle file {self.path}, line {lineno}: {cells[c]!r} is not "
                                      f"a number (column {c + 1})") from None
             if len(out[0]) > max_samples:
