@@ -2,7 +2,7 @@
 # each comment is the field's docstring). Use: cycle_player --ros-args --params-file config/cycle_player.yaml
 /**:
   ros__parameters:
-    # Built-in cycle name (NEDC, UDDS, ...), a CSV file, or an MCAP bag (file or rosbag2 folder).
+    # Built-in cycle name (NEDC, UDDS, ...), a cycle file (.csv, .mat, ... with ?options), or an MCAP bag.
     cycle: NEDC
     # Speed topic (geometry_msgs/TwistStamped, linear.x m/s) read when `cycle` is a bag.
     bag_topic: cycle/speed_ref

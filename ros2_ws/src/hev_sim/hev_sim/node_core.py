@@ -31,7 +31,7 @@ class CyclePlayerConfig:
     """Parameters of the cycle_player node (also its CLI flags and YAML)."""
 
     cycle: str = "NEDC"
-    """Built-in cycle name (NEDC, UDDS, ...), a CSV file, or an MCAP bag (file or rosbag2 folder)."""
+    """Built-in cycle name (NEDC, UDDS, ...), a cycle file (.csv, .mat, ... with ?options), or an MCAP bag."""
     bag_topic: str = "cycle/speed_ref"
     """Speed topic (geometry_msgs/TwistStamped, linear.x m/s) read when `cycle` is a bag."""
     bag_accel_topic: str = "cycle/accel_ref"
