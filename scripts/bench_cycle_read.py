@@ -17,7 +17,7 @@ from pathlib import Path
 
 CHILD = """
 import json, resource, sys, time
-from hev_sim.cycle_load import load_cycle
+from hev_sim.cycles.library import load_cycle
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 t0 = time.perf_counter()
 c = load_cycle(sys.argv[1])

@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hev_sim.cycles import KMH_PER_MPS, MPH_PER_MPS, get_cycle
+from hev_sim.cycles.library import get_cycle
+from hev_sim.units import KMH_PER_MPS, MPH_PER_MPS
 
 OUT = Path(__file__).resolve().parents[1] / "tests" / "data" / "cycles"
 

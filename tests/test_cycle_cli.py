@@ -44,7 +44,7 @@ def test_train_and_evaluate_take_cycle_files(tmp_path, capsys):
 
 
 def test_baselines_take_a_cycle_file(tmp_path, capsys):
-    from hev_sim.baselines import cli as bcli
+    from hev_sim.control.baselines import cli as bcli
     out = tmp_path / "b"
     argv = ["--cycles", str(DATA / "US06.csv").replace("US06.csv", "ece15_cyc_mph.mat"),
             "--out-dir", str(out), "--cache-dir", "", "--plots", "false",

@@ -12,10 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hev_sim.cycle_checks import CycleLimits
-from hev_sim.cycle_load import load_cycle
-from hev_sim.cycle_units import parse_header
-from hev_sim.cycles import CycleError, cycle_set, get_cycle
+from hev_sim.cycles.checks import CycleLimits
+from hev_sim.cycles.library import load_cycle
+from hev_sim.cycles.columns import parse_header
+from hev_sim.cycles.cycle import CycleError
+from hev_sim.cycles.library import cycle_set, get_cycle
 
 DATA = Path(__file__).parent / "data" / "cycles"
 BAD = json.loads((DATA / "bad_cases.json").read_text())
@@ -147,7 +148,7 @@ def test_names_never_shadow_builtins():
 
 
 def test_paths_in_get_cycle_cycle_set_and_envs(tmp_path):
-    from hev_sim.env import HevEnv, VecHevEnv
+    from hev_sim.envs.hev_env import HevEnv, VecHevEnv
     path = str(DATA / "ece15_kmh.csv")
     assert get_cycle(path).name == "ece15_kmh"
     assert [c.name for c in cycle_set(f"ECE15,{path}")] == ["ECE15", "ece15_kmh"]
@@ -167,7 +168,7 @@ def test_paths_in_get_cycle_cycle_set_and_envs(tmp_path):
 
 
 def test_node_reference_takes_any_cycle_file():
-    from hev_sim.node_reference import load_reference
+    from hev_sim.nodes.reference import load_reference
     ref = load_reference(str(DATA / "ece15_cyc_mph.mat"))
     np.testing.assert_allclose(ref.speed_mps, get_cycle("ECE15").speed_mps, atol=2e-6)
     assert load_reference(str(DATA / "ece15_bag")).name == "bag:ece15_bag"  # bags: own reader
@@ -193,8 +194,8 @@ def test_progress_lines_in_a_non_terminal():
 def test_infeasible_share_is_reported_loudly(tmp_path):
     """A forced, too-hard trace: the share of steps with unmet demand is counted and flagged."""
     from hev_ems_agent.study import tables
-    from hev_sim.evaluate import evaluate, infeasible_warning
-    from hev_sim.policy import ConstantPolicy
+    from hev_sim.control.evaluate import evaluate, infeasible_warning
+    from hev_sim.control.policy import ConstantPolicy
     p = tmp_path / "drag.csv"
     t = np.arange(0, 41)
     v = np.minimum(t * 4.5, 180.0)                        # 0–180 km/h at 4.5 m/s² (not a Prius)
