@@ -166,7 +166,7 @@ class TrainerConfig:
     """Per-agent early stopping once the agent's learning curve has converged (checked at every
     checkpoint; a stopped agent keeps its final checkpoint and leaves the batch)."""
     cycles: tuple = ("UDDS",)
-    """Default training cycles of every agent (cycle names, or a set: source, target, all)."""
+    """Default training cycles of every agent (cycle names or files, or a set: source, target, all)."""
     norm_cycles: tuple = ("source",)
     """Cycles (or sets: source, target, all) whose statistics fix the observation normalisation;
     ignored for agents that start from a checkpoint, whose normalisation is reused."""

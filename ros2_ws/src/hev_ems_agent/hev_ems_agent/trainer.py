@@ -155,10 +155,10 @@ class BatchedTrainer:
     def train(self) -> dict[str, list[dict]]:
         """Run every agent to ``cfg.episodes`` episodes, or until it stops (``cfg.stop``);
         returns ``{name: metric rows}`` of every agent given."""
-        from tqdm.auto import tqdm
+        from hev_ems_agent.progress import progress_bar
         order = [a.spec.name for a in self.agents]
         total = self.cfg.episodes * self.k
-        bar = tqdm(total=total, initial=sum(a.episode for a in self.agents),
+        bar = progress_bar(total=total, initial=sum(a.episode for a in self.agents),
                    disable=not self.cfg.progress, desc="episodes", unit="ep")
         for k, a in enumerate(self.agents):      # resumed under a larger budget: decide again
             if 0 < a.episode < self.cfg.episodes and not a.stopped and self._converged(a):

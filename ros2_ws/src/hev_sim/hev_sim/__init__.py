@@ -25,7 +25,7 @@ _PUBLIC = {
     "Cycle": "hev_sim.cycles.cycle", "CycleError": "hev_sim.cycles.cycle",
     "load_cycle_csv": "hev_sim.cycles.cycle",
     "get_cycle": "hev_sim.cycles.library", "cycle_set": "hev_sim.cycles.library",
-    "available_cycles": "hev_sim.cycles.library",
+    "available_cycles": "hev_sim.cycles.library", "load_cycle": "hev_sim.cycles.library",
     "RewardConfig": "hev_sim.envs.reward", "paper_reward": "hev_sim.envs.reward",
     "EnvConfig": "hev_sim.envs.config", "ObsNorm": "hev_sim.envs.config",
     "EpisodeSummary": "hev_sim.envs.config",

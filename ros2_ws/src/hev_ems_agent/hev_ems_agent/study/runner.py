@@ -28,6 +28,7 @@ from hev_sim.configtools import atomic_write_text
 
 from . import bases, grid, phases, selection
 from .config import INITIALISATIONS, StudyConfig, package_config_dir, profile
+from .evaluation import check_cycles
 from .outputs import write_outputs
 from .projection import describe_projection, projection
 
@@ -147,6 +148,7 @@ def cell_metrics(cfg: StudyConfig, tgt_runs, tgt_curves) -> dict:
 
 def run_study(cfg: StudyConfig, log=print) -> Path:
     """Run (or resume) the whole study; returns the path of REPORT.md."""
+    check_cycles(cfg)  # every cycle file is read and checked before the first episode
     paths = StudyPaths(Path(cfg.runs_dir) / cfg.name)
     _write_config(cfg, paths)
     t0 = time.perf_counter()

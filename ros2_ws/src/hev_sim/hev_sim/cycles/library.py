@@ -18,11 +18,13 @@
 """
 from __future__ import annotations
 
+import os
 from functools import lru_cache
 from importlib import resources
 
 import numpy as np
 
+from hev_sim.cycles import spec
 from hev_sim.cycles.cycle import Cycle, CycleError, cycle_from_samples, load_cycle_csv
 from hev_sim.units import KMH_PER_MPS
 
@@ -167,18 +169,47 @@ def _cached(canonical: str, dt_s: float) -> Cycle:
                               source=base.source + f" (resampled to {dt_s} s)")
 
 
-def get_cycle(name: str, dt_s: float = 1.0) -> Cycle:
-    """A built-in cycle by (case-insensitive) name, optionally resampled to ``dt_s``.
+def get_cycle(name: str | os.PathLike, dt_s: float = 1.0) -> Cycle:
+    """A built-in cycle by (case-insensitive) name, or a cycle file, at step ``dt_s``.
+
+    A built-in is resampled to ``dt_s``; a file spec (a path, optionally ``?overrides``, see
+    :mod:`hev_sim.cycles.spec`) must step ``dt_s`` or ask for ``?resample=linear``.
 
     Raises:
-        CycleError: for an unknown name (the message lists the known ones).
+        CycleError: for an unknown name (the message lists the known ones) or a bad file.
     """
+    if isinstance(name, os.PathLike) or spec.looks_like_path(str(name)):
+        return spec.resolve_file(str(name), float(dt_s), available_cycles())
     names = {n.lower().replace("-", "").replace("_", ""): n for n in available_cycles()}
     key = str(name).lower().replace("-", "").replace("_", "")
     if key not in names:
-        raise CycleError(f"unknown cycle {name!r}; known cycles: {list(available_cycles())} "
-                         f"(or load your own with load_cycle_csv)")
+        raise CycleError(f"unknown cycle {name!r}; known cycles: {list(available_cycles())}, "
+                         f"or a cycle file path (.csv, .tsv, .txt, .mat, .mcap; see "
+                         f"docs/cycles.md)")
     return _cached(names[key], float(dt_s))
+
+
+def load_cycle(path_or_name: str | os.PathLike, **overrides) -> Cycle:
+    """The one front door: a built-in by name, or a file of any accepted form (docs/cycles.md).
+
+    Args:
+        path_or_name: built-in name (``dt_s=`` is its only option), or a file path (``.csv``,
+            ``.tsv``, ``.txt``, …, ``.mat``, ``.mcap`` or a rosbag2 folder), optionally followed
+            by ``?key=value&…`` overrides.
+        **overrides: :data:`hev_sim.cycles.spec.OPTIONS` and
+            :class:`hev_sim.cycles.checks.CycleLimits` fields; keywords win over the ``?`` part.
+
+    Raises:
+        CycleError: unknown name, unreadable or implausible file; the message names the file,
+            the problem and the fix.
+    """
+    if isinstance(path_or_name, os.PathLike) or spec.looks_like_path(str(path_or_name)):
+        return spec.load_file(path_or_name, available_cycles(), **overrides)
+    extra = sorted(set(overrides) - {"dt_s"})
+    if extra:
+        raise CycleError(f"{path_or_name!r} is a built-in cycle; the options {extra} apply to "
+                         f"files")
+    return get_cycle(str(path_or_name), float(overrides.get("dt_s") or 1.0))
 
 
 CYCLE_SETS: dict[str, tuple[str, ...]] = {
@@ -190,7 +221,8 @@ CYCLE_SETS: dict[str, tuple[str, ...]] = {
 
 
 def cycle_set(name: str, dt_s: float = 1.0) -> tuple[Cycle, ...]:
-    """An ordered tuple of cycles: a set name from :data:`CYCLE_SETS` or comma-separated cycle names.
+    """An ordered tuple of cycles: a set name from :data:`CYCLE_SETS` or comma-separated cycle names
+    or file paths (each as :func:`get_cycle` takes it).
 
     Raises:
         CycleError: for an unknown set or cycle name.
@@ -202,7 +234,7 @@ def cycle_set(name: str, dt_s: float = 1.0) -> tuple[Cycle, ...]:
         members = tuple(part.strip() for part in key.split(","))
     else:
         raise CycleError(f"unknown cycle set {name!r}; known sets: {sorted(CYCLE_SETS)} "
-                         f"or a comma-separated list of {list(available_cycles())}")
+                         f"or a comma-separated list of {list(available_cycles())} or file paths")
     return tuple(get_cycle(m, dt_s) for m in members)
 
 

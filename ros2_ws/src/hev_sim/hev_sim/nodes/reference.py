@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hev_sim.cycles.cycle import CycleError, cycle_from_samples, load_cycle_csv
+from hev_sim.cycles.cycle import CycleError, cycle_from_samples
 from hev_sim.cycles.library import get_cycle
 
 class ReferenceLoadError(ValueError):
@@ -47,7 +47,8 @@ def load_reference(source: str, bag_topic: str = "cycle/speed_ref",
     """Load the reference a player streams.
 
     Args:
-        source: a built-in cycle name (case-insensitive), a ``.csv`` file in the cycles CSV format,
+        source: a built-in cycle name (case-insensitive), a cycle file of any form
+            :func:`hev_sim.cycles.library.load_cycle` reads (``.csv``, ``.mat``, … with ``?options``),
             or an MCAP bag (``.mcap`` file or rosbag2 folder) holding ``bag_topic``.
         bag_topic: TwistStamped topic whose ``twist.linear.x`` (m/s) is the speed, for bags.
         bag_accel_topic: AccelStamped topic with the per-step acceleration; when the bag lacks
@@ -58,11 +59,9 @@ def load_reference(source: str, bag_topic: str = "cycle/speed_ref",
     """
     path = Path(source)
     try:
-        if path.suffix.lower() == ".csv":
-            return Reference.from_cycle(load_cycle_csv(path))
         if path.suffix.lower() == ".mcap" or (path / "metadata.yaml").exists():
             return _reference_from_bag(path, bag_topic, bag_accel_topic)
-        return Reference.from_cycle(get_cycle(source))
+        return Reference.from_cycle(get_cycle(source))  # a name or any cycle file
     except CycleError as exc:
         raise ReferenceLoadError(f"cycle '{source}': {exc}") from None
 

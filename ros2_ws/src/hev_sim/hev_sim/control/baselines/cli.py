@@ -23,7 +23,7 @@ from hev_sim.control.baselines.dp.solver import DPConfig, solve
 from hev_sim.control.baselines.ecms import EcmsConfig, EcmsPolicy
 from hev_sim.control.baselines.report import to_markdown
 from hev_sim.control.baselines.rule import RuleBasedPolicy, RuleConfig
-from hev_sim.control.evaluate import evaluate
+from hev_sim.control.evaluate import evaluate, infeasible_warning
 from hev_sim.cycles.library import get_cycle
 from hev_sim.model import accounting
 from hev_sim.model.powertrain import Powertrain
@@ -37,7 +37,7 @@ class BaselinesConfig:
     """What ``hev-baselines`` runs and where it writes."""
 
     cycles: tuple = DEFAULT_CYCLES
-    """Cycle names (hev_sim.cycles.library.get_cycle), comma-separated on the CLI."""
+    """Cycle names or cycle file paths (hev_sim.cycles.library.get_cycle), comma-separated on the CLI."""
     soc0: float = field(default=0.6, metadata={"range": (0.0, 1.0)})
     """Initial SoC of every run (DP's terminal target too)."""
     out_dir: str = "runs/baselines"
@@ -77,7 +77,6 @@ def _same_soc_fuel(cfg: BaselinesConfig, cycle, vehicle, by_policy: dict) -> dic
 
 def run(cfg: BaselinesConfig, vehicle=None, log=print) -> tuple[list[dict], dict]:
     """Evaluate the three baselines on every cycle; write tables/figures; return (rows, results)."""
-
     vehicle = vehicle or Powertrain()
     out = Path(cfg.out_dir)
     results, same, dp_times = {}, {}, {}
@@ -97,6 +96,10 @@ def run(cfg: BaselinesConfig, vehicle=None, log=print) -> tuple[list[dict], dict
                              cfg.soc0, name="rule"),
         }
         results[cycle.name] = by_policy
+        for pol, res in by_policy.items():
+            warning = infeasible_warning(res, f"{cycle.name} ({pol})")
+            if warning:
+                log(warning)
         if cfg.same_soc_dp:
             same[cycle.name] = _same_soc_fuel(cfg, cycle, vehicle, by_policy)
         log(f"{cycle.name}: DP solve {sol.solve_time_s:.1f} s, total {time.perf_counter() - t0:.1f} s")
