@@ -33,3 +33,18 @@ def test_cli_writes_table_csv_png_and_config(tmp_path, capsys):
 def test_cli_rejects_bad_config_with_the_field_name(tmp_path, capsys):
     assert cli.main(["--soc0", "1.5", "--out-dir", str(tmp_path)]) == 2
     assert "soc0" in capsys.readouterr().err
+
+
+def test_help_shows_percent_signs(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["--help"])
+    assert exit_.value.code == 0
+    assert "like-for-like %" in " ".join(capsys.readouterr().out.split())
+
+
+@pytest.mark.parametrize("cycles", ["NOPE", "x.csv", "NEDC,,UDDS"])
+def test_unknown_cycles_are_a_clear_error_before_any_work(tmp_path, capsys, cycles):
+    assert cli.main(["--cycles", cycles, "--out-dir", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "hev-baselines: error:" in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()                  # refused before the first solve

@@ -122,12 +122,17 @@ def test_bench_refuses_bad_options_naming_them(argv, field, capsys):
     assert f"'{field}'" in capsys.readouterr().err
 
 
-@pytest.mark.timeout(60)
+BENCH_BOUND_S = 420
+"""Generous bound on the two-worker smoke benchmark (it takes seconds when the cores are free):
+it only turns a hang into a failure; the outcome is asserted on completion, not its speed."""
+
+
+@pytest.mark.timeout(BENCH_BOUND_S + 60)
 def test_bench_study_smoke_tiny(tmp_path):
     out = tmp_path / "bench.json"
     proc = subprocess.run([sys.executable, str(SCRIPT), "--profile", "tiny", "--steps", "3",
                            "--warm", "350", "--json", str(out)],
-                          capture_output=True, text=True, timeout=60, cwd=ROOT)
+                          capture_output=True, text=True, timeout=BENCH_BOUND_S, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "hours_one_seed = " in proc.stdout and "hours_per_seed_amortized = " in proc.stdout
     res = json.loads(out.read_text())

@@ -5,11 +5,20 @@ The ``.pt`` file holds one agent's nn.Linear-convention weights (``actor.fc1.wei
 to use or continue them: ``format_version``, architecture (hidden sizes, actor layer norm),
 observation normalisation (``obs_norm = {"mean": [3], "scale": [3]}``, obs = (x − mean)/scale),
 action scale (``power_eng_max_w``), reward weights, noise config, cycles, seed, library versions,
-episode and the last metrics. Both files are written atomically (temp file, fsync, rename), the
-JSON last, so a ``.json`` always describes a complete ``.pt``.
+episode, the last metrics, and ``weights_sha256`` (the SHA-256 of the ``.pt`` it describes).
+The schema is :mod:`hev_ems_agent.checkpoint_schema`; every load validates against it.
+
+The pair is one atomic unit. :func:`save_checkpoint` writes the new JSON (the manifest, naming
+the new ``.pt`` by content hash) to ``.<name>.json.pending`` first, then replaces the ``.pt``
+(temp file, fsync, rename), then renames the pending JSON into place. A process killed at any
+point leaves either the old pair, or the new ``.pt`` with a pending manifest that names it:
+:func:`load_checkpoint` and :func:`recover_pair` roll that forward, so a loaded pair always comes
+from one save. :func:`clean_temp_files` removes what a killed writer left (called when a trainer
+starts on a run folder).
 """
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import os
@@ -21,14 +30,18 @@ import numpy as np
 import torch
 
 from hev_sim.configtools import atomic_write_text
-from hev_ems_agent.networks import actor_spec, critic_spec, expected_shapes, layer_norm
+from hev_ems_agent.checkpoint_schema import (FORMAT_VERSION, CheckpointError, validate_metadata,
+                                             validate_weights)
+from hev_ems_agent.networks import actor_spec, layer_norm
 
-FORMAT_VERSION = 1
-"""Version of the checkpoint layout written here."""
+__all__ = ["FORMAT_VERSION", "CheckpointError", "paths", "save_checkpoint", "load_checkpoint",
+           "load_actor", "actor_forward_fn", "check_shapes", "recover_pair", "clean_temp_files",
+           "atomic_torch_save", "sha256_file"]
 
-
-class CheckpointError(ValueError):
-    """A checkpoint is missing, unreadable, or does not match the agent; the message says which."""
+MAX_METADATA_BYTES = 16 * 2 ** 20
+"""Largest ``.json`` read (a real one is a few KiB)."""
+PENDING_SUFFIX = ".pending"
+"""Suffix of a manifest written but not yet renamed into place."""
 
 
 def paths(path: str | os.PathLike) -> tuple[Path, Path]:
@@ -38,18 +51,55 @@ def paths(path: str | os.PathLike) -> tuple[Path, Path]:
     return stem.with_suffix(".pt"), stem.with_suffix(".json")
 
 
-def atomic_torch_save(obj: Any, path: str | os.PathLike) -> None:
-    """``torch.save`` to a temp file in the same folder, fsync, then rename."""
-    path = Path(path)
+def pending_path(js: Path) -> Path:
+    """Where the manifest of ``js`` waits while its ``.pt`` is being replaced."""
+    return js.with_name(f".{js.name}{PENDING_SUFFIX}")
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _write_durable(data: bytes, path: Path) -> None:
+    """Write ``data`` to a temp file beside ``path``, fsync, rename over ``path``."""
     path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def atomic_torch_save(obj: Any, path: str | os.PathLike) -> str:
+    """``torch.save`` to a temp file in the same folder, fsync, then rename; returns the SHA-256."""
     buf = io.BytesIO()
     torch.save(obj, buf)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(buf.getvalue())
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    data = buf.getvalue()
+    _write_durable(data, Path(path))
+    return hashlib.sha256(data).hexdigest()
+
+
+def sha256_file(path: str | os.PathLike) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
 
 def versions() -> dict[str, str]:
@@ -62,11 +112,25 @@ def versions() -> dict[str, str]:
 
 def save_checkpoint(path: str | os.PathLike, weights: dict[str, torch.Tensor],
                     metadata: dict[str, Any]) -> Path:
-    """Write weights and metadata (``format_version`` and ``versions`` added); returns the .pt path."""
+    """Write weights and metadata as one atomic pair (module docstring); returns the .pt path.
+
+    ``format_version``, ``versions`` and ``weights_sha256`` are added to the metadata.
+    """
     pt, js = paths(path)
-    meta = {"format_version": FORMAT_VERSION, "versions": versions(), **metadata}
-    atomic_torch_save({k: v.detach().cpu().contiguous() for k, v in weights.items()}, pt)
-    atomic_write_text(js, json.dumps(meta, indent=2, default=_json_default))
+    recover_pair(pt)                           # a half-finished earlier save: settle it first
+    buf = io.BytesIO()
+    torch.save({k: v.detach().cpu().contiguous() for k, v in weights.items()}, buf)
+    data = buf.getvalue()
+    meta = {"format_version": FORMAT_VERSION, "versions": versions(), **metadata,
+            "weights_sha256": hashlib.sha256(data).hexdigest()}
+    pending = pending_path(js)
+    _write_durable(json.dumps(meta, indent=2, default=_json_default).encode(), pending)
+    _write_durable(data, pt)
+    try:
+        os.replace(pending, js)
+    except FileNotFoundError:                  # a concurrent reader rolled it forward already
+        pass
+    _fsync_dir(js.parent)
     return pt
 
 
@@ -80,40 +144,110 @@ def _json_default(o: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
+def _read_json(js: Path) -> Any:
+    size = js.stat().st_size
+    if size > MAX_METADATA_BYTES:
+        raise CheckpointError(f"checkpoint {js}: metadata is {size} bytes (limit "
+                              f"{MAX_METADATA_BYTES}); this is not an hev-ems checkpoint")
+    try:
+        return json.loads(js.read_bytes().decode("utf-8"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise CheckpointError(f"checkpoint {js}: metadata is not valid JSON ({exc}); it may be "
+                              "truncated or not an hev-ems checkpoint") from None
+
+
+def _torch_reason(exc: BaseException) -> str:
+    """A one-line reason for a failed ``torch.load`` (never torch's advice to unpickle code)."""
+    text = str(exc)
+    if "weights_only" in text or "Unpickl" in type(exc).__name__:
+        return "it holds objects other than plain tensors, which are never unpickled here"
+    first = text.strip().splitlines()[0] if text.strip() else type(exc).__name__
+    return first[:200]
+
+
+def _read_weights(pt: Path) -> Any:
+    try:
+        return torch.load(pt, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - any decode error means a bad file
+        raise CheckpointError(f"checkpoint {pt}: weights could not be read "
+                              f"({_torch_reason(exc)}); it may be truncated or not an hev-ems "
+                              "checkpoint") from None
+
+
+def recover_pair(path: str | os.PathLike) -> None:
+    """Settle a save that was killed half-way: roll a pending manifest forward or drop it.
+
+    A pending manifest whose ``weights_sha256`` matches the ``.pt`` on disk is the pair's true
+    metadata (the kill came after the ``.pt`` rename): it is renamed into place. Otherwise the
+    ``.pt`` was never replaced and the pending file is deleted. No-op without a pending file.
+    """
+    pt, js = paths(path)
+    pending = pending_path(js)
+    if not pending.exists():
+        return
+    try:
+        want = json.loads(pending.read_text()).get("weights_sha256")
+    except (OSError, ValueError, AttributeError):
+        want = None
+    try:
+        if want and pt.exists() and sha256_file(pt) == want:
+            os.replace(pending, js)
+        else:
+            pending.unlink(missing_ok=True)
+    except OSError:
+        pass                                   # read-only folder: load_checkpoint still copes
+
+
+def clean_temp_files(folder: str | os.PathLike) -> list[Path]:
+    """Settle pending manifests and delete temp files (``.*.tmp``) under ``folder``.
+
+    Call it only while holding the folder (its run lock): a live writer's temp file is removed
+    too. Returns the temp files deleted.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    for pending in folder.rglob(f".*.json{PENDING_SUFFIX}"):
+        recover_pair(pending.with_name(pending.name[1:-len(PENDING_SUFFIX)]))
+    removed = []
+    for tmp in folder.rglob(".*.tmp"):
+        if tmp.is_file():
+            tmp.unlink(missing_ok=True)
+            removed.append(tmp)
+    return removed
+
+
 def load_checkpoint(path: str | os.PathLike) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
-    """Read (weights, metadata); raises :class:`CheckpointError` naming the problem."""
+    """Read and validate (weights, metadata); raises :class:`CheckpointError` naming the problem.
+
+    The metadata and every actor/critic tensor are checked against
+    :mod:`hev_ems_agent.checkpoint_schema`; a pair whose ``weights_sha256`` does not match its
+    ``.pt`` is refused (after rolling a pending manifest forward, see :func:`recover_pair`).
+    """
     pt, js = paths(path)
     for f in (pt, js):
-        if not f.exists():
+        if not f.is_file():
             raise CheckpointError(f"checkpoint file {f} does not exist; give the path of a .pt "
                                   "written by hev-ems (its .json must sit beside it)")
-    try:
-        weights = torch.load(pt, map_location="cpu", weights_only=True)
-        meta = json.loads(js.read_text())
-    except Exception as exc:  # noqa: BLE001 - any decode error means a bad file
-        raise CheckpointError(f"checkpoint {pt} could not be read ({exc}); it may be truncated "
-                              "or not an hev-ems checkpoint") from None
-    if meta.get("format_version") != FORMAT_VERSION:
-        raise CheckpointError(f"checkpoint {js}: format_version {meta.get('format_version')!r} "
-                              f"is not {FORMAT_VERSION}; re-export it with this version")
-    check_shapes(weights, meta, str(pt))
+    meta = validate_metadata(_read_json(js), str(js))
+    weights = validate_weights(_read_weights(pt), meta, str(pt))
+    want = meta.get("weights_sha256")
+    if want and sha256_file(pt) != want:
+        recover_pair(pt)
+        meta = validate_metadata(_read_json(js), str(js))
+        if meta.get("weights_sha256") != sha256_file(pt):
+            raise CheckpointError(f"checkpoint {pt}: weights_sha256 in {js.name} does not match "
+                                  "the .pt (the two files come from different saves); use the "
+                                  "pair as hev-ems wrote it or an earlier checkpoint")
+        weights = validate_weights(_read_weights(pt), meta, str(pt))
     return weights, meta
 
 
 def check_shapes(weights: dict[str, torch.Tensor], meta: dict[str, Any], where: str,
                  prefixes: tuple = ("actor", "critic")) -> None:
-    """Raise :class:`CheckpointError` naming the first tensor whose shape disagrees with meta."""
-    hidden = tuple(meta["architecture"]["hidden_sizes"])
-    expect = {**expected_shapes(actor_spec(hidden), "actor"),
-              **expected_shapes(critic_spec(hidden), "critic")}
-    for name, shape in expect.items():
-        if name.split(".")[0] not in prefixes:
-            continue
-        if name not in weights:
-            raise CheckpointError(f"{where}: layer tensor '{name}' is missing")
-        if tuple(weights[name].shape) != shape:
-            raise CheckpointError(f"{where}: layer '{name}' has shape {tuple(weights[name].shape)},"
-                                  f" expected {shape} for hidden sizes {list(hidden)}")
+    """Raise :class:`CheckpointError` naming the first tensor that is missing, misshapen or not
+    finite (:func:`hev_ems_agent.checkpoint_schema.validate_weights`)."""
+    validate_weights(weights, meta, where, prefixes)
 
 
 def actor_forward_fn(weights: dict[str, torch.Tensor], hidden: tuple,

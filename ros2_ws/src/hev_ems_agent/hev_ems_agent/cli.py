@@ -12,6 +12,7 @@ Examples::
         --noise.action-variance 0.09 --workers 2
     hev-ems transfer --name nedc --from runs/src_udds/seed0/checkpoints/latest.pt
     hev-ems evaluate runs/nedc/seed0/checkpoints/latest.pt --cycles NEDC,UDDS
+    hev-ems bag repair bags/run1            # a killed recorder's bag → bags/run1.repaired
 """
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ from pathlib import Path
 
 from hev_sim import configtools
 from hev_ems_agent.config import AgentSpec, NoiseConfig, TrainerConfig, target_domain_ddpg
+from hev_ems_agent.runlock import RunLockedError
 
 STUDY_MODULE = "hev_ems_agent.study.cli"
 """Module providing ``add_arguments(parser)`` / ``run(args)`` for ``hev-ems study`` (issue 6)."""
@@ -113,6 +115,12 @@ def build_parser(with_study: bool = False) -> argparse.ArgumentParser:
     ev.add_argument("--cycles", default="NEDC", help="cycle set or comma-separated cycle names")
     ev.add_argument("--soc0", type=float, default=0.6, help="initial SoC (0–1)")
     ev.add_argument("--out", default=None, help="also write the results as JSON here")
+    bg = sub.add_parser("bag", help="bag tools (hev_msgs_py.bag_recover)")
+    bsub = bg.add_subparsers(dest="bag_command", required=True)
+    rp = bsub.add_parser("repair", help="rewrite the readable messages of an unfinished bag "
+                                        "(killed recorder) into a new valid bag")
+    rp.add_argument("bag", help="the damaged bag directory (or its .mcap file); left unchanged")
+    rp.add_argument("out", nargs="?", default=None, help="new bag directory (default: BAG.repaired)")
     st = sub.add_parser("study", help="the comparative study (provided by hev_ems_agent.study)",
                         add_help=with_study)
     if with_study:
@@ -142,8 +150,11 @@ def main(argv: list[str] | None = None) -> int:
             return _run(args, _transfer_base(), args.init, args.transfer_mode, args.freeze)
         if args.command == "evaluate":
             return cmd_evaluate(args)
+        if args.command == "bag":
+            from hev_msgs_py.bag_recover import main as repair_main
+            return repair_main([args.bag, *([args.out] if args.out else [])])
         return importlib.import_module(STUDY_MODULE).run(args)
-    except (configtools.ConfigError, ValueError) as exc:
+    except (configtools.ConfigError, ValueError, RunLockedError) as exc:  # CheckpointError too
         print(f"hev-ems: error: {exc}", file=sys.stderr)
         return 2
 

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from hev_sim import configtools
-from hev_ems_agent.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from hev_ems_agent.checkpoint import CheckpointError, check_shapes, load_checkpoint, save_checkpoint
 from hev_ems_agent.config import DDPGConfig, NoiseConfig
 from hev_ems_agent.ddpg import StackedAdam, StackedDDPG
 from hev_ems_agent.noise import make_action_noise
@@ -133,7 +133,9 @@ class OnlineDDPG:
             raise CheckpointError(f"transfer_mode={transfer_mode!r}; use 'full' or 'all-but-output'")
         weights, meta = load_checkpoint(path)
         check_compatible(meta, tuple(self.cfg.hidden_sizes), str(path))
-        if transfer_mode == "full":
+        if transfer_mode == "full":            # continuing needs the target networks too
+            check_shapes(weights, meta, str(path),
+                         prefixes=("actor", "critic", "target_actor", "target_critic"))
             self.net.load_agent_weights(0, weights, with_targets=True)
         else:
             apply_transfer(self.net, 0, str(path), "all-but-output", freeze=False)

@@ -14,10 +14,15 @@ than with spinning threads. Two 1-thread processes need no hand-off and lose not
 contention (``scripts/bench_study.py --workers``, docs/study.md).
 
 Worker command: ``python -m hev_ems_agent.parallel JOB.json`` (written by :func:`train_split`).
+Workers die with their parent (``PR_SET_PDEATHSIG``, :func:`hev_ems_agent.runlock.die_with_parent`;
+armed by the thread that calls :func:`train_split`, so call it from a thread that outlives the
+run), the phase folder is locked by the parent and each agent folder by its worker
+(:class:`hev_ems_agent.runlock.RunLock`), and temp files of killed writers are removed on start.
 """
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -26,6 +31,7 @@ from typing import Callable, Sequence
 
 from hev_sim import configtools
 from hev_sim.configtools import atomic_write_text
+from hev_ems_agent.runlock import RunLock
 
 POLL_S = 0.5
 """Seconds between checks of the worker processes."""
@@ -47,7 +53,7 @@ def worker_threads(threads: int, workers: int) -> int:
 
 
 def _write_job(path: Path, cfg, group: list, run_dir: Path) -> None:
-    job = {"trainer": configtools.to_dict(cfg), "run_dir": str(run_dir),
+    job = {"trainer": configtools.to_dict(cfg), "run_dir": str(run_dir), "parent_pid": os.getpid(),
            "agents": [configtools.to_dict(s) for s in group]}
     atomic_write_text(path, json.dumps(job, indent=1))
 
@@ -79,9 +85,21 @@ def train_split(cfg, specs: Sequence, run_dir: str | Path, workers: int,
 
     Raises:
         RuntimeError: a worker failed; the others are stopped and its log tail is quoted.
+        RunLockedError: another process trains in ``run_dir`` (a RuntimeError).
         KeyboardInterrupt: re-raised after stopping the workers (their last checkpoints stay).
     """
-    run_dir = Path(run_dir)
+    with RunLock(run_dir, "training"):
+        _clean(run_dir)
+        _train_split_locked(cfg, specs, Path(run_dir), workers, on_poll)
+
+
+def _clean(run_dir) -> None:
+    from hev_ems_agent.checkpoint import clean_temp_files
+    clean_temp_files(run_dir)
+
+
+def _train_split_locked(cfg, specs: Sequence, run_dir: Path, workers: int,
+                        on_poll: Callable[[], None] | None) -> None:
     wdir = run_dir / "workers"
     wdir.mkdir(parents=True, exist_ok=True)
     groups = split_agents(specs, workers)
@@ -127,7 +145,9 @@ def train_agents(cfg, specs: Sequence, run_dir: str | Path, workers: int = 1,
     from hev_ems_agent import runio
     from hev_ems_agent.trainer import BatchedTrainer
     if workers <= 1 or len(specs) <= 1:
-        return BatchedTrainer(cfg, list(specs), run_dir).train()
+        with RunLock(run_dir, "training"):
+            _clean(run_dir)
+            return BatchedTrainer(cfg, list(specs), run_dir).train()
     train_split(cfg, specs, run_dir, workers, on_poll=on_poll)
     return {s.name: runio.read_metrics(runio.agent_dir(Path(run_dir), s.name) / "metrics.csv")
             for s in specs}
@@ -136,18 +156,30 @@ def train_agents(cfg, specs: Sequence, run_dir: str | Path, workers: int = 1,
 def main(argv: list[str] | None = None) -> int:
     """Worker entry point: train the job file's agents (``python -m hev_ems_agent.parallel``)."""
     from hev_ems_agent.config import AgentSpec, TrainerConfig
+    from hev_ems_agent.runlock import RunLockedError, die_with_parent
     from hev_ems_agent.trainer import BatchedTrainer
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 1:
         print("usage: python -m hev_ems_agent.parallel JOB.json", file=sys.stderr)
         return 2
     job = json.loads(Path(argv[0]).read_text())
+    if job.get("parent_pid"):
+        die_with_parent(int(job["parent_pid"]))
     cfg = configtools.from_dict(TrainerConfig, job["trainer"])
     specs = [configtools.from_dict(AgentSpec, s) for s in job["agents"]]
+    locks = []
     try:
+        for s in specs:                      # a stray worker of an earlier run holds these
+            locks.append(RunLock(Path(job["run_dir"]) / s.name, "training worker").acquire())
         BatchedTrainer(cfg, specs, job["run_dir"]).train()
     except KeyboardInterrupt:
         return 130
+    except RunLockedError as exc:
+        print(f"training worker: error: {exc}", file=sys.stderr, flush=True)
+        return 3
+    finally:
+        for lock in locks:
+            lock.release()
     return 0
 
 

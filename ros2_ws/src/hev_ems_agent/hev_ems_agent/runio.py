@@ -6,7 +6,8 @@ Layout (``run_dir/<agent>/``)::
     metrics.csv                one row per finished episode (rewritten atomically at checkpoints)
     checkpoints/latest.{pt,json}, checkpoints/ep000100.{pt,json} (every keep_checkpoint_every)
     resume/state_ep000010.pt   weights + Adam moments + replay buffer (tensors only)
-    resume/state.json          episode, RNG states, noise states — written last
+    resume/state.json          episode, RNG states, noise states, the tensor file's name and
+                               SHA-256 — written last (atomic), so it always names a complete file
 
 Resume semantics: checkpoints are taken at episode boundaries only, so a killed run restarts
 from the last ``state.json`` with exactly the weights, optimiser moments, replay content, RNG
@@ -25,7 +26,7 @@ import numpy as np
 import torch
 
 from hev_sim.configtools import atomic_write_text
-from hev_ems_agent.checkpoint import atomic_torch_save
+from hev_ems_agent.checkpoint import CheckpointError, atomic_torch_save, sha256_file
 
 METRIC_FIELDS = ("episode", "cycle", "steps", "return", "mean_reward", "fuel_g", "fuel_l_100km",
                  "fuel_corr_l_100km", "soc_final", "critic_loss", "actor_loss", "action_mean",
@@ -77,21 +78,47 @@ def save_resume(adir: Path, episode: int, tensors: dict[str, torch.Tensor],
     """Write the resume tensors for ``episode``, then the JSON pointer, then drop older files."""
     rdir = adir / "resume"
     name = f"state_ep{episode:06d}.pt"
-    atomic_torch_save(tensors, rdir / name)
+    sha = atomic_torch_save(tensors, rdir / name)
     atomic_write_text(rdir / "state.json", json.dumps({**state, "episode": episode,
-                                                       "tensors": name}, indent=1))
+                                                       "tensors": name, "tensors_sha256": sha},
+                                                      indent=1))
     for old in rdir.glob("state_ep*.pt"):
         if old.name != name:
             old.unlink(missing_ok=True)
 
 
 def load_resume(adir: Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]] | None:
-    """(tensors, state) of the last complete resume point, or None when there is none."""
+    """(tensors, state) of the last complete resume point, or None when there is none.
+
+    Raises:
+        CheckpointError: state.json is unreadable or names a missing, altered or unreadable
+            tensor file (the message says to delete ``resume/`` to start the agent afresh).
+    """
     js = adir / "resume" / "state.json"
     if not js.exists():
         return None
-    state = json.loads(js.read_text())
-    tensors = torch.load(adir / "resume" / state["tensors"], map_location="cpu", weights_only=True)
+    fix = f"delete {adir / 'resume'} to retrain this agent from scratch"
+    try:
+        state = json.loads(js.read_text())
+        name = state["tensors"]
+        if not isinstance(name, str) or Path(name).name != name or not isinstance(
+                state.get("episode"), int):
+            raise ValueError("no valid 'tensors'/'episode' entries")
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise CheckpointError(f"resume point {js} is unreadable ({exc}); {fix}") from None
+    tpath = adir / "resume" / name
+    if not tpath.is_file():
+        raise CheckpointError(f"resume point {js} names {name}, which is missing; {fix}")
+    want = state.get("tensors_sha256")
+    if want is not None and sha256_file(tpath) != want:
+        raise CheckpointError(f"resume point {tpath} does not match the SHA-256 in {js.name}; {fix}")
+    try:
+        tensors = torch.load(tpath, map_location="cpu", weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - any decode error means a bad file
+        raise CheckpointError(f"resume point {tpath} could not be read "
+                              f"({type(exc).__name__}); {fix}") from None
+    if not isinstance(tensors, dict):
+        raise CheckpointError(f"resume point {tpath} is not a dict of tensors; {fix}")
     return tensors, state
 
 

@@ -18,3 +18,5 @@ bag_player:
     delay_s: 0.0
     # Keep the node alive this long after the last message so reliable topics deliver [s].
     linger_s: 0.5
+    # Play a bag a killed recorder left unfinished: its readable messages (bag_recover).
+    recover: false

@@ -11,3 +11,5 @@ bag_recorder:
     discovery_period_s: 0.1
     # Subscription queue depth (keep-last) per topic.
     queue_depth: 1000
+    # Flush the pending MCAP chunk this often [s] (wall time): the most a SIGKILL loses.
+    chunk_max_s: 1.0

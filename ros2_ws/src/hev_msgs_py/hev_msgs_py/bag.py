@@ -11,7 +11,10 @@ offered QoS profiles recorded per topic. Timestamps are int nanoseconds (``*_ns`
     for m in read_bag("bags/run1"):
         print(m.topic, m.t_ns, len(m.data))
 
-This module imports rclpy's QoS classes only (for the conversions), no ROS context.
+A bag left unfinished by a killed writer (no ``metadata.yaml``, no MCAP summary) is read with
+``recover=True`` (:mod:`hev_msgs_py.bag_recover` scans its complete chunks); :meth:`BagWriter.flush`
+bounds what such a kill loses. This module imports rclpy's QoS classes only (for the
+conversions), no ROS context.
 """
 from __future__ import annotations
 
@@ -171,6 +174,24 @@ class BagWriter:
         self._writer.write(conn, t_ns, data)
         self.message_count += 1
 
+    def flush(self) -> bool:
+        """Close the pending MCAP chunk and hand it to the OS now; returns whether there was one.
+
+        rosbags closes a chunk only when it reaches 1 MiB, and a process killed before
+        :meth:`close` loses the pending chunk; calling this every few seconds bounds that loss
+        (the bag stays a valid MCAP stream; each chunk costs ~100 bytes of index). Uses the
+        storage object of the pinned rosbags 0.11.9 writer; a no-op returning False where that
+        has no pending-chunk interface.
+        """
+        self._check_open()
+        storage = getattr(self._writer, "storage", None)
+        chunk = getattr(storage, "chunk", None)
+        if chunk is None or not hasattr(storage, "close_chunk") or not getattr(chunk, "msgs", None):
+            return False
+        storage.close_chunk()
+        storage.bio.flush()
+        return True
+
     def close(self) -> None:
         """Write the MCAP summary and metadata.yaml; safe to call twice."""
         if self._state != "open":
@@ -238,13 +259,39 @@ def _open_reader(path: str | Path) -> Any:
         reader = AnyReader([path], default_typestore=_typestore())
         reader.open()
     except Exception as exc:  # noqa: BLE001 — rosbags raises several unrelated types
-        raise BagError(f"bag {path} cannot be read: {exc}") from exc
+        raise BagError(f"bag {path} cannot be read: {exc}; if a recorder was killed while "
+                       f"writing it, read it with recover=True or repair it (hev-ems bag repair "
+                       f"{path})") from exc
     return reader
 
 
-def bag_info(path: str | Path) -> BagInfo:
-    """Topics, counts, QoS and time span of the bag at ``path``."""
-    reader = _open_reader(path)
+def _recovered(path: str | Path, error: BagError):
+    from .bag_recover import scan_mcap
+    try:
+        return scan_mcap(path)
+    except BagError:
+        raise error from None
+
+
+def bag_info(path: str | Path, *, recover: bool = False) -> BagInfo:
+    """Topics, counts, QoS and time span of the bag at ``path``.
+
+    ``recover=True``: a bag that cannot be opened normally (a killed recorder's) is described by
+    its readable messages (:func:`hev_msgs_py.bag_recover.scan_mcap`).
+    """
+    try:
+        reader = _open_reader(path)
+    except BagError as exc:
+        if not recover:
+            raise
+        found = _recovered(path, exc)
+        counts: dict[str, int] = {}
+        for m in found.messages:
+            counts[m.topic] = counts.get(m.topic, 0) + 1
+        topics = {t: BagTopic(t, mt, counts.get(t, 0), tuple(q)) for t, (mt, q) in
+                  found.topics.items()}
+        times = [m.t_ns for m in found.messages] or [0]
+        return BagInfo(topics, min(times), max(times), len(found.messages))
     try:
         topics: dict[str, BagTopic] = {}
         for conn in reader.connections:
@@ -259,9 +306,22 @@ def bag_info(path: str | Path) -> BagInfo:
         reader.close()
 
 
-def read_bag(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:
-    """Yield the messages of a bag in time order (optionally only ``topics``)."""
-    reader = _open_reader(path)
+def read_bag(path: str | Path, topics: Iterable[str] | None = None, *,
+             recover: bool = False) -> Iterator[BagMessage]:
+    """Yield the messages of a bag in time order (optionally only ``topics``).
+
+    ``recover=True``: a bag that cannot be opened normally yields its readable messages.
+    """
+    try:
+        reader = _open_reader(path)
+    except BagError as exc:
+        if not recover:
+            raise
+        wanted = set(topics) if topics is not None else None
+        for m in _recovered(path, exc).messages:
+            if wanted is None or m.topic in wanted:
+                yield m
+        return
     try:
         wanted = set(topics) if topics is not None else None
         conns = [c for c in reader.connections if wanted is None or c.topic in wanted]

@@ -297,7 +297,7 @@ def add_arguments(parser: argparse.ArgumentParser, cls: type, prefix: str = "",
             default = _flatten(base).get(spec.name, default)
         shown = f" (default: {default!r})" if default is not MISSING else " (required)"
         kw: dict[str, Any] = {"dest": (prefix + spec.name).replace(".", "__"), "default": None,
-                              "help": spec.doc + shown}
+                              "help": (spec.doc + shown).replace("%", "%%")}  # argparse %-formats help
         if spec.type is bool:
             kw["type"] = lambda s: s.lower() in ("1", "true", "yes", "on")
             kw["metavar"] = "{true,false}"

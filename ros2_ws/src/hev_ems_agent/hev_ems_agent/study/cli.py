@@ -42,10 +42,12 @@ def run(args: argparse.Namespace) -> int:
     except ConfigError as exc:
         print(f"hev-ems study: {exc}", file=sys.stderr)
         return 2
+    from hev_ems_agent.checkpoint import CheckpointError
+    from hev_ems_agent.runlock import RunLockedError
     from .runner import run_study
     try:
         report = run_study(cfg)
-    except ConfigError as exc:
+    except (ConfigError, CheckpointError, RunLockedError) as exc:
         print(f"hev-ems study: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

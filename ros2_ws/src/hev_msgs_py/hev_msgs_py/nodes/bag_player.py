@@ -55,6 +55,8 @@ class PlayerConfig:
     side of discovery finish, so the first reliable message is not held back)."""
     linger_s: float = field(default=0.5, metadata={"range": (0.0, 60.0)})
     """Keep the node alive this long after the last message so reliable topics deliver [s]."""
+    recover: bool = False
+    """Play a bag a killed recorder left unfinished: its readable messages (bag_recover)."""
 
 
 SPECS = specs_of(PlayerConfig)
@@ -79,7 +81,7 @@ class BagPlayer(Node):
                                                      read_only={s.name for s in SPECS}))
         if not self.cfg.bag_path:
             raise ParamError("parameter 'bag_path' is empty; give the bag to play")
-        info = bag_info(self.cfg.bag_path)
+        info = bag_info(self.cfg.bag_path, recover=self.cfg.recover)
         remaps = _parse_remaps(self.cfg.remap or ())
         wanted = set(self.cfg.topics or info.topics)
         missing = wanted - set(info.topics)
@@ -122,7 +124,7 @@ class BagPlayer(Node):
         ``t0`` is taken after the first message is out: the first publish of a process pays a
         one-off set-up (~4 ms here) that must not delay the rest of the schedule.
         """
-        messages = read_bag(self.cfg.bag_path, topics=self._pubs)
+        messages = read_bag(self.cfg.bag_path, topics=self._pubs, recover=self.cfg.recover)
         first = next(messages, None)                 # opens the bag before the clock starts
         if first is None:
             return

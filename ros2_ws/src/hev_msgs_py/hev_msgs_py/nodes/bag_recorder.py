@@ -4,7 +4,10 @@ Run ``bag_recorder --bag-path bags/run1 --topics vehicle/speed,ems/engine_cmd`` 
 ``ros2 run hev_msgs_py bag_recorder --ros-args -p bag_path:=bags/run1``). Topics are subscribed
 as soon as a publisher appears, with a QoS compatible with every offered profile; the offered
 profiles are written into the bag. Record time is the node clock (sim time with
-``use_sim_time:=true``).
+``use_sim_time:=true``). The pending chunk is flushed every ``chunk_max_s`` (1 s) of wall time,
+so a recorder killed with SIGKILL loses at most that long; its bag is then read with
+``read_bag(..., recover=True)``, ``bag_player --recover true`` or repaired with
+``hev-ems bag repair`` (:mod:`hev_msgs_py.bag_recover`).
 """
 from __future__ import annotations
 
@@ -38,9 +41,17 @@ class RecorderConfig:
     """How often to look for new publishers [s]."""
     queue_depth: int = field(default=1000, metadata={"range": (1, 100000)})
     """Subscription queue depth (keep-last) per topic."""
+    chunk_max_s: float = field(default=1.0, metadata={"range": (0.05, 3600.0)})
+    """Flush the pending MCAP chunk this often [s] (wall time): the most a SIGKILL loses."""
 
 
 SPECS = specs_of(RecorderConfig)
+
+
+def _wall_clock():
+    """A steady clock for the flush timer (it must run under use_sim_time too)."""
+    from rclpy.clock import Clock, ClockType
+    return Clock(clock_type=ClockType.STEADY_TIME)
 
 
 class BagRecorder(Node):
@@ -58,6 +69,8 @@ class BagRecorder(Node):
         self.writer.open()
         self._subs: dict[str, object] = {}
         self.create_timer(values["discovery_period_s"], self._discover)
+        self._flush_timer = self.create_timer(values["chunk_max_s"], self.writer.flush,
+                                              clock=_wall_clock())
         self.get_logger().info(f"recording to {self.writer.path} "
                                f"(topics: {self._wanted or 'all'})")
 

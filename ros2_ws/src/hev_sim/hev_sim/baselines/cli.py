@@ -120,14 +120,24 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _check_cycles(names) -> None:
+    """Resolve every cycle name before the first DP solve (raises CycleError naming the bad one)."""
+    from hev_sim.cycles import get_cycle
+    if not names:
+        raise configtools.ConfigError("--cycles is empty; give comma-separated cycle names")
+    for name in names:
+        get_cycle(name)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Console entry point; returns the process exit status."""
     args = build_parser().parse_args(argv)
     try:
         base = configtools.load_yaml(BaselinesConfig, args.config) if args.config else None
         cfg = configtools.from_namespace(BaselinesConfig, args, base=base)
-    except configtools.ConfigError as exc:
-        print(f"hev-baselines: {exc}", file=sys.stderr)
+        _check_cycles(cfg.cycles)
+    except (configtools.ConfigError, ValueError) as exc:     # CycleError is a ValueError
+        print(f"hev-baselines: error: {exc}", file=sys.stderr)
         return 2
     from hev_sim.baselines.report import to_markdown
     rows, _ = run(cfg)
