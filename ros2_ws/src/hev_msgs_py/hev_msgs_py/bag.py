@@ -69,12 +69,19 @@ def qos_from_rosbags(qos: Qos) -> QoSProfile:
     """The rosbags QoS record of a recorded topic → an rclpy QoSProfile to republish with."""
     def dur(t: QosTime) -> Duration:
         return Duration(nanoseconds=t.sec * _NS + t.nsec)
-    history = HistoryPolicy(qos.history.value)
+
+    def known(policy, value, default):
+        out = policy(value)          # a live publisher's profile reports history 'unknown'
+        return default if out.name == "UNKNOWN" else out
+    history = known(HistoryPolicy, qos.history.value, HistoryPolicy.KEEP_LAST)
     return QoSProfile(history=history, depth=max(int(qos.depth), 1),
-                      reliability=ReliabilityPolicy(qos.reliability.value),
-                      durability=DurabilityPolicy(qos.durability.value),
+                      reliability=known(ReliabilityPolicy, qos.reliability.value,
+                                        ReliabilityPolicy.SYSTEM_DEFAULT),
+                      durability=known(DurabilityPolicy, qos.durability.value,
+                                       DurabilityPolicy.SYSTEM_DEFAULT),
                       deadline=dur(qos.deadline), lifespan=dur(qos.lifespan),
-                      liveliness=LivelinessPolicy(qos.liveliness.value),
+                      liveliness=known(LivelinessPolicy, qos.liveliness.value,
+                                       LivelinessPolicy.SYSTEM_DEFAULT),
                       liveliness_lease_duration=dur(qos.liveliness_lease_duration),
                       avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions)
 
