@@ -8,11 +8,20 @@ import pytest
 from hev_sim.baselines import cli
 
 
-def test_cli_writes_table_csv_png_and_config(tmp_path, capsys):
+DP_GRID_GAP_PCT = 0.5
+"""How far (percentage points) a policy may beat DP in the tables. DP is optimal on its own
+grid; replayed through the simulator it keeps only the grid's interpolation error. Measured on
+ECE15 at ΔSoC 0.001 and the same 4 kW power grid as ECMS: ECMS 99.72 % / 100.29 % (SoC-corrected
+/ same final SoC), rule 98.02 % / 99.10 %. At ΔSoC 0.005 the gap was 4 points (ECMS 104.0 %),
+which is why this test runs the benchmarks' grid, not a coarser one."""
+
+
+@pytest.mark.slow
+def test_cli_writes_table_csv_png_and_config_and_dp_wins(tmp_path, capsys):
     out, cache = tmp_path / "out", tmp_path / "cache"
     argv = ["--cycles", "ECE15", "--out-dir", str(out), "--cache-dir", str(cache),
-            "--dp.soc-step", "0.005", "--dp.power-step-w", "4000", "--dp.terminal-tol", "0.01",
-            "--ecms.power-step-w", "4000"]  # same power grid, so DP must win
+            "--dp.soc-step", "0.001", "--dp.power-step-w", "4000", "--dp.terminal-tol", "0.01",
+            "--ecms.power-step-w", "4000"]  # same power grid, so DP must win (up to its grid)
     assert cli.main(argv) == 0
     printed = capsys.readouterr().out
     assert "| ECE15 | DP |" in printed and "| ECE15 | ECMS |" in printed
@@ -20,14 +29,14 @@ def test_cli_writes_table_csv_png_and_config(tmp_path, capsys):
     assert [r["policy"] for r in rows] == ["DP", "ECMS", "rule"]
     assert float(rows[0]["economy_pct_of_dp"]) == pytest.approx(100.0)
     for r in rows[1:]:
-        # ECE15 is ~1 km: the coarse test grid decides the last per cent (benchmarks use 0.001).
-        assert float(r["l_per_100km_corrected"]) > 0 and 50.0 < float(r["economy_pct_of_dp"]) < 110.0
+        assert float(r["l_per_100km_corrected"]) > 0
+        assert 50.0 < float(r["economy_pct_of_dp"]) <= 100.0 + DP_GRID_GAP_PCT, r
+        assert 50.0 < float(r["economy_pct_of_dp_same_soc"]) <= 100.0 + DP_GRID_GAP_PCT, r
+    assert float(rows[0]["economy_pct_of_dp_same_soc"]) == pytest.approx(100.0)
     assert (out / "ECE15.png").stat().st_size > 10_000
-    assert "soc_step: 0.005" in (out / "baselines_config.yaml").read_text()
+    assert "soc_step: 0.001" in (out / "baselines_config.yaml").read_text()
     assert "DP solve time" in (out / "baselines.md").read_text()
     assert len(list(cache.glob("*.json"))) == 3      # DP at SoC_0 and at ECMS/rule final SoC
-    for r in rows:
-        assert 50.0 < float(r["economy_pct_of_dp_same_soc"]) < 110.0
 
 
 def test_cli_rejects_bad_config_with_the_field_name(tmp_path, capsys):
@@ -39,7 +48,7 @@ def test_help_shows_percent_signs(capsys):
     with pytest.raises(SystemExit) as exit_:
         cli.main(["--help"])
     assert exit_.value.code == 0
-    assert "like-for-like %" in " ".join(capsys.readouterr().out.split())
+    assert "% column" in " ".join(capsys.readouterr().out.split())
 
 
 @pytest.mark.parametrize("cycles", ["NOPE", "x.csv", "NEDC,,UDDS"])

@@ -96,3 +96,61 @@ def test_array_run_matches_scalar_run_over_a_synthetic_trace():
         soc = r.soc_next
     np.testing.assert_allclose(fuel, e_scalar["power_fuel_w"], rtol=1e-9)
     np.testing.assert_allclose(soc, soc_scalar[-1], rtol=1e-12)
+
+
+def _udds_steps():
+    """Per-step StepResults and start-of-step SoCs of the thermostat rule over UDDS."""
+    pt, c = Powertrain(), get_cycle("UDDS")
+    soc, steps, socs = SOC_START, [], []
+    for v, a in zip(c.speed_mps, c.accel_mps2):
+        demand = pt.step(v, a, 0.0, soc, c.dt_s).power_wheel_w
+        r = pt.step(v, a, thermostat_rule(demand, soc, pt.params.engine.power_max_w), soc, c.dt_s)
+        steps.append(r)
+        socs.append(soc)
+        soc = float(r.soc_next)
+    return pt, c, steps, np.array(socs)
+
+
+def test_chemical_to_mechanical_chain_with_independent_terms():
+    """Each link from fuel and cell chemistry to the wheel, recomputed from primary quantities
+    (torque × speed, Voc(SoC) × current, LHV × fuel rate, the body's road-load formula, the
+    Willis equation) instead of the model's loss fields, closes step by step to float precision."""
+    pt, c, steps, socs = _udds_steps()
+    g = lambda k: np.array([float(getattr(r, k)) for r in steps])  # noqa: E731
+    tol_w = 1e-9 * 60e3                                 # float rounding at the 10⁴ W scale
+    voc, r_dis, r_chg = (np.asarray(x) for x in pt.battery.tables(NUMPY_OPS, socs))
+    current, volt, p_batt = g("current_batt_a"), g("voltage_batt_v"), g("power_batt_w")
+    r_int = np.where(p_batt > 0, r_dis, r_chg)
+    assert pt.params.battery.coulombic_eff_chg == 1.0   # so stored-energy rate = Voc·I
+    chem = voc * current                                 # cell chemistry
+    np.testing.assert_allclose(volt, voc - r_int * current, atol=1e-9)
+    np.testing.assert_allclose(p_batt, volt * current, atol=tol_w)
+    np.testing.assert_allclose(g("power_batt_chem_w"), chem, atol=tol_w)
+    # DC bus: the battery feeds exactly the two machines' electrical powers
+    np.testing.assert_allclose(p_batt, g("power_mg1_elec_w") + g("power_mg2_elec_w"), atol=tol_w)
+    p1_mech = g("torque_mg1_nm") * g("speed_mg1_rad_s")
+    p2_mech = g("torque_mg2_nm") * g("speed_mg2_rad_s")
+    p_eng = g("torque_eng_nm") * g("speed_eng_rad_s")
+    p_fuel = g("fuel_rate_g_s") * pt.params.engine.fuel_lhv_j_g
+    np.testing.assert_allclose(g("power_eng_w"), p_eng, atol=tol_w)
+    assert np.all(p_fuel - p_eng >= -tol_w) and np.all(g("power_mg1_elec_w") - p1_mech >= -tol_w)
+    assert np.all(g("power_mg2_elec_w") - p2_mech >= -tol_w)
+    # kinematics: ring = wheel speed × final drive, sun from the Willis equation
+    gp, b = pt.params.gear, pt.params.body
+    v, a = c.speed_mps, c.accel_mps2
+    np.testing.assert_allclose(g("speed_mg2_rad_s"), v / b.wheel_radius_m * gp.final_drive_ratio,
+                               rtol=1e-12)
+    sun = ((gp.teeth_ring + gp.teeth_sun) * g("speed_eng_rad_s")
+           - gp.teeth_ring * g("speed_mg2_rad_s")) / gp.teeth_sun
+    np.testing.assert_allclose(g("speed_mg1_rad_s"), sun, atol=1e-9)
+    # shafts → wheel: the three machines' mechanical power meets the body's demand
+    road = (b.mass_kg * b.gravity_mps2 * b.rolling_coeff * (v > 0)
+            + 0.5 * b.air_density_kg_m3 * b.drag_coeff * b.frontal_area_m2 * v ** 2) * v
+    wheel = road + b.mass_kg * a * v
+    np.testing.assert_allclose(p_eng + p1_mech + p2_mech,
+                               wheel - g("power_unmet_w") + g("power_brake_w"), atol=tol_w)
+    # over the cycle: chemical in (fuel + cells) = losses the model reports + brake + wheel work
+    supplied = np.sum(p_fuel + chem) * c.dt_s
+    used = np.sum(g("power_loss_eng_w") + g("power_loss_mg1_w") + g("power_loss_mg2_w")
+                  + g("power_loss_batt_w") + g("power_brake_w") + wheel - g("power_unmet_w")) * c.dt_s
+    assert p_fuel.sum() > 1e6 and abs(supplied - used) <= 1e-9 * supplied

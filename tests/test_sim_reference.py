@@ -23,11 +23,40 @@ def _script():
     return mod
 
 
-def test_single_steps_agree_within_one_percent(tmp_path):
-    result = _script().compare_steps(REFERENCE, tmp_path)
+def test_single_steps_agree_within_one_percent_in_efficiency_map_mode(tmp_path):
+    """The paper code's formulation (P/η, P·η from efficiency maps): every comparable row ≤ 1 %."""
+    result = _script().compare_steps(REFERENCE, tmp_path, map_mode="efficiency")
     for name, (ok, n, worst) in result.items():
         assert n >= 100, f"{name}: only {n} comparable rows"
         assert ok == n, f"{name}: {n - ok} of {n} rows beyond 1 % (worst {worst:.3g})"
+
+
+MG2_SHARE_LOSS_MODE = 0.95
+"""Share of rows whose MG2 electrical power must agree to 1 % in the default (loss-map) mode
+(measured 146 of 152). The loss map is continuous through T = 0 where P/η is not, so the two
+formulations part near zero torque; MG1, which works near zero torque most of the time, is not
+held to 1 % there (24 of 108 rows; up to 1.2 kW apart)."""
+
+
+def test_single_steps_in_the_default_loss_map_mode(tmp_path):
+    """The default formulation: same operating points and fuel as the reference, MG2 power
+    within 1 % on ≥ 95 % of the rows."""
+    vr = _script()
+    result = vr.compare_steps(REFERENCE, tmp_path, map_mode="loss")
+    ok, n, worst = result["fuel_rate_g_s"]
+    assert n >= 100 and ok == n and worst <= 1e-9      # the machine maps do not enter the fuel
+    ok, n, _ = result["power_mg2_elec_w"]
+    assert n >= 100 and ok >= MG2_SHARE_LOSS_MODE * n
+    rows = vr._read(REFERENCE / "reference_model_steps.csv")
+    col = lambda k: [float(r[k]) for r in rows]  # noqa: E731
+    args = (col("v_mps"), col("a_mps2"), col("eng_pwr_cmd_W"), col("soc"))
+    loss = Powertrain(vr.reference_params(REFERENCE, tmp_path, map_mode="loss")).step(*args)
+    eff = Powertrain(vr.reference_params(REFERENCE, tmp_path, map_mode="efficiency")).step(*args)
+    both = (loss.limit_flags == 0) & (eff.limit_flags == 0)
+    assert both.sum() >= 100
+    for name in ("power_eng_w", "torque_mg1_nm", "speed_mg1_rad_s", "torque_mg2_nm",
+                 "fuel_rate_g_s"):                 # only the machines' electrical side differs
+        assert list(getattr(loss, name)[both]) == list(getattr(eff, name)[both]), name
 
 
 @pytest.mark.parametrize("cycle", ["NEDC", "UDDS"])
