@@ -192,8 +192,17 @@ _PARENT = textwrap.dedent("""
 """)
 
 
+def _children(pid: int) -> list[int]:
+    out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True,
+                         text=True, timeout=WAIT_S).stdout
+    return [int(x) for x in out.split()]
+
+
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-def test_workers_die_with_a_sigkilled_parent(tmp_path):
+@pytest.mark.parametrize("when", ["starting", "training"])
+def test_workers_die_with_a_sigkilled_parent(tmp_path, when):
+    """SIGKILL the parent while its workers still start up (import torch: seconds under load)
+    or once they train (they hold their agent locks); no worker may outlive it."""
     run_dir = tmp_path / "run"
     parent = subprocess.Popen([sys.executable, "-c", _PARENT, str(run_dir)],
                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
@@ -202,11 +211,12 @@ def test_workers_die_with_a_sigkilled_parent(tmp_path):
     try:
         deadline = time.monotonic() + WAIT_S
         while time.monotonic() < deadline and parent.poll() is None:
-            texts = [p.read_text() if p.exists() else "" for p in locks]
-            if all(t.strip() for t in texts):
-                pids = [int(t.split()[0]) for t in texts]
+            pids = _children(parent.pid)
+            started = len(pids) == 2
+            if started and (when == "starting"
+                            or all(p.exists() and p.read_text().strip() for p in locks)):
                 break
-            time.sleep(0.1)
+            time.sleep(0.05)
         assert len(pids) == 2, parent.communicate(timeout=5)[0] if parent.poll() is not None \
             else "workers did not start"
         assert all(_alive(p) for p in pids)

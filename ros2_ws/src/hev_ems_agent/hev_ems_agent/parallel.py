@@ -31,7 +31,7 @@ from typing import Callable, Sequence
 
 from hev_sim import configtools
 from hev_sim.configtools import atomic_write_text
-from hev_ems_agent.runlock import RunLock
+from hev_ems_agent.runlock import RunLock, parent_death_preexec
 
 POLL_S = 0.5
 """Seconds between checks of the worker processes."""
@@ -113,7 +113,8 @@ def _train_split_locked(cfg, specs: Sequence, run_dir: Path, workers: int,
             logs.append(wdir / f"worker_{i}.log")
             with open(logs[-1], "ab") as log:
                 procs.append(subprocess.Popen([sys.executable, "-m", __name__, str(job)],
-                                              stdout=log, stderr=subprocess.STDOUT))
+                                              stdout=log, stderr=subprocess.STDOUT,
+                                              preexec_fn=parent_death_preexec()))
         while any(p.poll() is None for p in procs):
             failed = [i for i, p in enumerate(procs) if p.poll() not in (None, 0)]
             if failed:               # stop the others; report the ones that failed on their own

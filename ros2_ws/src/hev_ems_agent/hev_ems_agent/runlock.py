@@ -8,6 +8,10 @@ file itself is never deleted (deleting a locked file lets two processes lock dif
 
 :func:`die_with_parent` makes the calling process get SIGTERM when its parent dies
 (``prctl(PR_SET_PDEATHSIG)`` on Linux; elsewhere a daemon thread that watches ``getppid()``).
+A worker arms it first thing, but starting Python and importing takes seconds (measured ~70 s
+on a 2-core machine at load 15), so the parent also arms it between fork and exec with
+:func:`parent_death_preexec` (``Popen(preexec_fn=...)``); the worker's own call then only
+catches a parent that died before that.
 """
 from __future__ import annotations
 
@@ -117,21 +121,36 @@ class RunLock:
         self.release()
 
 
+def _prctl_pdeathsig():
+    """libc's prctl bound to PR_SET_PDEATHSIG, or None off Linux / without libc."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        import ctypes
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+    return lambda sig: prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
+
+
+def parent_death_preexec(sig: int = signal.SIGTERM):
+    """A ``preexec_fn`` for Popen arming PR_SET_PDEATHSIG in the child, or None off Linux.
+
+    It only calls a ctypes function resolved beforehand in the parent (no imports, no locks
+    after the fork). The signal follows the death of the *thread* that started the child.
+    """
+    arm = _prctl_pdeathsig()
+    return None if arm is None else (lambda: arm(sig))
+
+
 def die_with_parent(parent_pid: int, sig: int = signal.SIGTERM) -> str:
     """Arrange for this process to get ``sig`` when its parent dies; returns the method used.
 
     Exits at once (status 1) when the parent is already gone (``getppid() != parent_pid``: the
     parent died before this was armed).
     """
-    method = "watch"
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-            libc = ctypes.CDLL(None, use_errno=True)
-            if libc.prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0) == 0:
-                method = "prctl"
-        except (OSError, AttributeError):
-            pass
+    arm = _prctl_pdeathsig()
+    method = "prctl" if arm is not None and arm(sig) == 0 else "watch"
     if os.getppid() != parent_pid:
         print(f"parent process {parent_pid} is gone; worker exits", file=sys.stderr, flush=True)
         os._exit(1)
