@@ -233,3 +233,15 @@ def test_workers_die_with_a_sigkilled_parent(tmp_path, when):
         if parent.poll() is None:
             parent.kill()
             parent.wait()
+
+
+@pytest.mark.parametrize("case", ["scale_zero", "weight_nan", "json_list", "pair_mismatch"])
+def test_transfer_from_a_corrupt_checkpoint_is_a_clear_error(cases, case, tmp_path, capsys):
+    from hev_ems_agent import cli
+    _, made = cases
+    rc = cli.main(["transfer", "--name", "t", "--runs-dir", str(tmp_path), "--from",
+                   str(made[case]), "--episodes", "1"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "hev-ems: error: checkpoint" in err, err
+    assert str(made[case].with_suffix("")) in err, err           # names the .pt or .json
+    assert not list((tmp_path / "t").glob("*/metrics.csv"))          # nothing was trained
