@@ -23,7 +23,7 @@ timed step runs its DDPG update. A full phase also writes a checkpoint window ev
 ``checkpoint_every`` episodes, which ``steps`` batched steps rarely reach: the bench then
 checkpoints every agent once through the trainer's own checkpoint method (no public hook
 exists; it is called, not patched), times it, scales it to full replay buffers (linear in the
-bytes written) and hands it to :func:`hev_ems_agent.study.runner.projection` as
+bytes written) and hands it to :func:`hev_ems_agent.study.projection.projection` as
 ``checkpoint_s`` — the one projection formula the study also uses. (Profiles whose window is
 shorter than the timed steps — quick, tiny: every episode — then count a checkpoint twice.)
 
@@ -58,8 +58,12 @@ shared, loaded machine)."""
 class BenchStudyArgs:
     """Options of scripts/bench_study.py (every field is a --flag)."""
 
-    profile: Literal["paper", "quick", "tiny"] = "paper"
+    profile: Literal["paper", "converged", "quick", "tiny"] = "paper"
     """Study profile whose phases are built and projected."""
+    measured: str = ""
+    """A scripts/measure_convergence.py output folder: with an early-stopping profile, also
+    project the expected time, each phase at the mean episode count where the profile's stopping
+    rule stops the measured learning curves (a run that never stops counts its maximum)."""
     steps: int = field(default=600, metadata={"range": (1, 10**7)})
     """Timed batched steps per phase (each steps every active agent once)."""
     warm: int = field(default=-1, metadata={"range": (-1, 10**7)})
@@ -189,9 +193,9 @@ def measure_checkpoint(tr, run_dir: Path, rows_full: int, clock) -> dict:
 
 
 def run_phase(cfg, phase: str, a: BenchStudyArgs, warm: int, tmp: Path) -> dict:
-    """Measure one phase; returns its timing entry for ``runner.projection``."""
+    """Measure one phase; returns its timing entry for ``projection.projection``."""
     from hev_ems_agent.envs import PowertrainBatchEnv
-    from hev_ems_agent.study.runner import phase_workload
+    from hev_ems_agent.study.projection import phase_workload
     from hev_ems_agent.trainer import BatchedTrainer
     if cfg.workers > 1 and not a.shard:
         return run_sharded(cfg, phase, a, warm)
@@ -230,7 +234,7 @@ def run_sharded(cfg, phase: str, a: BenchStudyArgs, warm: int) -> dict:
     all agents × the slowest shard's per-agent rate."""
     import subprocess
     from hev_ems_agent.parallel import split_agents
-    from hev_ems_agent.study.runner import phase_workload
+    from hev_ems_agent.study.projection import phase_workload
     agents = phase_workload(cfg)[phase]["agents"]
     n = len(split_agents(list(range(agents)), cfg.workers))
     with tempfile.TemporaryDirectory(prefix="bench_study_shards_") as tmp:
@@ -276,7 +280,7 @@ def resolve(a: BenchStudyArgs):
 
 def measure(a: BenchStudyArgs) -> dict:
     """Run the selected phases and project the profile; returns the JSON-able result."""
-    from hev_ems_agent.study.runner import projection
+    from hev_ems_agent.study.projection import projection
     cfg, warm = resolve(a)
     timings: dict[str, dict] = {}
     with tempfile.TemporaryDirectory(prefix="bench_study_") as tmp:
@@ -286,8 +290,34 @@ def measure(a: BenchStudyArgs) -> dict:
                 continue
             timings[phase] = run_phase(cfg, phase, a, warm, Path(tmp))
             print_phase(phase, timings[phase])
+    expected = expected_episodes(cfg, Path(a.measured)) if a.measured else None
     return {"profile": a.profile, "threads": cfg.threads, "clock": a.clock, "warm": warm,
-            "steps": a.steps, "phases": timings, "projection": projection(cfg, timings)}
+            "steps": a.steps, "phases": timings, "projection": projection(cfg, timings),
+            "expected_episodes": expected,
+            "projection_expected": projection(cfg, timings, expected) if expected else None}
+
+
+def expected_episodes(cfg, measured: Path) -> dict[str, float]:
+    """{"source", "target": mean episodes per run} where ``cfg``'s stopping rules stop the
+    learning curves measured in ``measured/<phase>/<run>/metrics.csv`` (maximum if never; runs
+    of the other noise basis left out)."""
+    from hev_ems_agent import runio
+    from hev_ems_agent.study.runner import trainer_configs
+    out = {}
+    for phase, tcfg in zip(("source", "target"), trainer_configs(cfg)):
+        runs = [p for p in sorted((measured / phase).glob("*/metrics.csv"))  # this basis' runs
+                if not p.parent.name.startswith(("variance__", "paper_code__"))
+                or p.parent.name.startswith(f"{cfg.noise_basis}__")]
+        if not runs:
+            raise ConfigError(f"config field 'measured': no {phase} runs under {measured}; "
+                              "give a scripts/measure_convergence.py output folder")
+        stops = []
+        for path in runs:
+            curve = [float(r["mean_reward"]) for r in runio.read_metrics(path)][:tcfg.episodes]
+            stop = tcfg.stop.first_stop(curve, cfg.checkpoint_every) if tcfg.stop.enabled else None
+            stops.append(stop if stop is not None else tcfg.episodes)
+        out[phase] = float(np.mean(stops))
+    return out
 
 
 def print_phase(phase: str, t: dict) -> None:
@@ -301,7 +331,7 @@ def print_phase(phase: str, t: dict) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Parse the options, measure, print the projection (and write --json)."""
-    from hev_ems_agent.study.runner import describe_projection
+    from hev_ems_agent.study.projection import describe_projection
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     configtools.add_arguments(p, BenchStudyArgs)
     try:
@@ -318,6 +348,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"hours_one_seed = {proj['hours_one_seed']:.2f} h, hours_per_seed_amortized = "
               f"{proj['hours_per_seed_amortized']:.2f} h, "
               f"hours (all seeds) = {proj['hours']:.2f} h")
+    if result.get("projection_expected"):
+        exp = result["expected_episodes"]
+        print(f"expected with early stopping (mean stop: source {exp['source']:.0f}, target "
+              f"{exp['target']:.0f} episodes, from {a.measured}): "
+              + describe_projection(result["projection_expected"], a.profile))
     if a.json:
         atomic_write_text(a.json, json.dumps(result, indent=1))
     return 0

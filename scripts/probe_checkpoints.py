@@ -43,7 +43,7 @@ def _evaluate(pt: Path) -> tuple[str, str]:
 
 def _study(pt: Path) -> tuple[str, str]:
     import numpy as np
-    from hev_sim.policy import PolicyInput
+    from hev_sim.control.policy import PolicyInput
     from hev_ems_agent.study.evaluation import StackedActorPolicy
     pol = StackedActorPolicy([pt])
     one = np.array([0.6])

@@ -5,7 +5,7 @@ import csv
 
 import pytest
 
-from hev_sim.baselines import cli
+from hev_sim.control.baselines import cli
 
 
 DP_GRID_GAP_PCT = 0.5
