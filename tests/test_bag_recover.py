@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.highlevel import AnyReader
 from std_msgs.msg import String
@@ -109,9 +110,13 @@ def test_sigkilled_recorder_bag_is_recovered_and_replayed(ros_domain, tmp_path):
     got = [deserialize_message(m.data, String).data for m in bag.read_bag(path, recover=True)]
     assert got == sent
     listener = ros_domain.node("listener")
-    heard = ros_domain.collect(listener, String, "/chatter", qos.STATE_QOS)
+    deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)   # no drop when slow
+    heard = ros_domain.collect(listener, String, "/chatter", deep)
     player = ros_domain.start(["bag_player", "--bag-path", str(path), "--recover", "true",
                                "--wait-subscribers", "1", "--delay-s", "0.3"])
-    ros_domain.spin_until(lambda: len(heard) == len(sent), WAIT_S, "replayed messages")
+    ros_domain.spin_until(lambda: len(heard) == len(sent) or not player.alive(), WAIT_S,
+                          "replayed messages")
+    ros_domain.spin_for(1.0)
+    assert [m.data for m in heard.msgs] == sent, (len(heard), player.output())
     assert player.wait(timeout_s=WAIT_S) == 0, player.output()
     assert [m.data for m in heard.msgs] == sent

@@ -12,7 +12,7 @@ offered QoS profiles recorded per topic. Timestamps are int nanoseconds (``*_ns`
         print(m.topic, m.t_ns, len(m.data))
 
 A bag left unfinished by a killed writer (no ``metadata.yaml``, no MCAP summary) is read with
-``recover=True`` (:mod:`hev_msgs_py.bag_recover` scans its complete chunks); :meth:`BagWriter.flush`
+``recover=True`` (:mod:`hev_msgs_py.bag_scan` reads its complete chunks); :meth:`BagWriter.flush`
 bounds what such a kill loses. This module imports rclpy's QoS classes only (for the
 conversions), no ROS context.
 """
@@ -41,6 +41,9 @@ STORAGE = "mcap"
 SERIALIZATION = "cdr"
 """Serialization format of every message."""
 _NS = 1_000_000_000
+UNKNOWN_HISTORY_DEPTH = 1000
+"""Keep-last depth replayed for a topic whose recorded history is 'unknown' (what a live
+publisher's info reports, with depth 0): deep enough that a reliable burst is not overwritten."""
 
 
 @lru_cache(maxsize=1)
@@ -74,7 +77,9 @@ def qos_from_rosbags(qos: Qos) -> QoSProfile:
         out = policy(value)          # a live publisher's profile reports history 'unknown'
         return default if out.name == "UNKNOWN" else out
     history = known(HistoryPolicy, qos.history.value, HistoryPolicy.KEEP_LAST)
-    return QoSProfile(history=history, depth=max(int(qos.depth), 1),
+    depth = max(int(qos.depth), 1) if history == HistoryPolicy(qos.history.value) \
+        else UNKNOWN_HISTORY_DEPTH
+    return QoSProfile(history=history, depth=depth,
                       reliability=known(ReliabilityPolicy, qos.reliability.value,
                                         ReliabilityPolicy.SYSTEM_DEFAULT),
                       durability=known(DurabilityPolicy, qos.durability.value,
@@ -273,7 +278,7 @@ def _open_reader(path: str | Path) -> Any:
 
 
 def _recovered(path: str | Path, error: BagError):
-    from .bag_recover import scan_mcap
+    from .bag_scan import scan_mcap
     try:
         return scan_mcap(path)
     except BagError:
@@ -284,7 +289,7 @@ def bag_info(path: str | Path, *, recover: bool = False) -> BagInfo:
     """Topics, counts, QoS and time span of the bag at ``path``.
 
     ``recover=True``: a bag that cannot be opened normally (a killed recorder's) is described by
-    its readable messages (:func:`hev_msgs_py.bag_recover.scan_mcap`).
+    its readable messages (:func:`hev_msgs_py.bag_scan.scan_mcap`).
     """
     try:
         reader = _open_reader(path)
@@ -295,8 +300,8 @@ def bag_info(path: str | Path, *, recover: bool = False) -> BagInfo:
         counts: dict[str, int] = {}
         for m in found.messages:
             counts[m.topic] = counts.get(m.topic, 0) + 1
-        topics = {t: BagTopic(t, mt, counts.get(t, 0), tuple(q)) for t, (mt, q) in
-                  found.topics.items()}
+        topics = {t: BagTopic(t, mt, counts.get(t, 0), tuple(qos_from_rosbags(x) for x in q))
+                  for t, (mt, q) in found.topics.items()}
         times = [m.t_ns for m in found.messages] or [0]
         return BagInfo(topics, min(times), max(times), len(found.messages))
     try:
@@ -327,7 +332,7 @@ def read_bag(path: str | Path, topics: Iterable[str] | None = None, *,
         wanted = set(topics) if topics is not None else None
         for m in _recovered(path, exc).messages:
             if wanted is None or m.topic in wanted:
-                yield m
+                yield BagMessage(*m)
         return
     try:
         wanted = set(topics) if topics is not None else None
