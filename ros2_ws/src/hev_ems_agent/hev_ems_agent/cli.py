@@ -13,6 +13,7 @@ Examples::
     hev-ems train ... --agents 15 --backend ray --ray-address auto   # shards as Ray tasks
     hev-ems transfer --name nedc --from runs/src_udds/seed0/checkpoints/latest.pt
     hev-ems evaluate runs/nedc/seed0/checkpoints/latest.pt --cycles NEDC,UDDS
+    hev-ems bag repair bags/run1            # a killed recorder's bag → bags/run1.repaired
 """
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ from pathlib import Path
 
 from hev_ems_agent.backend import BackendConfig
 from hev_ems_agent.config import AgentSpec, NoiseConfig, TrainerConfig, target_domain_ddpg
+from hev_ems_agent.runlock import RunLockedError
 from hev_sim import configtools
 
 STUDY_MODULE = "hev_ems_agent.study.cli"
@@ -145,6 +147,12 @@ def build_parser(with_study: bool = False) -> argparse.ArgumentParser:
     cy.add_argument("action", nargs="?", choices=["show"], help="show one cycle")
     cy.add_argument("spec", nargs="?", help="built-in name or cycle file (with ?options)")
     cy.add_argument("--out", default=None, help="PNG path (default: <cycle name>.png here)")
+    bg = sub.add_parser("bag", help="bag tools (hev_msgs_py.bag_recover)")
+    bsub = bg.add_subparsers(dest="bag_command", required=True)
+    rp = bsub.add_parser("repair", help="rewrite the readable messages of an unfinished bag "
+                                        "(killed recorder) into a new valid bag")
+    rp.add_argument("bag", help="the damaged bag directory (or its .mcap file); left unchanged")
+    rp.add_argument("out", nargs="?", default=None, help="new bag directory (default: BAG.repaired)")
     st = sub.add_parser("study", help="the comparative study (provided by hev_ems_agent.study)",
                         add_help=with_study)
     if with_study:
@@ -176,8 +184,11 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_evaluate(args)
         if args.command == "cycles":
             return cmd_cycles(args)
+        if args.command == "bag":
+            from hev_msgs_py.bag_recover import main as repair_main
+            return repair_main([args.bag, *([args.out] if args.out else [])])
         return importlib.import_module(STUDY_MODULE).run(args)
-    except (configtools.ConfigError, ValueError) as exc:
+    except (configtools.ConfigError, ValueError, RunLockedError) as exc:  # CheckpointError too
         print(f"hev-ems: error: {exc}", file=sys.stderr)
         return 2
 

@@ -14,10 +14,15 @@ than with spinning threads. Two 1-thread processes need no hand-off and lose not
 contention (``scripts/bench_study.py --workers``, docs/study.md).
 
 Worker command: ``python -m hev_ems_agent.parallel JOB.json`` (written by :func:`train_split`).
+Workers die with their parent (``PR_SET_PDEATHSIG``, :func:`hev_ems_agent.runlock.die_with_parent`;
+armed by the thread that calls :func:`train_split`, so call it from a thread that outlives the
+run), the phase folder is locked by the parent and each agent folder by its worker
+(:class:`hev_ems_agent.runlock.RunLock`), and temp files of killed writers are removed on start.
 """
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -26,6 +31,7 @@ from typing import Callable, Sequence
 
 from hev_sim import configtools
 from hev_sim.configtools import atomic_write_text
+from hev_ems_agent.runlock import RunLock, parent_death_preexec
 
 POLL_S = 0.5
 """Seconds between checks of the worker processes."""
@@ -53,16 +59,31 @@ def job_dict(cfg, group: list, run_dir: Path) -> dict:
 
 
 def _write_job(path: Path, cfg, group: list, run_dir: Path) -> None:
-    atomic_write_text(path, json.dumps(job_dict(cfg, group, run_dir), indent=1))
+    job = {**job_dict(cfg, group, run_dir), "parent_pid": os.getpid()}
+    atomic_write_text(path, json.dumps(job, indent=1))
 
 
 def run_job(job: dict) -> None:
-    """Train a job's agents in this process: the code every worker runs (local or Ray)."""
+    """Train a job's agents in this process: the code every worker runs (local or Ray).
+
+    Each agent folder is locked while it trains (:class:`hev_ems_agent.runlock.RunLock`), so a
+    stray worker of an earlier run cannot write the same files.
+
+    Raises:
+        RunLockedError: an agent folder is held by another live process.
+    """
     from hev_ems_agent.config import AgentSpec, TrainerConfig
     from hev_ems_agent.trainer import BatchedTrainer
     cfg = configtools.from_dict(TrainerConfig, job["trainer"])
     specs = [configtools.from_dict(AgentSpec, s) for s in job["agents"]]
-    BatchedTrainer(cfg, specs, job["run_dir"]).train()
+    locks = []
+    try:
+        for s in specs:
+            locks.append(RunLock(Path(job["run_dir"]) / s.name, "training worker").acquire())
+        BatchedTrainer(cfg, specs, job["run_dir"]).train()
+    finally:
+        for lock in locks:
+            lock.release()
 
 
 def _stop(procs: list) -> None:
@@ -92,9 +113,21 @@ def train_split(cfg, specs: Sequence, run_dir: str | Path, workers: int,
 
     Raises:
         RuntimeError: a worker failed; the others are stopped and its log tail is quoted.
+        RunLockedError: another process trains in ``run_dir`` (a RuntimeError).
         KeyboardInterrupt: re-raised after stopping the workers (their last checkpoints stay).
     """
-    run_dir = Path(run_dir)
+    with RunLock(run_dir, "training"):
+        _clean(run_dir)
+        _train_split_locked(cfg, specs, Path(run_dir), workers, on_poll)
+
+
+def _clean(run_dir) -> None:
+    from hev_ems_agent.checkpoint import clean_temp_files
+    clean_temp_files(run_dir)
+
+
+def _train_split_locked(cfg, specs: Sequence, run_dir: Path, workers: int,
+                        on_poll: Callable[[], None] | None) -> None:
     wdir = run_dir / "workers"
     wdir.mkdir(parents=True, exist_ok=True)
     groups = split_agents(specs, workers)
@@ -108,7 +141,8 @@ def train_split(cfg, specs: Sequence, run_dir: str | Path, workers: int,
             logs.append(wdir / f"worker_{i}.log")
             with open(logs[-1], "ab") as log:
                 procs.append(subprocess.Popen([sys.executable, "-m", __name__, str(job)],
-                                              stdout=log, stderr=subprocess.STDOUT))
+                                              stdout=log, stderr=subprocess.STDOUT,
+                                              preexec_fn=parent_death_preexec()))
         while any(p.poll() is None for p in procs):
             failed = [i for i, p in enumerate(procs) if p.poll() not in (None, 0)]
             if failed:               # stop the others; report the ones that failed on their own
@@ -140,7 +174,9 @@ def train_agents(cfg, specs: Sequence, run_dir: str | Path, workers: int = 1,
     from hev_ems_agent import runio
     from hev_ems_agent.trainer import BatchedTrainer
     if workers <= 1 or len(specs) <= 1:
-        return BatchedTrainer(cfg, list(specs), run_dir).train()
+        with RunLock(run_dir, "training"):
+            _clean(run_dir)
+            return BatchedTrainer(cfg, list(specs), run_dir).train()
     train_split(cfg, specs, run_dir, workers, on_poll=on_poll)
     return {s.name: runio.read_metrics(runio.agent_dir(Path(run_dir), s.name) / "metrics.csv")
             for s in specs}
@@ -148,14 +184,21 @@ def train_agents(cfg, specs: Sequence, run_dir: str | Path, workers: int = 1,
 
 def main(argv: list[str] | None = None) -> int:
     """Worker entry point: train the job file's agents (``python -m hev_ems_agent.parallel``)."""
+    from hev_ems_agent.runlock import RunLockedError, die_with_parent
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 1:
         print("usage: python -m hev_ems_agent.parallel JOB.json", file=sys.stderr)
         return 2
+    job = json.loads(Path(argv[0]).read_text())
+    if job.get("parent_pid"):
+        die_with_parent(int(job["parent_pid"]))
     try:
-        run_job(json.loads(Path(argv[0]).read_text()))
+        run_job(job)
     except KeyboardInterrupt:
         return 130
+    except RunLockedError as exc:
+        print(f"training worker: error: {exc}", file=sys.stderr, flush=True)
+        return 3
     return 0
 
 
