@@ -138,7 +138,7 @@ def test_obs_norm_from_cycles_roundtrip_and_errors():
     x = norm.normalise([0.6, 0.5], [3.0, 4.0], [0.1, -0.1])
     assert x.shape == (2, 3) and x.dtype == np.float32
     np.testing.assert_allclose(norm.denormalise(x), [[0.6, 3.0, 0.1], [0.5, 4.0, -0.1]], rtol=1e-6)
-    assert ObsNorm.default() == ObsNorm.from_cycles(list(cycle_set("all")))
+    assert ObsNorm.default() == ObsNorm.from_cycles(list(cycle_set("source")))
     with pytest.raises(ValueError, match="scale"):
         ObsNorm(mean=(0, 0, 0), scale=(1, 0, 1))
 

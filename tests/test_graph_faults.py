@@ -1,7 +1,6 @@
 """Bad input and a crashing agent: the sim rejects/clamps, logs, falls back and keeps running."""
 from __future__ import annotations
 
-import copy
 import json
 
 import pytest
@@ -27,9 +26,7 @@ NAN_SPEED_STEP = 5
 
 
 def _deep(profile):
-    deep = copy.copy(profile)
-    deep.depth = 5000
-    return deep
+    return qos.deep_qos(profile, 5000)
 
 
 def _raw_cmd(step: int, power_w: float) -> DiagnosticArray:

@@ -54,10 +54,7 @@ def test_nedc_infer_matches_in_process_evaluate(ros_domain, tmp_path):
 
 def _deep(profile):
     """The shared profile with a queue deep enough for a probe that spins slowly."""
-    import copy
-    deep = copy.copy(profile)
-    deep.depth = 5000
-    return deep
+    return qos.deep_qos(profile, 5000)
 
 
 class _StateLog:

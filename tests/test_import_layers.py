@@ -2,7 +2,7 @@
 
 Static (ast) over every module, function-level imports included, so a lazy import cannot hide a
 cycle. Layers, lowest first: hev_msgs_py < hev_sim < hev_ems_agent; inside hev_sim
-units < configtools < model < cycles < envs < control < nodes.
+errors < units < configtools < model < cycles < envs < control < nodes.
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "ros2_ws" / "src"
 PACKAGES = ("hev_msgs_py", "hev_sim", "hev_ems_agent")
-HEV_SIM_LAYERS = ("units", "configtools", "model", "cycles", "envs", "control", "nodes")
+HEV_SIM_LAYERS = ("errors", "units", "configtools", "model", "cycles", "envs", "control", "nodes")
 """hev_sim's subpackages (and leaf modules), lowest first."""
 RCLPY_ALLOWED = ("hev_msgs_py", "hev_sim.nodes.cycle_player", "hev_sim.nodes.vehicle_sim",
                  "hev_sim.nodes.graph_runtime", "hev_ems_agent.nodes",
@@ -141,3 +141,18 @@ def test_hev_sim_layers_import_only_downwards(layer):
 def test_rclpy_only_in_nodes():
     users = sorted(m for m, deps in GRAPH.items() if "rclpy" in deps)
     assert users and all(m.startswith(RCLPY_ALLOWED) for m in users), users
+
+
+def test_one_error_base_per_package():
+    from hev_ems_agent.agent_core import PolicyLoadError
+    from hev_ems_agent.checkpoint import CheckpointError
+    from hev_ems_agent.errors import HevEmsAgentError
+    from hev_sim.configtools import ConfigError
+    from hev_sim.cycles.cycle import CycleError
+    from hev_sim.errors import HevSimError
+    from hev_sim.model.map_csv import MapError
+    from hev_sim.nodes.reference import ReferenceLoadError
+    for cls in (ConfigError, CycleError, MapError, ReferenceLoadError):
+        assert issubclass(cls, HevSimError) and issubclass(cls, ValueError)
+    for cls in (CheckpointError, PolicyLoadError):
+        assert issubclass(cls, HevEmsAgentError) and issubclass(cls, ValueError)

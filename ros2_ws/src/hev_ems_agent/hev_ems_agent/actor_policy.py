@@ -12,6 +12,7 @@ from typing import Callable
 import numpy as np
 
 from hev_ems_agent.checkpoint import load_actor
+from hev_sim.envs.config import normalise_rows, stack_state
 
 
 class ActorPolicy:
@@ -37,9 +38,8 @@ class ActorPolicy:
 
     def normalise(self, soc, speed_mps, accel_mps2) -> np.ndarray:
         """(N, 3) normalised observation, as ``hev_sim.envs.config.ObsNorm.normalise`` computes it."""
-        x = np.stack(np.broadcast_arrays(np.asarray(soc, np.float64), np.asarray(speed_mps, np.float64),
-                                         np.asarray(accel_mps2, np.float64)), axis=-1)
-        return ((x - self.mean) * (1.0 / self.scale)).astype(np.float32).reshape(-1, 3)
+        return normalise_rows(stack_state(soc, speed_mps, accel_mps2), self.mean,
+                              1.0 / self.scale).reshape(-1, 3)
 
     def act(self, inp) -> np.ndarray:
         """Engine power command, W, shape ``inp.soc.shape``."""

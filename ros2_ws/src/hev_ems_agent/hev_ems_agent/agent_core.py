@@ -25,6 +25,7 @@ from typing import Any, Literal
 import numpy as np
 
 from hev_ems_agent.config import DDPGConfig, NoiseConfig
+from hev_ems_agent.errors import HevEmsAgentError
 from hev_sim.envs.reward import RewardConfig, paper_reward
 
 
@@ -45,7 +46,7 @@ class EmsAgentConfig:
     explore: bool = True
     """Train mode: add the exploration noise to the actions (off = act greedily, still learn)."""
     torch_threads: int = field(default=1, metadata={"range": (1, 256)})
-    """torch intra-op threads; 1 avoids thread thrashing on small nets (2 threads measured 12×
+    """torch intra-op threads (applied by the node through configure_runtime); 1 avoids thread thrashing on small nets (2 threads measured 12×
     slower per update on a loaded 2-core machine)."""
     dt_s: float = field(default=1.0, metadata={"range": (1e-3, 60.0)})
     """Step length used in the reward's electric term, s (the cycles' 1 s)."""
@@ -82,7 +83,7 @@ def numpy_actor(path: str):
     return forward
 
 
-class PolicyLoadError(ValueError):
+class PolicyLoadError(HevEmsAgentError):
     """A checkpoint cannot be used by this agent; the message names the path and the reason."""
 
 
@@ -107,8 +108,6 @@ class AgentCore:
     """
 
     def __init__(self, cfg: EmsAgentConfig, learner: Any = None) -> None:
-        import torch
-        torch.set_num_threads(cfg.torch_threads)
         self.cfg = cfg
         self.actor_fn = None
         self.learner = learner

@@ -20,14 +20,15 @@ from typing import Any, Callable
 import numpy as np
 import torch
 
-from hev_sim.configtools import atomic_write_text
+from hev_ems_agent.errors import HevEmsAgentError
 from hev_ems_agent.networks import actor_spec, critic_spec, expected_shapes, layer_norm
+from hev_sim.configtools import atomic_write_text
 
 FORMAT_VERSION = 1
 """Version of the checkpoint layout written here."""
 
 
-class CheckpointError(ValueError):
+class CheckpointError(HevEmsAgentError):
     """A checkpoint is missing, unreadable, or does not match the agent; the message says which."""
 
 

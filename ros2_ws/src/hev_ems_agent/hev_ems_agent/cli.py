@@ -23,6 +23,7 @@ import sys
 from pathlib import Path
 
 from hev_ems_agent.config import AgentSpec, NoiseConfig, TrainerConfig, target_domain_ddpg
+from hev_ems_agent.runtime import configure_runtime
 from hev_sim import configtools
 
 STUDY_MODULE = "hev_ems_agent.study.cli"
@@ -129,6 +130,7 @@ def _transfer_base() -> TrainerConfig:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``hev-ems`` console script."""
+    configure_runtime(import_torch=False)      # before torch loads; training threads: train_agents
     argv = sys.argv[1:] if argv is None else list(argv)
     with_study = bool(argv) and argv[0] == "study"
     if with_study and importlib.util.find_spec(STUDY_MODULE.rsplit(".", 1)[0]) is None:

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Literal, Optional
 
 from hev_sim.configtools import ConfigError
+from hev_sim.envs.config import DEFAULT_NORM_CYCLES
 
 ActionNoiseKind = Literal["none", "gaussian", "ou"]
 ParamNoiseKind = Literal["none", "adaptive", "legacy"]
@@ -147,7 +148,7 @@ class TrainerConfig:
     """Episodes per agent (paper: 1000 source, 300 target)."""
     cycles: tuple = ("UDDS",)
     """Default training cycles of every agent (cycle names, or a set: source, target, all)."""
-    norm_cycles: tuple = ("source",)
+    norm_cycles: tuple = DEFAULT_NORM_CYCLES
     """Cycles (or sets: source, target, all) whose statistics fix the observation normalisation;
     ignored for agents that start from a checkpoint, whose normalisation is reused."""
     soc_init: float = field(default=0.6, metadata={"range": (0.0, 1.0)})

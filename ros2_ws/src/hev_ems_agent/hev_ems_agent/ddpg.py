@@ -26,11 +26,9 @@ class StackedAdam:
     def __init__(self, params: list[torch.Tensor], lr: float, eps: float) -> None:
         """Args: params: stacked tensors, dim 0 = agent; lr: learning rate; eps: Adam ε.
 
-        Side effect: ``torch.set_flush_denormal(True)``. Second moments of tiny gradients become
-        subnormal floats, which are 20–50× slower on x86; flushing them to zero does not change
-        learning measurably (docs/algorithm.md, deviation 7).
+        Entry points flush subnormal floats to zero (``hev_ems_agent.runtime.configure_runtime``):
+        second moments of tiny gradients are otherwise 20–50× slower on x86.
         """
-        torch.set_flush_denormal(True)
         self.params, self.lr, self.eps = params, lr, eps
         self.m = [torch.zeros_like(p) for p in params]
         self.v = [torch.zeros_like(p) for p in params]

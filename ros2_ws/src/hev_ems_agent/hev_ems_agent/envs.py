@@ -20,6 +20,9 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
+from hev_sim.envs.config import normalise_rows
+from hev_sim.envs.step import drive_step
+
 
 class StepOut(NamedTuple):
     """Result of one batched step, arrays of shape (K,) or (K, 3)."""
@@ -97,9 +100,8 @@ class PowertrainBatchEnv:
         return v, a
 
     def _normalise(self, soc: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """Per-agent ``(x − mean) / scale``, float32, computed as hev_sim's ObsNorm does."""
-        x = np.stack([soc, v, a], axis=1)
-        return ((x - self.mean) * (1.0 / self.scale)).astype(np.float32)
+        """Per-agent ``(x − mean) / scale``, float32 (hev_sim's one ``normalise_rows``)."""
+        return normalise_rows(np.stack([soc, v, a], axis=1), self.mean, 1.0 / self.scale)
 
     def observe(self) -> np.ndarray:
         """Current normalised observations (K, 3)."""
@@ -108,11 +110,9 @@ class PowertrainBatchEnv:
 
     def step(self, action_frac: np.ndarray, active: np.ndarray) -> StepOut:
         """Advance the active vehicles one step (see :class:`BatchEnv`)."""
-        from hev_sim.envs.reward import paper_reward
         v, a = self._speed_accel(self.t)
         cmd_w = np.clip(np.asarray(action_frac, dtype=np.float64), 0.0, 1.0) * self.power_max_w
-        r = self.pt.step(v, a, cmd_w, self.soc, dt_s=self.dt_s)
-        reward, _ = paper_reward(r.fuel_g, r.power_batt_w, r.soc_next, self.dt_s, self.reward_cfg)
+        r, reward, _ = drive_step(self.pt, v, a, cmd_w, self.soc, self.dt_s, self.reward_cfg)
         act = np.asarray(active, dtype=bool)
         self.soc = np.where(act, r.soc_next, self.soc)
         self.fuel_g += np.where(act, r.fuel_g, 0.0)

@@ -24,6 +24,7 @@ from hev_ems_agent.param_noise import StackedParamNoise
 from hev_ems_agent.replay import StackedReplay
 from hev_ems_agent.transfer import apply_transfer, check_compatible
 from hev_sim import configtools
+from hev_sim.envs.config import DEFAULT_NORM_CYCLES
 
 DEFAULT_POWER_MAX_W = 56e3
 """Prius engine maximum power, W (paper Table I) — used only when none is given."""
@@ -37,13 +38,14 @@ class OnlineDDPG:
                  power_eng_max_w: float = DEFAULT_POWER_MAX_W, device: str = "cpu") -> None:
         """Args:
             ddpg: hyper-parameters; noise: exploration; seed: RNG seed.
-            obs_norm: ``{"mean": [3], "scale": [3]}``; default ``hev_sim``'s source-set norm.
+            obs_norm: ``{"mean": [3], "scale": [3]}``; default: over hev_sim's
+                ``DEFAULT_NORM_CYCLES`` (the project-wide default normalisation).
             power_eng_max_w: action scale, W (recorded in checkpoints).
             device: torch device.
         """
         if obs_norm is None:
             from hev_ems_agent.trainer import default_norm
-            obs_norm = default_norm(("source",))
+            obs_norm = default_norm(DEFAULT_NORM_CYCLES)
         self.cfg, self.noise_cfg, self.seed = ddpg, noise, seed
         self.obs_norm, self.power_eng_max_w = obs_norm, float(power_eng_max_w)
         self.device = torch.device(device)

@@ -7,7 +7,7 @@ files under the same ``run_dir``. Results agree with one process to float32 batc
 rounding, and resume works per agent whatever the split.
 
 Why processes instead of torch threads: one 2-thread trainer pays an OpenMP hand-off per tensor
-operation (~150 per update). With ``OMP_WAIT_POLICY=PASSIVE`` (which this package sets, because
+operation (~150 per update). With ``OMP_WAIT_POLICY=PASSIVE`` (which ``configure_runtime`` sets, because
 spinning collapsed throughput 6× whenever two jobs shared the cores) each hand-off wakes a
 sleeping thread. On these 2-vCPU VMs that made the study's source phase (K = 15) run 2× slower
 than with spinning threads. Two 1-thread processes need no hand-off and lose nothing to
@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 from typing import Callable, Sequence
 
+from hev_ems_agent.runtime import configure_runtime
 from hev_sim import configtools
 from hev_sim.configtools import atomic_write_text
 
@@ -127,6 +128,7 @@ def train_agents(cfg, specs: Sequence, run_dir: str | Path, workers: int = 1,
     from hev_ems_agent import runio
     from hev_ems_agent.trainer import BatchedTrainer
     if workers <= 1 or len(specs) <= 1:
+        configure_runtime(torch_threads=cfg.threads)
         return BatchedTrainer(cfg, list(specs), run_dir).train()
     train_split(cfg, specs, run_dir, workers, on_poll=on_poll)
     return {s.name: runio.read_metrics(runio.agent_dir(Path(run_dir), s.name) / "metrics.csv")
@@ -135,6 +137,7 @@ def train_agents(cfg, specs: Sequence, run_dir: str | Path, workers: int = 1,
 
 def main(argv: list[str] | None = None) -> int:
     """Worker entry point: train the job file's agents (``python -m hev_ems_agent.parallel``)."""
+    configure_runtime(import_torch=False)           # OpenMP policy before torch loads
     from hev_ems_agent.config import AgentSpec, TrainerConfig
     from hev_ems_agent.trainer import BatchedTrainer
     argv = sys.argv[1:] if argv is None else argv
@@ -144,6 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     job = json.loads(Path(argv[0]).read_text())
     cfg = configtools.from_dict(TrainerConfig, job["trainer"])
     specs = [configtools.from_dict(AgentSpec, s) for s in job["agents"]]
+    configure_runtime(torch_threads=cfg.threads)
     try:
         BatchedTrainer(cfg, specs, job["run_dir"]).train()
     except KeyboardInterrupt:

@@ -88,8 +88,6 @@ class BatchedTrainer:
         if not agents or len(set(names)) != len(names):
             raise configtools.ConfigError(f"agents: names {names} must be non-empty and unique")
         self.cfg, self.run_dir, self.k = cfg, Path(run_dir), len(agents)
-        if cfg.threads > 0:
-            torch.set_num_threads(cfg.threads)
         self.device = torch.device(cfg.device)
         if self.device.type == "cuda" and not torch.cuda.is_available():
             raise configtools.ConfigError("config field 'device': cuda requested but "

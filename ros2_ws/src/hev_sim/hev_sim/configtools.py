@@ -39,8 +39,10 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping
 
+from hev_sim.errors import HevSimError
 
-class ConfigError(ValueError):
+
+class ConfigError(HevSimError):
     """A configuration value is missing, unknown or out of range; the message names the field."""
 
 

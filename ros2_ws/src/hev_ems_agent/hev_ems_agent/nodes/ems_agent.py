@@ -23,6 +23,7 @@ from rcl_interfaces.msg import SetParametersResult
 from std_srvs.srv import Trigger
 
 from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig, PolicyLoadError
+from hev_ems_agent.runtime import configure_runtime
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_msgs_py.errors import ConversionError
@@ -30,7 +31,7 @@ from hev_msgs_py.params import make_validator
 from hev_msgs_py.step_record import step_record_from_msg
 from hev_sim import configtools
 from hev_sim.nodes.core import event_source, take_all
-from hev_sim.nodes.graph_runtime import declare_config, deep_qos, node_main, unused_callback
+from hev_sim.nodes.graph_runtime import declare_config, node_main, unused_callback
 
 NODE_NAME = "ems_agent"
 """Default node name."""
@@ -42,12 +43,13 @@ class EmsAgent(Node):
     def __init__(self, overrides: dict | None = None) -> None:
         super().__init__(NODE_NAME)
         self.cfg: EmsAgentConfig = declare_config(self, EmsAgentConfig, overrides)
+        configure_runtime(torch_threads=self.cfg.torch_threads)
         self.core = AgentCore(self.cfg)
         self._validate = make_validator(configtools.parameter_specs(EmsAgentConfig))
         self.add_on_set_parameters_callback(self._on_set_parameters)
         st = qos.STATE_QOS
         self.pub_cmd = self.create_publisher(topics.topic(topics.EMS_ENGINE_CMD).msg_type,
-                                             topics.EMS_ENGINE_CMD, deep_qos(qos.COMMAND_QOS))
+                                             topics.EMS_ENGINE_CMD, qos.deep_qos(qos.COMMAND_QOS))
         # per-step entities: vehicle/step (state k + outcome of k−1) wakes the fast path; the
         # last step's outcome (done) is taken from vehicle/energy, read by no executor
         self.io = Node(NODE_NAME + "_io", start_parameter_services=False)
@@ -181,6 +183,7 @@ class EmsAgent(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Console entry point: ``ems_agent [--flags] [--ros-args ...]`` (``--help`` needs no ROS)."""
+    configure_runtime(import_torch=False)     # OpenMP policy before torch loads; threads in __init__
     return node_main(argv, EmsAgentConfig, NODE_NAME, __doc__, EmsAgent, (PolicyLoadError,))
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from hev_ems_agent.runtime import configure_runtime
 from hev_sim import configtools
 from hev_sim.configtools import ConfigError
 
@@ -58,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """Stand-alone entry: ``python -m hev_ems_agent.study.cli``."""
+    configure_runtime(import_torch=False)
     parser = argparse.ArgumentParser(prog="hev-ems study", description=__doc__.split("\n")[0])
     add_arguments(parser)
     return run(parser.parse_args(argv))

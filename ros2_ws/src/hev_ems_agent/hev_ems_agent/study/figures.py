@@ -14,15 +14,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Mapping, Sequence
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .config import EXPLORATIONS, INITIALISATIONS  # noqa: E402
-from .grid import EXPLORATION_LABELS, FAMILIES  # noqa: E402
-from .stats import curve_band, moving_average  # noqa: E402
+from .config import EXPLORATIONS, INITIALISATIONS
+from .grid import EXPLORATION_LABELS, FAMILIES
+from .stats import curve_band, moving_average
 
 FAMILY_TITLES = {"gaussian": "Gaussian action noise", "ou": "OU action noise",
                  "param": "parameter-space noise", "mixture": "action + parameter noise",

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hev_ems_agent.runtime import configure_runtime
 from hev_sim import configtools
 from hev_sim.configtools import atomic_write_text
 
@@ -138,6 +139,7 @@ def cell_metrics(cfg: StudyConfig, tgt_runs, tgt_curves) -> dict:
 
 def run_study(cfg: StudyConfig, log=print) -> Path:
     """Run (or resume) the whole study; returns the path of REPORT.md."""
+    configure_runtime(import_torch=False)   # torch threads per phase: parallel.train_agents
     paths = StudyPaths(Path(cfg.runs_dir) / cfg.name)
     _write_config(cfg, paths)
     t0 = time.perf_counter()

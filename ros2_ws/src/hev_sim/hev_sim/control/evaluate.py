@@ -23,6 +23,7 @@ import numpy as np
 
 from hev_sim.control.policy import Policy, PolicyInput
 from hev_sim.envs.reward import RewardConfig, paper_reward
+from hev_sim.envs.step import drive_step
 from hev_sim.model import accounting
 from hev_sim.model.operating_point import Limit
 from hev_sim.model.powertrain import Powertrain
@@ -157,12 +158,12 @@ def rollout(policy: Policy, speed_mps: np.ndarray, accel_mps2: np.ndarray, soc0:
         inp = PolicyInput(step=np.full(n, k), t_s=np.full(n, k * dt_s), speed_mps=v,
                           accel_mps2=a, soc=s, obs=None if obs_fn is None else obs_fn(s, v, a))
         cmd = np.broadcast_to(np.asarray(policy.act(inp), dtype=float), (n,))
-        r = vehicle.step(v, a, cmd, s, dt_s=dt_s)
+        r, reward, _ = drive_step(vehicle, v, a, cmd, s, dt_s, reward_config)
         soc[:, k + 1] = r.soc_next
         for name in _RECORDED:
             rec[name].append(np.broadcast_to(np.asarray(getattr(r, name)), (n,)))
         rec["power_eng_cmd_w"].append(cmd)
-        rec["reward"].append(np.broadcast_to(step_reward(r, dt_s, reward_config), (n,)))
+        rec["reward"].append(np.broadcast_to(np.asarray(reward, dtype=float), (n,)))
     out = {k: np.stack(v, axis=1) for k, v in rec.items()}
     out["soc"] = soc
     return out

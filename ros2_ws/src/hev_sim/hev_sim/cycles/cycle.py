@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hev_sim.errors import HevSimError
 from hev_sim.units import KMH_PER_MPS, MPH_PER_MPS, STANDARD_GRAVITY_MPS2
 
 SPEED_UNITS = {"mps": 1.0, "m/s": 1.0, "kmh": 1.0 / KMH_PER_MPS, "km/h": 1.0 / KMH_PER_MPS,
@@ -39,7 +40,7 @@ MAX_PLAUSIBLE_ACCEL_MPS2 = TYRE_ROAD_FRICTION * STANDARD_GRAVITY_MPS2
 """|acceleration| above this (≈ 7.8 m/s², friction-limited) marks a trace as implausible."""
 
 
-class CycleError(ValueError):
+class CycleError(HevSimError):
     """A cycle file or trace is invalid; the message names the problem and the fix."""
 
 

@@ -20,8 +20,10 @@ SOC_NORM_MEAN = 0.6
 """SoC normalisation centre: the reward's default SoC_ref (paper: 0.6)."""
 SOC_NORM_SCALE = 0.2
 """SoC normalisation scale: half of a 0.4–0.8 operating window, so that window maps to ±1."""
-OBS_NORM_CYCLE_SET = "all"
-"""Cycle set whose speed/acceleration statistics fix the project-wide default normalisation."""
+DEFAULT_NORM_CYCLES: tuple[str, ...] = ("source",)
+"""Cycles (or sets) whose speed/acceleration statistics fix the project-wide default observation
+normalisation — the one definition: :meth:`ObsNorm.default`, the trainer's ``norm_cycles`` and
+the online learner all use it (the paper's source cycles; source and target agents share it)."""
 OBS_NAMES = ("soc", "speed_mps", "accel_mps2")
 """Observation components, in order."""
 
@@ -58,6 +60,29 @@ class EnvConfig:
         return cycle_set(self.cycles, self.dt_s)
 
 
+def norm_cycles(names: Sequence[str], dt_s: float = 1.0) -> list[Cycle]:
+    """The cycles of ``names`` in order: each a set name (source, target, all) or a cycle name."""
+    out: list[Cycle] = []
+    for n in names:
+        out += list(cycle_set(n, dt_s))
+    return out
+
+
+def stack_state(soc, speed_mps, accel_mps2) -> np.ndarray:
+    """(…, 3) float64 array of (soc, speed_mps, accel_mps2), broadcast together."""
+    return np.stack(np.broadcast_arrays(np.asarray(soc, np.float64), np.asarray(speed_mps, np.float64),
+                                        np.asarray(accel_mps2, np.float64)), axis=-1)
+
+
+def normalise_rows(x: np.ndarray, mean: np.ndarray, inv_scale: np.ndarray) -> np.ndarray:
+    """THE observation normalisation ``(x − mean) · (1 / scale)`` as float32, for (…, 3) states.
+
+    ``mean`` and ``inv_scale`` broadcast against ``x``: (3,) for one normalisation, (K, 3) for one
+    per row (the trainer's agents). :class:`ObsNorm` and every other user call this.
+    """
+    return ((x - mean) * inv_scale).astype(np.float32)
+
+
 @dataclass(frozen=True)
 class ObsNorm:
     """Affine observation normalisation ``obs = (x − mean) / scale`` for x = (SoC, v m/s, a m/s²)."""
@@ -81,9 +106,7 @@ class ObsNorm:
 
     def normalise(self, soc, speed_mps, accel_mps2) -> np.ndarray:
         """Normalised observation, float32 array of shape (..., 3)."""
-        x = np.stack(np.broadcast_arrays(np.asarray(soc, np.float64), np.asarray(speed_mps, np.float64),
-                                         np.asarray(accel_mps2, np.float64)), axis=-1)
-        return ((x - self._mean) * self._inv).astype(np.float32)
+        return normalise_rows(stack_state(soc, speed_mps, accel_mps2), self._mean, self._inv)
 
     def normalise_scalar(self, soc: float, speed_mps: float, accel_mps2: float) -> np.ndarray:
         """Fast path of :meth:`normalise` for one state of Python floats: (3,) float32.
@@ -121,11 +144,11 @@ class ObsNorm:
 
     @classmethod
     def default(cls) -> "ObsNorm":
-        """The project-wide normalisation: :meth:`from_cycles` over the ``"all"`` cycle set.
+        """The project-wide normalisation: :meth:`from_cycles` over :data:`DEFAULT_NORM_CYCLES`.
 
         Source and target agents share it, so a transferred network sees the same input scale.
         """
-        return cls.from_cycles(cycle_set(OBS_NORM_CYCLE_SET))
+        return cls.from_cycles(norm_cycles(DEFAULT_NORM_CYCLES))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict for checkpoints/JSON."""

@@ -28,10 +28,11 @@ machines and the battery allow; ``info["action_applied"]`` is the fraction actua
 | Num | Observation | physical range | default mean | default scale |
 |-----|-------------|----------------|--------------|---------------|
 | 0 | SoC at the start of step k | 0 – 1 | 0.6 | 0.2 |
-| 1 | mean speed of step k, ``speed_mps[k]`` | 0 – max, m/s | 12.39 (all cycles) | 9.40 (std) |
-| 2 | acceleration of step k, ``accel_mps2[k]`` | min – max, m/s² | ≈ 0 | 0.581 (std) |
+| 1 | mean speed of step k, ``speed_mps[k]`` | 0 – max, m/s | 12.86 (source cycles) | 9.43 (std) |
+| 2 | acceleration of step k, ``accel_mps2[k]`` | min – max, m/s² | ≈ 0 | 0.616 (std) |
 
-The default normalisation (:meth:`ObsNorm.default`) comes from all built-in cycles, so source
+The default normalisation (:meth:`ObsNorm.default`) comes from the paper's source cycles
+(``DEFAULT_NORM_CYCLES``, the trainer's default too), so source
 and target agents share it; ``low``/``high`` are the normalised physical ranges of this env's
 cycles. After the last step the observation is (final SoC, last trace speed, 0).
 

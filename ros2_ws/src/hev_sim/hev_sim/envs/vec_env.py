@@ -27,7 +27,7 @@ import numpy as np
 
 from hev_sim.cycles.cycle import Cycle, CycleError
 from hev_sim.envs.config import EnvConfig, ObsNorm, summarise
-from hev_sim.envs.reward import paper_reward
+from hev_sim.envs.step import drive_step
 from hev_sim.model.powertrain import Powertrain
 
 _INFO_FIELDS = ("fuel_g", "power_batt_w", "power_eng_w", "limit_flags", "power_unmet_w")
@@ -198,9 +198,8 @@ class VecHevEnv:
             raise RuntimeError("an env's episode has ended; call reset_env()/reset() before step()")
         cfg = self.config
         idx = self._base[self._cyc] + self._k
-        r = self._powertrain_step(self._v[idx], self._a[idx], np.clip(act, 0.0, 1.0) * self.power_max_w)
+        r, reward, elec = self._drive(self._v[idx], self._a[idx], np.clip(act, 0.0, 1.0) * self.power_max_w)
         soc = r["soc_next"]
-        reward, elec = paper_reward(r["fuel_g"], r["power_batt_w"], soc, cfg.dt_s, cfg.reward)
         step_taken = self._k.copy()
         self._soc = soc.copy()
         self._k += 1
@@ -217,18 +216,21 @@ class VecHevEnv:
         no = np.zeros(self.n_envs, dtype=bool)
         return obs, reward, (done if terminal else no), (no if terminal else done), info
 
-    def _powertrain_step(self, speed_mps, accel_mps2, power_eng_cmd_w) -> dict[str, np.ndarray]:
-        """One powertrain call for all envs; (N,) arrays of the fields the env uses.
+    def _drive(self, speed_mps, accel_mps2, power_eng_cmd_w):
+        """:func:`hev_sim.envs.step.drive_step` for all envs: ((N,) arrays of the fields the env
+        uses, reward (N,), elec_equiv_g (N,)).
 
         For N = 1 the powertrain's scalar path is used (several times faster than 1-element arrays).
         """
-        dt_s = self.config.dt_s
+        dt_s, rcfg = self.config.dt_s, self.config.reward
         if self.n_envs == 1:
-            r = self.powertrain.step(float(speed_mps[0]), float(accel_mps2[0]),
-                                     float(power_eng_cmd_w[0]), float(self._soc[0]), dt_s=dt_s)
-            return {k: np.asarray(getattr(r, k)).reshape(1) for k in _STEP_FIELDS}
-        r = self.powertrain.step(speed_mps, accel_mps2, power_eng_cmd_w, self._soc, dt_s=dt_s)
-        return {k: np.asarray(getattr(r, k)) for k in _STEP_FIELDS}
+            r, reward, elec = drive_step(self.powertrain, float(speed_mps[0]), float(accel_mps2[0]),
+                                         float(power_eng_cmd_w[0]), float(self._soc[0]), dt_s, rcfg)
+            return ({k: np.asarray(getattr(r, k)).reshape(1) for k in _STEP_FIELDS},
+                    np.asarray(reward).reshape(1), np.asarray(elec).reshape(1))
+        r, reward, elec = drive_step(self.powertrain, speed_mps, accel_mps2, power_eng_cmd_w,
+                                     self._soc, dt_s, rcfg)
+        return {k: np.asarray(getattr(r, k)) for k in _STEP_FIELDS}, reward, elec
 
     def _finish(self, done: np.ndarray, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         """Summarise finished episodes and (with autoreset) start the next ones."""

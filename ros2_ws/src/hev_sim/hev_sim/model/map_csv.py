@@ -20,10 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
+from hev_sim.errors import HevSimError
 from hev_sim.units import RPM_TO_RAD_S
 
 
-class MapError(ValueError):
+class MapError(HevSimError):
     """A map file or grid is malformed; the message names the file/field and the fix."""
 
 

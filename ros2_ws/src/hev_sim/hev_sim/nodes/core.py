@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from hev_sim import configtools
+from hev_sim.envs.step import drive_step
 from hev_sim.model.powertrain import Powertrain
 
 
@@ -212,7 +213,7 @@ class SimCore:
                 self.last_cmd_w = value
         self.counts[status] += 1
         st = self.state()
-        r = self.pt.step(st.speed_mps, st.accel_mps2, cmd_w, st.soc, dt_s=self.dt_s)
+        r, _, _ = drive_step(self.pt, st.speed_mps, st.accel_mps2, cmd_w, st.soc, self.dt_s)
         self.soc = float(r.soc_next)
         self.fuel_g += float(r.fuel_g)
         self.speeds.pop(st.step, None)

@@ -20,7 +20,7 @@ from rclpy.node import Node
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_sim.nodes.core import CyclePlayerConfig, event_source, take_all
-from hev_sim.nodes.graph_runtime import (REF_QOS, declare_config, episode_event_or_warn,
+from hev_sim.nodes.graph_runtime import (declare_config, episode_event_or_warn,
                                          node_main, unused_callback)
 from hev_sim.nodes.reference import load_reference, ReferenceLoadError
 
@@ -39,9 +39,9 @@ class CyclePlayer(Node):
         self.ref = load_reference(self.cfg.cycle, self.cfg.bag_topic, self.cfg.bag_accel_topic)
         st, ev = qos.STATE_QOS, qos.EVENTS_QOS
         self.pub_speed = self.create_publisher(topics.topic(topics.CYCLE_SPEED_REF).msg_type,
-                                               topics.CYCLE_SPEED_REF, REF_QOS)
+                                               topics.CYCLE_SPEED_REF, qos.REF_QOS)
         self.pub_accel = self.create_publisher(topics.topic(topics.CYCLE_ACCEL_REF).msg_type,
-                                               topics.CYCLE_ACCEL_REF, REF_QOS)
+                                               topics.CYCLE_ACCEL_REF, qos.REF_QOS)
         self.pub_events = self.create_publisher(topics.topic(topics.EPISODE_EVENTS).msg_type,
                                                 topics.EPISODE_EVENTS, ev)
         # per-step entities: the sim's progress is taken (drained in poll), never spun

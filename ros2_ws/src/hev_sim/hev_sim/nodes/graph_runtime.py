@@ -1,13 +1,12 @@
 """ROS-side runtime shared by the graph nodes (cycle_player, vehicle_sim, ems_agent).
 
-Parameters from config dataclasses (:func:`declare_config`), the reference-stream QoS, and the
+Parameters from config dataclasses (:func:`declare_config`) and the
 single-thread spin of a node's two halves (:func:`run_node`): the main node (parameters,
 services, episode events) and its ``<node>_io`` node (the per-step subscriptions, no parameter
 services), waited on by :class:`SubscriptionWaiter` — see docs/architecture.md (issue 5).
 """
 from __future__ import annotations
 
-import copy
 import dataclasses
 import time
 
@@ -15,35 +14,16 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from hev_msgs_py import conversions as cv
-from hev_msgs_py import qos, topics
+from hev_msgs_py import topics
 from hev_msgs_py.errors import ConversionError
 from hev_msgs_py.params import add_validator, declare_from_specs
 from hev_sim import configtools
 from hev_sim.nodes.core import cli_overrides, spin_loop, take_one
 
-REF_STREAM_DEPTH = 4096
-"""History depth of the streamed cycle references (cycle_player → vehicle_sim): the player runs
-up to ``window`` steps ahead, so the queue must hold that many (STATE_QOS keeps only 10)."""
-REF_QOS = copy.copy(qos.STATE_QOS)
-"""STATE_QOS (reliable, volatile, keep-last) with :data:`REF_STREAM_DEPTH`; QoS-compatible with
-every STATE_QOS endpoint (depth is not part of the compatibility check)."""
-REF_QOS.depth = REF_STREAM_DEPTH
 SLOW_PERIOD_S = 0.05
 """Period of the main node's ``spin_once(0)`` (parameters, services, episode events), s. Each
 call rebuilds rclpy's wait set (~0.3–0.8 ms here), so 100 Hz cost 3–8 % of a lock-step graph's
 time; 20 Hz keeps a parameter set or service call within 50 ms of its arrival."""
-
-
-def deep_qos(profile, depth: int = REF_STREAM_DEPTH):
-    """``profile`` with a deeper keep-last history (depth is not part of QoS compatibility).
-
-    The per-step publishers use it: a reliable keep-last writer overwrites samples a slow
-    subscriber (bag recorder, test probe) has not acknowledged yet, so depth 10 loses messages
-    under load while the lock-step pair itself never lags.
-    """
-    out = copy.copy(profile)
-    out.depth = depth
-    return out
 
 
 def episode_event_or_warn(node: Node, msg):

@@ -12,8 +12,9 @@ import numpy as np
 
 from hev_sim.cycles.cycle import CycleError, cycle_from_samples, load_cycle_csv
 from hev_sim.cycles.library import get_cycle
+from hev_sim.errors import HevSimError
 
-class ReferenceLoadError(ValueError):
+class ReferenceLoadError(HevSimError):
     """The requested reference (cycle name, CSV or bag) cannot be loaded; the message says why."""
 
 

@@ -22,7 +22,7 @@ from hev_msgs_py.errors import ConversionError
 from hev_msgs_py.step_record import step_record_to_msg
 from hev_sim.nodes.core import (SimCore, VehicleSimConfig, event_source, publishes_state_topics,
                                 take_all)
-from hev_sim.nodes.graph_runtime import (REF_QOS, declare_config, episode_event_or_warn,
+from hev_sim.nodes.graph_runtime import (declare_config, episode_event_or_warn,
                                          make_pub, node_main, unused_callback)
 
 NODE_NAME = "vehicle_sim"
@@ -34,7 +34,7 @@ class VehicleSim(Node):
         super().__init__(NODE_NAME)
         self.cfg: VehicleSimConfig = declare_config(self, VehicleSimConfig, overrides)
         self.core = SimCore(self.cfg)
-        st, ev = REF_QOS, qos.EVENTS_QOS      # STATE_QOS, deep history for slow recorders
+        st, ev = qos.REF_QOS, qos.EVENTS_QOS      # STATE_QOS, deep history for slow recorders
         self.pub_speed, self.pub_accel, self.pub_batt, self.pub_energy = (
             make_pub(self, name, st) for name in (topics.VEHICLE_SPEED, topics.VEHICLE_ACCEL,
                                                   topics.VEHICLE_BATTERY, topics.VEHICLE_ENERGY))
@@ -50,9 +50,9 @@ class VehicleSim(Node):
                                                    topics.EMS_ENGINE_CMD, self._on_cmd,
                                                    qos.COMMAND_QOS)
         self.sub_speed_ref = self.refs.create_subscription(
-            topics.topic(topics.CYCLE_SPEED_REF).msg_type, topics.CYCLE_SPEED_REF, unused_callback, REF_QOS)
+            topics.topic(topics.CYCLE_SPEED_REF).msg_type, topics.CYCLE_SPEED_REF, unused_callback, qos.REF_QOS)
         self.sub_accel_ref = self.refs.create_subscription(
-            topics.topic(topics.CYCLE_ACCEL_REF).msg_type, topics.CYCLE_ACCEL_REF, unused_callback, REF_QOS)
+            topics.topic(topics.CYCLE_ACCEL_REF).msg_type, topics.CYCLE_ACCEL_REF, unused_callback, qos.REF_QOS)
         self.queued: list[cv.EpisodeEvent] = []
         self.published_k = -1            # step whose state is out, awaiting its command
         self.sent_wall = 0.0             # wall time that state went out

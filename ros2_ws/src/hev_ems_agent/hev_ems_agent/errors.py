@@ -1,0 +1,7 @@
+"""The error base of hev_ems_agent: its bad-input errors (checkpoints, policies) derive from
+:class:`HevEmsAgentError`, a ``ValueError`` so existing ``except ValueError`` handlers still work."""
+from __future__ import annotations
+
+
+class HevEmsAgentError(ValueError):
+    """Bad input to hev_ems_agent (a checkpoint, a policy path); the message names the fix."""
