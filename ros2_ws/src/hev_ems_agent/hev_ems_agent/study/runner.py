@@ -74,14 +74,19 @@ class StudyPaths:
 def trainer_configs(cfg: StudyConfig):
     """(source TrainerConfig, target TrainerConfig) of the study."""
     from hev_ems_agent.config import DDPGConfig, TrainerConfig, target_domain_ddpg
+    from hev_ems_agent.convergence import StopRule
     ddpg = DDPGConfig(learning_starts=cfg.learning_starts, buffer_size=cfg.buffer_size)
+    src_stop = StopRule(cfg.early_stop, cfg.selection_window, cfg.selection_converged_tol,
+                        cfg.source_min_episodes)
+    tgt_stop = StopRule(cfg.early_stop, cfg.ap_episodes, cfg.selection_converged_tol,
+                        cfg.target_min_episodes)
     common = dict(norm_cycles=tuple(cfg.source_cycles), soc_init=cfg.soc_init,
                   checkpoint_every=cfg.checkpoint_every, device=cfg.device, threads=cfg.threads,
                   progress=cfg.progress)
-    src = TrainerConfig(ddpg=ddpg, episodes=cfg.source_episodes,
+    src = TrainerConfig(ddpg=ddpg, episodes=cfg.source_episodes, stop=src_stop,
                         cycles=tuple(cfg.source_cycles), **common)
     tgt = TrainerConfig(ddpg=target_domain_ddpg(ddpg), episodes=cfg.target_episodes,
-                        cycles=(cfg.target_cycle,), **common)
+                        stop=tgt_stop, cycles=(cfg.target_cycle,), **common)
     return src, tgt
 
 
