@@ -28,6 +28,7 @@ from typing import Any, Mapping
 
 import torch
 
+from hev_ems_agent.errors import HevEmsAgentError
 from hev_ems_agent.networks import actor_spec, critic_spec, expected_shapes
 
 FORMAT_VERSION = 1
@@ -44,7 +45,7 @@ TARGET_PREFIXES = ("target_actor", "target_critic")
 """Optional tensor groups, validated when present."""
 
 
-class CheckpointError(ValueError):
+class CheckpointError(HevEmsAgentError):
     """A checkpoint is missing, unreadable, or does not match the agent; the message says which."""
 
 

@@ -14,6 +14,7 @@ from typing import Literal, Optional
 from hev_sim.configtools import ConfigError
 from hev_sim.envs.reward import RewardConfig
 from hev_ems_agent.convergence import StopRule
+from hev_sim.envs.config import DEFAULT_NORM_CYCLES
 
 ActionNoiseKind = Literal["none", "gaussian", "ou"]
 ParamNoiseKind = Literal["none", "adaptive", "legacy"]
@@ -167,7 +168,7 @@ class TrainerConfig:
     checkpoint; a stopped agent keeps its final checkpoint and leaves the batch)."""
     cycles: tuple = ("UDDS",)
     """Default training cycles of every agent (cycle names or files, or a set: source, target, all)."""
-    norm_cycles: tuple = ("source",)
+    norm_cycles: tuple = DEFAULT_NORM_CYCLES
     """Cycles (or sets: source, target, all) whose statistics fix the observation normalisation;
     ignored for agents that start from a checkpoint, whose normalisation is reused."""
     soc_init: float = field(default=0.6, metadata={"range": (0.0, 1.0)})

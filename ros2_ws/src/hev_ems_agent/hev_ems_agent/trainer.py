@@ -102,8 +102,6 @@ class BatchedTrainer:
         self._rebuild_args = (norm, cycle_lookup, env_factory, env is None)
         self.finished_rows: dict[str, list[dict]] = {}
         self.cfg, self.run_dir, self.k = cfg, Path(run_dir), len(agents)
-        if cfg.threads > 0:
-            torch.set_num_threads(cfg.threads)
         self.device = torch.device(cfg.device)
         if self.device.type == "cuda" and not torch.cuda.is_available():
             raise configtools.ConfigError("config field 'device': cuda requested but "
