@@ -25,6 +25,7 @@ from typing import Any, NamedTuple, Protocol
 import numpy as np
 
 from hev_sim.envs.config import normalise_rows
+from hev_sim.envs.reward import paper_reward
 from hev_sim.envs.step import drive_step
 
 
