@@ -18,8 +18,9 @@ from test_graph_helpers import SIM, actor_command_w, wait_graph_up, write_checkp
 pytestmark = pytest.mark.ros
 AGENT = "hev_ems_agent.nodes.ems_agent"
 PLAYER = "hev_sim.nodes.cycle_player"
-EXACT_REL = 1e-9
-"""Graph vs in-process agreement (the train-mode test asserts the same)."""
+EXACT_REL = 1e-8
+"""Graph vs in-process agreement: the node's numpy actor and evaluate's torch actor round float32
+differently; measured 2.5e-9 relative on NEDC fuel, so 1e-8 still catches any real divergence."""
 EPISODE_TIMEOUT_S = 120.0
 """Generous bound for one NEDC episode on a loaded 2-core machine (typ. 2-10 s)."""
 

@@ -33,7 +33,6 @@ from typing import Any, Callable, Sequence
 from hev_sim import configtools
 from hev_sim.configtools import ConfigError, atomic_write_text
 
-from hev_ems_agent.backend import BackendConfig
 
 RAY_REQUIREMENT = "ray==2.61.0"
 """The pinned Ray release (requirements.txt)."""
@@ -151,7 +150,7 @@ def _agent_steps_each(cfg) -> float:
     return cfg.episodes * sum(steps) / len(steps)
 
 
-def _slots(ray, backend: BackendConfig, cuda: bool) -> int:
+def _slots(ray, backend, cuda: bool) -> int:
     res = ray.cluster_resources()
     slots = int(res.get("CPU", 1) // backend.ray_cpus_per_task)
     if cuda and backend.ray_gpus_per_task > 0:
@@ -186,7 +185,7 @@ def shard_task(job: dict, shard: int) -> dict:
             "wall_s": time.perf_counter() - t0, "host": attempt["host"], "pid": attempt["pid"]}
 
 
-def plan_shards(ray, cfg, specs: Sequence, run_dir: Path, backend: BackendConfig) -> list[list]:
+def plan_shards(ray, cfg, specs: Sequence, run_dir: Path, backend) -> list[list]:
     """The phase's shards: ``ray_agents_per_task`` agents each, or :func:`agents_per_task`."""
     from hev_ems_agent.parallel import split_agents
     k = backend.ray_agents_per_task
@@ -198,7 +197,7 @@ def plan_shards(ray, cfg, specs: Sequence, run_dir: Path, backend: BackendConfig
     return split_agents(specs, math.ceil(len(specs) / min(k, len(specs))))
 
 
-def _task_options(cfg, backend: BackendConfig) -> dict:
+def _task_options(cfg, backend) -> dict:
     gpus = backend.ray_gpus_per_task if str(cfg.device).startswith("cuda") else 0
     return {"num_cpus": backend.ray_cpus_per_task, "num_gpus": gpus,
             "max_retries": backend.ray_max_retries, "retry_exceptions": True}
@@ -219,7 +218,7 @@ def _error_text(exc: BaseException) -> str:
     return str(exc)[-ERROR_TAIL_CHARS:]
 
 
-def train_ray(cfg, specs: Sequence, run_dir: str | Path, backend: BackendConfig,
+def train_ray(cfg, specs: Sequence, run_dir: str | Path, backend,
               on_poll: Callable[[], None] | None = None) -> dict[str, list[dict]]:
     """Train ``specs`` (one phase, config ``cfg``) as Ray tasks; blocks until every shard is done.
 
@@ -292,7 +291,7 @@ def _absolute_init(spec):
     return spec
 
 
-def _write_shards(run_dir: Path, backend: BackendConfig, shards: list, results: dict,
+def _write_shards(run_dir: Path, backend, shards: list, results: dict,
                   wall_s: float) -> None:
     rows = []
     for i, group in enumerate(shards):

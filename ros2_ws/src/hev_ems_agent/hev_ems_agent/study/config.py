@@ -232,7 +232,7 @@ PROFILE_OVERRIDES: dict[str, dict[str, Any]] = {
 }
 
 
-def profile(name: str, **changes: Any) -> StudyConfig:
+def profile(name: str, /, **changes: Any) -> StudyConfig:
     """Return the named profile's config, with ``changes`` (dotted or flat keys) applied.
 
     Raises:

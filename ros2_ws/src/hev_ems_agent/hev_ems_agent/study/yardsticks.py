@@ -17,7 +17,7 @@ from pathlib import Path
 from hev_sim.configtools import atomic_write_text
 
 #: Cache format; bump when an entry's fields or the evaluation change.
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 
 
 def _policies(vehicle, dt_s: float) -> dict:
@@ -65,7 +65,8 @@ def yardstick_entries(cycle, soc0: float, dp_res, dp_feasible: bool, cache_dir: 
             res = evaluate(policy, cycle, vehicle, soc0=float(soc0), name=name)
             raw[name] = {"fuel_l_100km_corrected": float(res.fuel_l_per_100km_corrected),
                          "fuel_l_100km": float(res.fuel_l_per_100km),
-                         "soc_final": float(res.soc_final), "reward_mean": float(res.reward_mean)}
+                         "soc_final": float(res.soc_final), "reward_mean": float(res.reward_mean),
+                         "infeasible_share": float(res.infeasible_share)}
         atomic_write_text(path, json.dumps(raw, indent=1))
     return {name: fuel_entry(_Result(cycle.name, r), dp_res, dp_feasible, policy=name)
             for name, r in raw.items()}
@@ -80,3 +81,4 @@ class _Result:
         self.fuel_l_per_100km = r["fuel_l_100km"]
         self.soc_final = r["soc_final"]
         self.reward_mean = r["reward_mean"]
+        self.infeasible_share = r.get("infeasible_share", float("nan"))
