@@ -25,7 +25,7 @@ def tiny_study(tmp_path_factory):
     extra = runs / "my_cycle.csv"
     extra.write_text("time_s,speed_kmh\n0,0\n10,30\n40,30\n55,0\n60,0\n")
     rc = cli.main(["--profile", "tiny", "--runs-dir", str(runs),
-                   "--extra-cycles", f"EUDC,{extra}"])
+                   "--extra-cycles", f"EUDC,{extra}?resample=linear"])   # 10-15 s steps
     assert rc == 0
     return runs / "tiny"
 
@@ -112,7 +112,7 @@ def test_rerun_resumes_without_retraining(tiny_study, capsys):
     before = (tiny_study / "tables" / "table3.csv").read_text()
     (tiny_study / "target" / "DONE.json").unlink()           # as if killed after the last checkpoint
     cfg = profile("tiny", runs_dir=str(tiny_study.parent),
-                  extra_cycles=("EUDC", str(tiny_study.parent / "my_cycle.csv")))
+                  extra_cycles=("EUDC", f"{tiny_study.parent / 'my_cycle.csv'}?resample=linear"))
     run_study(cfg)
     out = capsys.readouterr().out
     assert "[source] already done" in out

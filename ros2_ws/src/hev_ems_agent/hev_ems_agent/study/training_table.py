@@ -27,6 +27,17 @@ def converged_runs(curves: Mapping[str, Sequence[float]], rule, max_episodes: in
     return out
 
 
+LISTED_RUNS = 6
+"""Names of not-converged runs listed per phase before the rest is counted."""
+
+
+def _names(names: list[str]) -> str:
+    if not names:
+        return "–"
+    more = len(names) - LISTED_RUNS
+    return ", ".join(names[:LISTED_RUNS]) + (f" … (+{more})" if more > 0 else "")
+
+
 def training_rows(cfg: StudyConfig, facts: Mapping) -> tuple[list[dict], str]:
     """(CSV rows, markdown) of the per-phase training length and convergence table."""
     from .tables import markdown_table
@@ -48,7 +59,7 @@ def training_rows(cfg: StudyConfig, facts: Mapping) -> tuple[list[dict], str]:
                      "converged": len(conv), "converged_pct": 100.0 * len(conv) / len(runs),
                      "episodes_min": int(eps.min()), "episodes_median": float(np.median(eps)),
                      "episodes_max": int(eps.max()),
-                     "not_converged": ", ".join(sorted(set(runs) - set(conv))) or "–"})
+                     "not_converged": _names(sorted(set(runs) - set(conv)))})
     md = markdown_table(
         ["phase", "runs", "max episodes", "stopped early", "converged", "episodes min / median / "
          "max", "not converged"],
