@@ -3,7 +3,7 @@
 
     .venv/bin/python scripts/bench_ray.py                        # 4 agents × 2 UDDS episodes
     .venv/bin/python scripts/bench_ray.py --agents 8 --episodes 3 --json runs/bench_ray.json
-    .venv/bin/python scripts/bench_ray.py --ray-address 10.0.0.5:6379   # an existing cluster
+    .venv/bin/python scripts/bench_ray.py --ray-address HEAD:6379   # an existing cluster
 
 The same agents (seeds 0 … K−1, Gaussian action noise, the default DDPG) train the same episodes
 twice, into two fresh folders: through ``hev_ems_agent.parallel`` split over ``--workers``
