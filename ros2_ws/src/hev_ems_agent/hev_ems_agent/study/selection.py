@@ -17,35 +17,24 @@ If no run of a family converged, the lowest-v run is taken anyway and the choice
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import asdict, dataclass
 from typing import Mapping, Sequence
 
-from hev_ems_agent.convergence import curve_stability
+from hev_ems_agent.convergence import CurveStability, curve_stability
 
 from .grid import INIT_FAMILY, SourceRun
 
 
 @dataclass(frozen=True)
-class Stability:
-    """The stability figures of one source learning curve."""
+class Stability(CurveStability):
+    """The stability figures of one source learning curve, with its run's name and family."""
 
-    name: str
+    name: str = ""
     """Source run name."""
-    family: str
+    family: str = ""
     """Noise family."""
-    window: int
-    """Window W actually used, episodes."""
-    last_mean: float
-    """Mean reward per step over the last W episodes."""
-    last_var: float
-    """Variance of the mean reward per step over the last W episodes."""
-    drift: float
-    """|last-W mean − previous-W mean|."""
-    learning_range: float
-    """max − min of the W-episode moving average."""
-    converged: bool
-    """drift ≤ tol · learning_range."""
 
 
 def stability(name: str, family: str, curve: Sequence[float], window: int,
@@ -59,8 +48,7 @@ def stability(name: str, family: str, curve: Sequence[float], window: int,
         c = curve_stability(curve, window, tol)
     except ValueError as exc:
         raise ValueError(f"source run {name!r}: {exc}") from None
-    return Stability(name, family, c.window, c.last_mean, c.last_var, c.drift, c.learning_range,
-                     c.converged)
+    return Stability(**dataclasses.asdict(c), name=name, family=family)
 
 
 @dataclass(frozen=True)
