@@ -195,6 +195,7 @@ def measure_checkpoint(tr, run_dir: Path, rows_full: int, clock) -> dict:
 def run_phase(cfg, phase: str, a: BenchStudyArgs, warm: int, tmp: Path) -> dict:
     """Measure one phase; returns its timing entry for ``projection.projection``."""
     from hev_ems_agent.envs import PowertrainBatchEnv
+    from hev_ems_agent.runtime import configure_runtime
     from hev_ems_agent.study.projection import phase_workload
     from hev_ems_agent.trainer import BatchedTrainer
     if cfg.workers > 1 and not a.shard:
@@ -207,6 +208,7 @@ def run_phase(cfg, phase: str, a: BenchStudyArgs, warm: int, tmp: Path) -> dict:
         i, n = (int(x) for x in a.shard.split("/"))
         specs = split_agents(specs, n)[i]
         tcfg = configtools.replace(tcfg, threads=worker_threads(tcfg.threads, n))
+    configure_runtime(torch_threads=tcfg.threads)       # as the study's workers do
     env = TimedEnv(PowertrainBatchEnv(len(specs)), warm + a.steps, clock)
     tr = BatchedTrainer(tcfg, specs, tmp / phase, env=env, resume=False)
     setup_s = time.perf_counter() - t_setup

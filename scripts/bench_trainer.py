@@ -145,7 +145,8 @@ def run_sb3(steps: int, warm: int) -> float | None:
 def gemm_gflops(threads: int) -> dict[str, float]:
     """GFLOP/s of a plain 1024² GEMM and of a bmm with the trainer's largest layer shape."""
     import torch
-    torch.set_num_threads(threads)
+    from hev_ems_agent.runtime import configure_runtime
+    configure_runtime(torch_threads=threads)   # threads, denormal flush: as the trainer runs
     out = {}
     for name, f, flops in (("gemm_1024", lambda a, b: a @ b, 2 * 1024 ** 3),
                            ("bmm_50x64x200x100", torch.bmm, 2 * 50 * 64 * 200 * 100)):
@@ -163,7 +164,8 @@ def gemm_gflops(threads: int) -> dict[str, float]:
 def one(case: str, threads: int, steps: int, warm: int) -> None:
     """Run one case in this process and print a JSON line."""
     import torch
-    torch.set_num_threads(threads)
+    from hev_ems_agent.runtime import configure_runtime
+    configure_runtime(torch_threads=threads)   # threads, denormal flush: as the trainer runs
     torch.set_flush_denormal(True)
     if case.startswith("k"):
         sps = run_batched(int(case[1:]), steps, warm)
