@@ -14,8 +14,9 @@ from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
 from test_graph_faults import GOOD_COMMAND_W, _deep, _fake_player, _play_episode, _raw_cmd
 
 pytestmark = pytest.mark.ros
-RATE = 5.0
-"""Real-time factor: 200 ms per step, so a loaded machine answers well within 2 steps."""
+RATE = 2.0
+"""Real-time factor: 500 ms per step (200 ms flaked twice in full-suite runs on 2 cores), so a
+loaded machine answers the fake agent's steps within their deadline."""
 N_STEPS, LAST_ANSWERED = 30, 9
 """Steps of the first episode; the fake agent answers steps 0..LAST_ANSWERED, then dies."""
 MAX_AGE = 2
