@@ -17,7 +17,6 @@ from __future__ import annotations
 import copy
 import json
 import math
-import signal
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -252,6 +251,4 @@ def test_fuzzed_graph_survives_counts_every_rejection_and_completes_the_episode(
     assert agent.output().count("policy swap:") == 0, "no bad checkpoint may take effect"
     codes = {"vehicle_sim": sim.stop(), "ems_agent": agent.stop()}
     assert codes["vehicle_sim"] == 0, (codes, sim.output()[-2000:])   # issue 14.7: exit 1 once
-    # ems_agent: 0, or killed by RosProcess.stop's escalation when its shutdown outlasts the
-    # 10 s SIGINT + 3 s SIGTERM grace at load ~30 (seen once: -9); never a traceback exit (1)
-    assert codes["ems_agent"] in (0, -signal.SIGKILL), (codes, agent.output()[-2000:])
+    assert codes["ems_agent"] == 0, (codes, agent.output()[-2000:])

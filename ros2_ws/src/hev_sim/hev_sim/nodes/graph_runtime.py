@@ -88,6 +88,14 @@ class SubscriptionWaiter:
         self.wait_set = rclpy_implementation.WaitSet(len(self.subs), 0, 0, 0, 0, 0,
                                                      node.context.handle)
 
+    def shutdown(self, timeout_sec: float | None = None) -> bool:
+        """Release the wait set (before the node's subscriptions are destroyed)."""
+        del timeout_sec
+        self.wait_set.clear_entities()
+        self.wait_set.destroy_when_not_in_use()
+        self.subs = []
+        return True
+
     def spin_once(self, timeout_sec: float) -> None:
         """Wait up to ``timeout_sec`` for messages and run their callbacks."""
         if not self.subs:
@@ -115,8 +123,43 @@ def run_node(node: Node, fast_timeout_s: float, should_stop=None) -> None:
         fast = SubscriptionWaiter(node.io)
     slow = SingleThreadedExecutor()
     slow.add_node(node)
-    spin_loop(fast, slow, node.poll, fast_timeout_s, slow_period_s=SLOW_PERIOD_S,
-              should_stop=should_stop)
+    try:
+        spin_loop(fast, slow, node.poll, fast_timeout_s, slow_period_s=SLOW_PERIOD_S,
+                  should_stop=should_stop)
+    finally:
+        for executor in (fast, slow):
+            shutdown = getattr(executor, "shutdown", None)
+            if shutdown is not None:
+                shutdown(timeout_sec=1.0)
+
+
+class StopRequest:
+    """SIGINT / SIGTERM as a flag the spin loop polls, instead of rclpy's asynchronous shutdown.
+
+    rclpy's own handler shuts the context down from its signal thread while this thread may be
+    inside a wait set, a ``take`` or a timer call; under load that race ended a node with
+    SIGSEGV (exit −11) now and then. With the flag, the loop ends between two iterations (within
+    ``fast_timeout_s``) and :func:`node_main` then destroys the executors and nodes and shuts
+    rclpy down in that order, in this thread. A second signal is ignored (the stop is under way).
+    """
+
+    def __init__(self) -> None:
+        self.requested = False
+        self.signal_name = ""
+
+    def install(self) -> None:
+        """Take SIGINT and SIGTERM (call from the main thread, before ``rclpy.init``)."""
+        import signal
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._handle)
+
+    def _handle(self, signum, _frame) -> None:
+        import signal
+        self.requested = True
+        self.signal_name = signal.Signals(signum).name
+
+    def __call__(self) -> bool:
+        return self.requested
 
 
 def node_main(argv, cls: type, name: str, doc: str | None, build, load_errors=(),
@@ -124,27 +167,45 @@ def node_main(argv, cls: type, name: str, doc: str | None, build, load_errors=()
     """The shared console entry point of the graph nodes.
 
     Parses ``--flags`` of config ``cls`` (``--help`` works without ROS), initialises rclpy with the
-    remaining ``--ros-args``, builds the node with ``build(overrides)`` and spins it with
-    :func:`run_node` (``run_kwargs(node)`` gives its arguments). Returns 0 on a clean stop, 2 when
-    ``build`` raises one of ``load_errors`` (printed as ``<name>: <reason>``).
+    remaining ``--ros-args`` (rclpy's signal handlers off: see :class:`StopRequest`), builds the
+    node with ``build(overrides)`` and spins it with :func:`run_node` (``run_kwargs(node)`` gives
+    its arguments) until SIGINT/SIGTERM or the node's own ``should_stop``. Returns 0 on a clean
+    stop, 2 when ``build`` raises one of ``load_errors`` (printed as ``<name>: <reason>``).
     """
     import sys
 
     import rclpy
+    from rclpy.signals import SignalHandlerOptions
     argv = list(sys.argv if argv is None else argv)
     overrides, ros_argv = cli_overrides(argv, cls, name, doc)
-    rclpy.init(args=ros_argv)
+    stop = StopRequest()
+    stop.install()
+    rclpy.init(args=ros_argv, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
     try:
         node = build(overrides)
-        run_node(node, **run_kwargs(node))
+        kwargs = dict(run_kwargs(node))
+        own_stop = kwargs.pop("should_stop", None)
+        run_node(node, should_stop=lambda: stop() or (own_stop is not None and own_stop()),
+                 **kwargs)
     except tuple(load_errors) as exc:
         print(f"{name}: {exc}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if node is not None:
+            destroy_node_pair(node)
         try_shutdown()
     return 0
+
+
+def destroy_node_pair(node: Node) -> None:
+    """Destroy a graph node's ``<node>_io`` half and then the node itself (before shutdown)."""
+    io = getattr(node, "io", None)
+    if io is not None:
+        io.destroy_node()
+    node.destroy_node()
 
 
 def try_shutdown() -> None:
