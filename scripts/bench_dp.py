@@ -6,7 +6,7 @@
 
 Prints one line per cycle: grid size, backward+forward time, time per step, fuel (raw and
 SoC-corrected L/100 km from the replay through the simulator), final SoC and feasibility.
-Goal (issue 3): NEDC at the default grid < 30 s on the 2-core development machine.
+Goal: NEDC at the default grid < 30 s on 2 cores.
 """
 from __future__ import annotations
 

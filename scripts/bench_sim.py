@@ -3,7 +3,7 @@
 
 Inputs are realistic: speed/acceleration pairs drawn from the UDDS and US06 cycles, engine commands
 uniform in [0, P_max] (an exploring agent), SoC uniform in [0.35, 0.75]. Each N is timed as the best
-of several repeats (less sensitive to other load on the machine). Goals (issue 2): ≥ 1 M
+of several repeats (less sensitive to other load on the machine). Goals: ≥ 1 M
 vehicle-steps/s at N = 1024 and ≥ 20 k steps/s for one vehicle.
 
 Usage: ``python scripts/bench_sim.py [--sizes 1,64,1024] [--seconds 1.0]``.

@@ -193,8 +193,8 @@ def main() -> int:
                         "right after the current ones (rows base-kN), for a before/after in one run")
     p.add_argument("--omp-wait-policy", default="PASSIVE", choices=("PASSIVE", "ACTIVE"),
                    help="OMP_WAIT_POLICY of every case (set before torch starts): PASSIVE stops "
-                        "idle OpenMP threads spinning, which on a shared 2-core box made "
-                        "2 threads 5-40x slower than 1 (measured K=25: 124 vs 1062 steps/s)")
+                        "idle OpenMP threads spinning, which can make 2 threads many times "
+                        "slower than 1 on shared cores (docs/architecture.md)")
     p.add_argument("--clock", default="wall", choices=("wall", "cpu"),
                    help="rates per wall-clock second, or per CPU second of the case's process")
     p.add_argument("--one", default=None, help=argparse.SUPPRESS)

@@ -5,7 +5,7 @@
     .venv/bin/python scripts/dp_grid_convergence.py --cycles UDDS --soc-step 0.002
 
 Compares SoC-corrected fuel of the replayed DP solutions (both through the same simulator).
-Exit status 1 if any cycle changes by 0.5 % or more (issue 3 criterion).
+Exit status 1 if any cycle changes by 0.5 % or more (the grid-convergence criterion).
 """
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from hev_sim.cycles.library import get_cycle
 from hev_sim.model.powertrain import Powertrain
 
 TOLERANCE_PCT = 0.5
-"""Largest acceptable fuel change when the grid is halved, % (issue 3)."""
+"""Largest acceptable fuel change when the grid is halved, %."""
 
 
 def corrected_fuel(cycle, pt, soc0: float, cfg: DPConfig) -> tuple[float, float, float]:

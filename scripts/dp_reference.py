@@ -23,7 +23,7 @@ from pathlib import Path
 
 from hev_sim.control.baselines.dp.solver import DPConfig, solve
 from hev_sim.control.evaluate import evaluate
-from hev_sim.cycles.cycle import load_cycle_csv
+from hev_sim.cycles.files import load_cycle_csv
 from hev_sim.cycles.library import get_cycle
 from hev_sim.model.powertrain import Powertrain
 

@@ -30,6 +30,11 @@ def _rows(t, v, fmt="{:g}", sep=",") -> str:
     return "".join(f"{fmt.format(a)}{sep}{fmt.format(b)}\n" for a, b in zip(t, v))
 
 
+def _table(header: str, t, v, fmt="{:.6f}", sep=",") -> bytes:
+    """UTF-8 bytes of a header line and one ``time<sep>speed`` row per sample."""
+    return (header + "\n" + _rows(t, v, fmt, sep)).encode()
+
+
 def _col(v, fmt="{:.6f}") -> str:
     return "".join(fmt.format(x) + "\n" for x in v)
 
@@ -38,9 +43,8 @@ def good_text(ece, us06) -> dict[str, bytes]:
     """name → bytes of every accepted text form (ECE15 unless the name says US06)."""
     t, v = ece.trace_time_s, ece.trace_speed_mps
     kmh, mph = v * KMH_PER_MPS, v * MPH_PER_MPS
-    f = "{:.6f}"
     semi = "".join(f"{a:.0f};{b:.6f}".replace(".", ",") + "\n" for a, b in zip(t, kmh))
-    utf16 = ("Time (s)\tSpeed (km/h)\n" + _rows(t, kmh, f, "\t")).encode("utf-16")
+    utf16 = ("Time (s)\tSpeed (km/h)\n" + _rows(t, kmh, "{:.6f}", "\t")).encode("utf-16")
     ws = "% ECE-15, whitespace separated, no header\n" + "".join(
         f"  {a:8.1f}   {b:10.6f}\n" for a, b in zip(t, v))
     extra = "index,time_min,soc,speed_kph\n" + "".join(
@@ -50,42 +54,49 @@ def good_text(ece, us06) -> dict[str, bytes]:
     keep = np.ones(t.size, bool)
     keep[[20, 21, 22, 90, 150]] = False                       # gaps of 2–4 s: needs resampling
     return {
-        "ece15_kmh.csv": ("time_s,speed_kmh\n" + _rows(t, kmh, f)).encode(),
-        "ece15_km_h_slash.csv": ("time_s,speed_km/h\n" + _rows(t, kmh, f)).encode(),
-        "ece15_m_s_slash.csv": ("time_s,speed_m/s\n" + _rows(t, v, f)).encode(),
-        "ece15_paren_mph.csv": ("Time (s),Speed (mph)\n" + _rows(t, mph, f)).encode(),
-        "ece15_brackets.tsv": ("time [s]\tspeed [m/s]\n" + _rows(t, v, f, "\t")).encode(),
+        "ece15_kmh.csv": _table("time_s,speed_kmh", t, kmh),
+        "ece15_km_h_slash.csv": _table("time_s,speed_km/h", t, kmh),
+        "ece15_m_s_slash.csv": _table("time_s,speed_m/s", t, v),
+        "ece15_paren_mph.csv": _table("Time (s),Speed (mph)", t, mph),
+        "ece15_brackets.tsv": _table("time [s]\tspeed [m/s]", t, v, sep="\t"),
         "ece15_semicolon_decimal_comma.csv": ("Zeit [s];Geschwindigkeit [km/h]\n" + semi).encode(),
-        "ece15_bom_crlf.csv": codecs.BOM_UTF8 + ("time_s,v_mph\r\n" + _rows(t, mph, f)
-                                                 .replace("\n", "\r\n")).encode(),
+        "ece15_bom_crlf.csv": codecs.BOM_UTF8 + _table("time_s,v_mph", t, mph).replace(b"\n",
+                                                                                      b"\r\n"),
         "ece15_utf16_excel.txt": utf16,
         "ece15_whitespace_noheader.txt": ws.encode(),
         "ece15_speed_only_mph.csv": ("speed_mph\n" + _col(mph)).encode(),
         "ece15_speed_only_noheader.txt": _col(v).encode(),
-        "ece15_time_speed_nounit.csv": ("time,speed\n" + _rows(t, kmh, f)).encode(),
+        "ece15_time_speed_nounit.csv": _table("time,speed", t, kmh),
         "ece15_extra_columns.csv": extra.encode(),
-        "ece15_comments_pipe.txt": ("# exported by a logger\n// v in mph\nt_s|speed_mph\n"
-                                    + _rows(t, mph, f, "|")).encode(),
-        "ece15_gaps.csv": ("time_s,speed_mps\n" + _rows(t[keep], v[keep], f)).encode(),
-        "us06_2hz.csv": ("time_s,speed_mps\n" + _rows(t2, v2, "{:.6f}")).encode(),
-        "US06.csv": ("time_s,speed_mph\n" + _rows(us06.trace_time_s,
-                                                   us06.trace_speed_mps * MPH_PER_MPS, f)).encode(),
+        "ece15_comments_pipe.txt": ("# exported by a logger\n// v in mph\n").encode()
+                                   + _table("t_s|speed_mph", t, mph, sep="|"),
+        "ece15_gaps.csv": _table("time_s,speed_mps", t[keep], v[keep]),
+        "us06_2hz.csv": _table("time_s,speed_mps", t2, v2),
+        "US06.csv": _table("time_s,speed_mph", us06.trace_time_s, us06.trace_speed_mps * MPH_PER_MPS),
+    }
+
+
+def mat_files(ece) -> dict[str, dict[str, np.ndarray]]:
+    """name → variables of the MATLAB forms: speed vectors, ADVISOR [time, speed] arrays, a named
+    key, and the bad ones."""
+    t, v = ece.trace_time_s, ece.trace_speed_mps
+    return {
+        "ece15_speed_vector.mat": {"speed_vector": v.reshape(1, -1)},
+        "ece15_cyc_mph.mat": {"cyc_mph": np.column_stack([t, v * MPH_PER_MPS])},
+        "ece15_cyc_mps.mat": {"cyc_mps": v.reshape(-1, 1), "time": t},
+        "ece15_sch_cycle.mat": {"sch_cycle": np.column_stack([t, v])},
+        "ece15_named_key.mat": {"trace_kmh": v * KMH_PER_MPS, "grade": np.zeros_like(v)},
+        "bad_mat_no_speed_key.mat": {"grade": np.zeros(10), "soc": np.ones(10)},
+        "bad_mat_matrix.mat": {"speed_vector": np.ones((5, 5))},
+        "bad_mat_kmh_as_mps.mat": {"cyc_mps": v * KMH_PER_MPS * 3.0},
     }
 
 
 def write_mat(out: Path, ece) -> None:
-    """The MATLAB forms: speed vectors, ADVISOR [time, speed] arrays, a named key."""
+    """Write every :func:`mat_files` entry."""
     import scipy.io
-    t, v = ece.trace_time_s, ece.trace_speed_mps
-    scipy.io.savemat(out / "ece15_speed_vector.mat", {"speed_vector": v.reshape(1, -1)})
-    scipy.io.savemat(out / "ece15_cyc_mph.mat", {"cyc_mph": np.column_stack([t, v * MPH_PER_MPS])})
-    scipy.io.savemat(out / "ece15_cyc_mps.mat", {"cyc_mps": v.reshape(-1, 1), "time": t})
-    scipy.io.savemat(out / "ece15_sch_cycle.mat", {"sch_cycle": np.column_stack([t, v])})
-    scipy.io.savemat(out / "ece15_named_key.mat", {"trace_kmh": v * KMH_PER_MPS,
-                                                   "grade": np.zeros_like(v)})
-    scipy.io.savemat(out / "bad_mat_no_speed_key.mat", {"grade": np.zeros(10), "soc": np.ones(10)})
-    scipy.io.savemat(out / "bad_mat_matrix.mat", {"speed_vector": np.ones((5, 5))})
-    scipy.io.savemat(out / "bad_mat_kmh_as_mps.mat", {"cyc_mps": v * KMH_PER_MPS * 3.0})
+    for name, variables in mat_files(ece).items():
+        scipy.io.savemat(out / name, variables)
 
 
 def write_bag(out: Path, ece) -> None:
@@ -111,6 +122,10 @@ BAD: dict[str, tuple[bytes | None, str, dict]] = {}
 """file → (content or None if written elsewhere, words the error must contain, load options)."""
 
 
+MPS = "time_s,speed_mps\n"
+"""The header of most bad files (time in s, speed in m/s)."""
+
+
 def _bad(name, content, match, **opts):
     BAD[name] = (content.encode() if isinstance(content, str) else content, match, opts)
 
@@ -120,23 +135,23 @@ def bad_files(ftp, ece) -> None:
     ftp_kmh = _rows(ftp.trace_time_s, ftp.trace_speed_mps * KMH_PER_MPS, "{:.4f}")
     ece_mps = _rows(ece.trace_time_s, ece.trace_speed_mps, "{:.4f}")
     ece_kmh = _rows(ece.trace_time_s, ece.trace_speed_mps * KMH_PER_MPS, "{:.4f}")
-    _bad("bad_ftp75_kmh_as_mps.csv", "time_s,speed_mps\n" + ftp_kmh, "looks like km/h")
+    _bad("bad_ftp75_kmh_as_mps.csv", MPS + ftp_kmh, "looks like km/h")
     _bad("bad_ece15_mps_as_kmh.csv", "time_s,speed_kmh\n" + ece_mps, "looks like m/s declared as km/h")
-    _bad("bad_constant_1e9.csv", "time_s,speed_mps\n0,1e9\n1,1e9\n2,1e9\n", "top speed")
-    _bad("bad_nan.csv", "time_s,speed_mps\n0,0\n1,nan\n2,0\n", "nan at sample 1")
-    _bad("bad_inf.csv", "time_s,speed_mps\n0,0\n1,inf\n2,0\n", "inf at sample 1")
-    _bad("bad_negative.csv", "time_s,speed_mps\n0,0\n1,-0.5\n2,0\n", "negative speed")
-    _bad("bad_backwards.csv", "time_s,speed_mps\n0,0\n2,1\n1,0\n", "time goes backwards")
-    _bad("bad_duplicate_time.csv", "time_s,speed_mps\n0,0\n1,1\n1,2\n2,0\n", "duplicated time")
-    _bad("bad_non_uniform.csv", "time_s,speed_mps\n0,0\n1,1\n3,1\n4,0\n", "resample='linear'")
-    _bad("bad_hour_gap.csv", "time_s,speed_mps\n0,0\n1,1\n3601,1\n3602,0\n", "gap of 3600 s",
+    _bad("bad_constant_1e9.csv", MPS + "0,1e9\n1,1e9\n2,1e9\n", "top speed")
+    _bad("bad_nan.csv", MPS + "0,0\n1,nan\n2,0\n", "nan at sample 1")
+    _bad("bad_inf.csv", MPS + "0,0\n1,inf\n2,0\n", "inf at sample 1")
+    _bad("bad_negative.csv", MPS + "0,0\n1,-0.5\n2,0\n", "negative speed")
+    _bad("bad_backwards.csv", MPS + "0,0\n2,1\n1,0\n", "time goes backwards")
+    _bad("bad_duplicate_time.csv", MPS + "0,0\n1,1\n1,2\n2,0\n", "duplicated time")
+    _bad("bad_non_uniform.csv", MPS + "0,0\n1,1\n3,1\n4,0\n", "resample='linear'")
+    _bad("bad_hour_gap.csv", MPS + "0,0\n1,1\n3601,1\n3602,0\n", "gap of 3600 s",
          resample="linear")
     _bad("bad_huge_duration.csv", "0,0\n1e8,0\n", "max_duration_s", speed_unit="m/s")
     _bad("bad_no_unit.csv", "time,speed\n" + ece_kmh, "speed unit is not declared")
     _bad("bad_unknown_unit.csv", "time_s,speed_furlongs\n0,0\n1,1\n", "speed unit is not declared")
-    _bad("bad_text_cell.csv", "time_s,speed_mps\n0,0\n1,abc\n2,0\n", "'abc' is not a number")
-    _bad("bad_one_row.csv", "time_s,speed_mps\n0,0\n", "≥ 2 data rows")
-    _bad("bad_header_only.csv", "time_s,speed_mps\n", "≥ 2 data rows")
+    _bad("bad_text_cell.csv", MPS + "0,0\n1,abc\n2,0\n", "'abc' is not a number")
+    _bad("bad_one_row.csv", MPS + "0,0\n", "≥ 2 data rows")
+    _bad("bad_header_only.csv", MPS, "≥ 2 data rows")
     _bad("bad_empty.csv", "", "no data rows")
     _bad("bad_only_comments.csv", "# nothing\n# here\n", "no data rows")
     _bad("bad_short_row.csv", "time_s,speed_mps,soc\n0,0,1\n1\n2,0,1\n", "column 2 is missing")
@@ -146,14 +161,13 @@ def bad_files(ftp, ece) -> None:
          "not UTF-8")
     _bad("bad_xlsx.xlsx", b"PK\x03\x04" + b"\x14\x00" * 40, "spreadsheet")
     _bad("bad_harsh_braking.csv", "time_s,speed_kmh\n0,100\n1,50\n2,0\n", "friction limit")
-    _bad("bad_10hz_unasked.csv", "time_s,speed_mps\n" + _rows(np.arange(31) * 0.1,
-                                                                np.linspace(0, 3, 31), "{:.3f}"),
+    _bad("bad_10hz_unasked.csv", MPS + _rows(np.arange(31) * 0.1, np.linspace(0, 3, 31), "{:.3f}"),
          "sampled every 0.1 s", dt_s=1.0)
     _bad("bad_speed_only_no_dt.csv", "speed_mph\n0\n1\n2\n1\n0\n", "sample_dt_s")
     _bad("bad_mat_no_speed_key.mat", None, "no speed variable")
     _bad("bad_mat_matrix.mat", None, "shape (5, 5)")
     _bad("bad_mat_kmh_as_mps.mat", None, "implausible", sample_dt_s=1.0)
-    _bad("bad_mat_not_mat.mat", "time_s,speed_mps\n0,0\n1,1\n", "not a readable MATLAB")
+    _bad("bad_mat_not_mat.mat", MPS + "0,0\n1,1\n", "not a readable MATLAB")
     _bad("bad_bag_wrong_topic", None, "topic 'vehicle/speed' has 0 samples", topic="vehicle/speed")
 
 

@@ -132,7 +132,7 @@ def _runs(phase_dir: Path) -> dict:
 def _pct_dp(rows, dp_by_cycle) -> list[float]:
     """Per-episode SoC-corrected fuel as % of the DP optimum on that episode's cycle."""
     from hev_ems_agent.study.evaluation import pct_of_dp
-    return [pct_of_dp(float(r["fuel_corr_l_100km"]), dp_by_cycle[r["cycle"]]) for r in rows]
+    return [pct_of_dp(float(r["fuel_l_per_100km_corrected"]), dp_by_cycle[r["cycle"]]) for r in rows]
 
 
 def _stops(curve, tol):

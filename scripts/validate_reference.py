@@ -37,7 +37,7 @@ from hev_sim.model.powertrain import Powertrain
 DEFAULT_REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference"
 """../shared/reference relative to the repository."""
 TOLERANCE = 0.01
-"""Relative agreement asked of single steps (issue 2: 1 %)."""
+"""Relative agreement asked of single steps (1 %)."""
 ABS_FLOOR_W = 1.0
 """Powers below this magnitude (W) are compared absolutely (0 vs 1e-13 is agreement)."""
 EPA_MPG = {"UDDS": 78.0, "HWFET": 71.2}
@@ -147,7 +147,7 @@ def rule_run(pt: Powertrain, cycle) -> tuple[float, float]:
     return fuel, soc
 
 
-def corrected_l_100km(pt, cycle) -> float:
+def corrected_l_per_100km(pt, cycle) -> float:
     """SoC-corrected L/100 km of the rule on a cycle (hev_sim.model.accounting)."""
     fuel, soc = rule_run(pt, cycle)
     return float(soc_corrected_l_per_100km(fuel, SOC_START, soc, cycle.distance_m, pt.params.battery))
@@ -171,12 +171,12 @@ def main(argv=None) -> int:
         print("rule fuel, SoC-corrected L/100 km: default maps vs reference maps")
         for name in ("NEDC", "UDDS"):
             c = get_cycle(name)
-            mine, theirs = corrected_l_100km(default, c), corrected_l_100km(refmaps, c)
+            mine, theirs = corrected_l_per_100km(default, c), corrected_l_per_100km(refmaps, c)
             print(f"  {name:6s} default {mine:6.3f}  reference maps {theirs:6.3f}  "
                   f"difference {100 * (mine / theirs - 1):+6.1f} %  (goal ±10 %)")
         print("rule vs EPA unadjusted 2022 Prius (for the record):")
         for name, mpg in EPA_MPG.items():
-            mine = corrected_l_100km(default, get_cycle(name))
+            mine = corrected_l_per_100km(default, get_cycle(name))
             print(f"  {name:6s} model {mine:6.3f} L/100 km   EPA {L_PER_100KM_MPG / mpg:6.3f} L/100 km ({mpg} mpg)")
     return 0
 

@@ -33,7 +33,7 @@ def test_batch_env_matches_vec_hev_env_step_by_step():
         assert np.array_equal(r, out.reward) and np.array_equal(info["action_applied"], out.action_applied)
     assert out.episode_end.tolist() == [True, False]
     s = info["episodes"][0]
-    assert mine.summary(0)["fuel_corr_l_100km"] == s.fuel_l_per_100km_corrected
+    assert mine.summary(0)["fuel_l_per_100km_corrected"] == s.fuel_l_per_100km_corrected
     # a masked vehicle does not move
     t_before = mine.t.copy()
     mine.step(np.array([0.5, 0.5]), np.array([False, True]))
@@ -84,7 +84,7 @@ def test_cli_reports_bad_input(tmp_path, capsys):
 def test_study_subcommand_is_delegated_lazily(capsys):
     import importlib.util
     if importlib.util.find_spec("hev_ems_agent.study") is None:
-        assert cli.main(["study"]) == 2 and "issue 6" in capsys.readouterr().err
+        assert cli.main(["study"]) == 2 and "not installed" in capsys.readouterr().err
     else:
         with pytest.raises(SystemExit) as exc:
             cli.main(["study", "--help"])

@@ -29,7 +29,7 @@ def test_tt_on_step_curve_is_exact():
 def test_tt_of_exponential_and_never_converging():
     x = rising()
     tt = m.time_to_threshold(x, n_conv=50, ma_window=10, band_rel=0.05)
-    ma = m.moving_average(x, 10)
+    ma = m.valid_moving_average(x, 10)
     ap = m.asymptotic_performance(x, 50)
     assert np.all(np.abs(ma[tt - 10:] - ap) <= 0.05 * abs(ap))
     assert abs(ma[tt - 11] - ap) > 0.05 * abs(ap)

@@ -2,10 +2,11 @@
 killed worker, fails clearly; without --backend ray nothing imports Ray.
 
 One private Ray head (127.0.0.1 only, 2 CPUs, no dashboard; hev_ems_agent.ray_local) is
-started per module and shared: Ray's start-up costs tens of seconds on 2 loaded cores.
+started per module and shared: Ray's start-up is slow on loaded cores.
 """
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import math
@@ -65,10 +66,16 @@ def _hev_ems(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
 
 
 def test_study_config_carries_the_backend_fields():
-    docs_b, docs_s = configtools.field_docs(BackendConfig), configtools.field_docs(StudyConfig)
-    for name in BACKEND_FIELDS:
-        assert docs_s[name] == docs_b[name]
-        assert getattr(StudyConfig(), name) == getattr(BackendConfig(), name)
+    assert issubclass(StudyConfig, BackendConfig)            # declared once, in BackendConfig
+    docs_s = configtools.field_docs(StudyConfig)
+    specs = {s.name: s for s in configtools.parameter_specs(StudyConfig)}
+    for name in BACKEND_FIELDS:                              # flags / YAML keys with their help
+        assert docs_s[name] and name in specs and not name.startswith("backend.")
+    parser = argparse.ArgumentParser()
+    configtools.add_arguments(parser, StudyConfig)
+    ns = parser.parse_args(["--backend", "ray", "--ray-agents-per-task", "3"])
+    cfg = configtools.from_namespace(StudyConfig, ns, base=profile("tiny"))
+    assert backend_config(cfg) == BackendConfig(backend="ray", ray_agents_per_task=3)
     cfg = profile("tiny", backend="ray", ray_agents_per_task=3)
     assert backend_config(cfg) == BackendConfig(backend="ray", ray_agents_per_task=3)
 
@@ -179,7 +186,7 @@ def _same_cell(a: str, b: str) -> bool:
     return (math.isnan(x) and math.isnan(y)) or x == pytest.approx(y, rel=1e-4, abs=1e-9)
 
 
-@pytest.mark.timeout(2400)   # two tiny studies; ~30 min at load 20 on 2 cores
+@pytest.mark.timeout(2400)   # two tiny studies (docs/architecture.md, "Measurements behind the code")
 def test_tiny_study_on_ray_gives_the_local_tables(ray_address, tmp_path):
     from hev_ems_agent.study.runner import run_study
     runs = str(tmp_path)                       # one runs_dir: the DP cache is computed once

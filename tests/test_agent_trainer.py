@@ -84,8 +84,8 @@ class ToyBatchEnv:
 
     def summary(self, k):
         return {"cycle": self.cyc[k].name, "steps": int(self.t[k]), "return": float(self.ret[k]),
-                "mean_reward": float(self.ret[k]) / self.t[k], "fuel_g": 0.0, "fuel_l_100km": 0.0,
-                "fuel_corr_l_100km": 0.0, "soc_final": float(self.soc[k])}
+                "mean_reward": float(self.ret[k]) / self.t[k], "fuel_g": 0.0, "fuel_l_per_100km": 0.0,
+                "fuel_l_per_100km_corrected": 0.0, "soc_final": float(self.soc[k])}
 
 
 def make(specs, tmp, episodes=4, every=2, ddpg=SMALL, resume=True):
@@ -184,3 +184,21 @@ def test_cuda_request_without_cuda_is_a_config_error(tmp_path):
     cfg = TrainerConfig(ddpg=SMALL, episodes=1, cycles=("A",), device="cuda", progress=False)
     with pytest.raises(configtools.ConfigError, match="device"):
         BatchedTrainer(cfg, SPECS[:1], tmp_path, env=ToyBatchEnv(1), norm=NORM, cycle_lookup=toy_cycle)
+
+
+def test_resume_reads_a_metrics_csv_with_the_old_fuel_column_names(tmp_path):
+    make(SPECS[:1], tmp_path, episodes=4).train()             # "killed" after episode 4
+    path = tmp_path / "a0" / "metrics.csv"
+    head, *body = path.read_text().splitlines()
+    cols = head.split(",")
+    i = cols.index("fuel_l_per_100km_corrected")
+    row = body[0].split(",")
+    row[i] = "4.25"                                          # a value that must survive
+    old = head.replace("fuel_l_per_100km_corrected", "fuel_corr_l_100km").replace(
+        "fuel_l_per_100km", "fuel_l_100km")                  # the header today's runs write
+    path.write_text("\n".join([old, ",".join(row), *body[1:]]) + "\n")
+    resumed = make(SPECS[:1], tmp_path, episodes=6).train()["a0"]
+    assert len(resumed) == 6 and resumed[0]["fuel_l_per_100km_corrected"] == 4.25
+    from hev_ems_agent.runio import METRIC_FIELDS, read_metrics
+    assert path.read_text().splitlines()[0].split(",") == list(METRIC_FIELDS)
+    assert read_metrics(path)[0]["fuel_l_per_100km_corrected"] == 4.25

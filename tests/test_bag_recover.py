@@ -1,4 +1,4 @@
-"""Bags of a recorder killed with SIGKILL: bounded loss, recovery read, repair, replay (issue 14)."""
+"""Bags of a recorder killed with SIGKILL: bounded loss, recovery read, repair, replay."""
 from __future__ import annotations
 
 import signal

@@ -19,9 +19,9 @@ from ros_helpers import ros_domain  # noqa: F401  (fixture)
 
 CONFIG = Path(__file__).resolve().parents[1] / "ros2_ws" / "src" / "hev_msgs_py" / "config"
 TIMING_MEDIAN_S = 0.025
-"""Bound on the median replay timing error. The design goal is ±5 ms per message (issue 5, met
-by 90-100 % of messages at load 3-5, measured in issue 5); a test on 2 shared
-cores cannot hold a scheduler to that, so it asserts what a correct player always achieves."""
+"""Bound on the median replay timing error. The design goal is ±5 ms per message (docs/architecture.md,
+"Measurements behind the code"); a test on shared cores cannot hold a scheduler to that, so it
+asserts what a correct player always achieves."""
 TIMING_MAX_S = 0.25
 """Bound on any single message's timing error: a scheduler stall on a loaded machine reaches tens
 of ms, while a rate or ordering bug shows as the recorded gaps themselves (20-60 ms per message,

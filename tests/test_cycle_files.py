@@ -206,8 +206,8 @@ def test_infeasible_share_is_reported_loudly(tmp_path):
     assert res.summary()["infeasible_share"] == res.infeasible_share
     assert "% of steps could not deliver" in infeasible_warning(res, cyc.name)
     assert infeasible_warning(evaluate(ConstantPolicy(0.0), get_cycle("ECE15")), "ECE15") is None
-    entry = {"cell": "a", "fuel_l_100km_corr": 5.0, "soc_final": 0.6, "pct_of_dp": 90.0,
-             "dp_l_100km": 4.0, "infeasible_share": res.infeasible_share}
+    entry = {"cell": "a", "fuel_l_per_100km_corrected": 5.0, "soc_final": 0.6, "pct_of_dp": 90.0,
+             "dp_l_per_100km": 4.0, "infeasible_share": res.infeasible_share}
     rows, md = tables.fuel_rows([entry], ["cell"])
     assert rows[0]["infeasible_share_max"] == res.infeasible_share and "demand unmet on" in md
 

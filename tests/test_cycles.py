@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from hev_sim.cycles import library as cycle_defs
-from hev_sim.cycles.cycle import Cycle, CycleError, load_cycle_csv
+from hev_sim.cycles.cycle import Cycle, CycleError
+from hev_sim.cycles.files import load_cycle_csv
 from hev_sim.cycles.library import CYCLE_SETS, available_cycles, cycle_set, get_cycle
 from hev_sim.units import KMH_PER_MPS
 

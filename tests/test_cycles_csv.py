@@ -1,10 +1,12 @@
-"""User cycle CSVs: units, resampling and the error for every kind of bad input."""
+"""User cycle CSVs (load_cycle_csv, the text reader at a fixed step): units, resampling and the
+error for every kind of bad input."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from hev_sim.cycles.cycle import cycle_from_samples, CycleError, load_cycle_csv
+from hev_sim.cycles.cycle import cycle_from_samples, CycleError
+from hev_sim.cycles.files import load_cycle_csv
 from hev_sim.units import KMH_PER_MPS, MPH_PER_MPS
 
 
@@ -40,13 +42,13 @@ def test_resamples_non_uniform_time_to_dt(tmp_path):
 @pytest.mark.parametrize("body,match", [
     ("time_s,speed_mps\n0,0\n1,nan\n2,0\n", "NaN"),
     ("time_s,speed_mps\n0,0\n1,-0.5\n2,0\n", "negative speed"),
-    ("time_s,speed_mps\n0,0\n2,1\n1,0\n", "not strictly increasing"),
-    ("time_s,speed_mps\n0,0\n1,1\n1,2\n", "not strictly increasing"),
-    ("time_s,speed_mps\n0,0\n1,20\n2,0\n", "implausible acceleration"),
-    ("time,speed\n0,0\n1,1\n", "does not declare a unit"),
-    ("time_s,speed_furlong\n0,0\n1,1\n", "does not declare a unit"),
-    ("time_s,speed_mps\n0,0\n1,abc\n", "not two numbers"),
-    ("time_s,speed_mps\n0,0\n", "header row and ≥ 2 data rows"),
+    ("time_s,speed_mps\n0,0\n2,1\n1,0\n", "time goes backwards"),
+    ("time_s,speed_mps\n0,0\n1,1\n1,2\n", "duplicated time"),
+    ("time_s,speed_mps\n0,0\n1,20\n2,0\n", r"implausible for a road vehicle: \|acceleration\| up to 20"),
+    ("time,speed\n0,0\n1,1\n", "speed unit is not declared"),
+    ("time_s,speed_furlong\n0,0\n1,1\n", "speed unit is not declared"),
+    ("time_s,speed_mps\n0,0\n1,abc\n", "'abc' is not a number"),
+    ("time_s,speed_mps\n0,0\n", "needs ≥ 2 data rows"),
 ])
 def test_bad_files_raise_clear_errors(tmp_path, body, match):
     with pytest.raises(CycleError, match=match):
@@ -56,7 +58,7 @@ def test_bad_files_raise_clear_errors(tmp_path, body, match):
 def test_km_h_in_ms_would_be_implausible(tmp_path):
     """Declaring km/h data as m/s is caught by the plausibility check (a typical unit mix-up)."""
     p = write(tmp_path, "time_s,speed_mps\n0,0\n1,10\n2,20\n3,30\n")
-    with pytest.raises(CycleError, match="check the speed unit"):
+    with pytest.raises(CycleError, match="looks like km/h or mph declared as m/s"):
         load_cycle_csv(p)
     assert load_cycle_csv(p, speed_unit="kmh").max_speed_mps == pytest.approx(30 / KMH_PER_MPS)
 
@@ -67,7 +69,7 @@ def test_unknown_units_and_missing_things(tmp_path):
         load_cycle_csv(p, speed_unit="knots")
     with pytest.raises(CycleError, match="unknown time unit"):
         load_cycle_csv(p, time_unit="fortnight")
-    with pytest.raises(CycleError, match="no column 'v'"):
+    with pytest.raises(CycleError, match="no speed column 'v'"):
         load_cycle_csv(p, speed_column="v")
     with pytest.raises(CycleError, match="does not exist"):
         load_cycle_csv(tmp_path / "missing.csv")

@@ -45,7 +45,7 @@ def test_topic_names_relative_and_types_importable():
 def test_docs_table_matches_module():
     text = (REPO / "docs" / "topics.md").read_text()
     table = text.split("<!-- topic-table:begin -->\n")[1].split("<!-- topic-table:end -->")[0]
-    assert table == topics.markdown_table()
+    assert table == topics.topic_contract_table()
 
 
 def test_qos_profiles():

@@ -1,4 +1,4 @@
-"""Whole-cycle energy balance of the Prius model (issue 2): the books close within 0.5 %."""
+"""Whole-cycle energy balance of the Prius model: the books close within 0.5 %."""
 from __future__ import annotations
 
 import numpy as np

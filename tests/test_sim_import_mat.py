@@ -1,4 +1,4 @@
-"""scripts/import_mat_maps.py: a .mat matrix becomes a CSV map the model loads (issue 2, optional)."""
+"""scripts/import_mat_maps.py: a .mat matrix becomes a CSV map the model loads (optional)."""
 from __future__ import annotations
 
 import importlib.util

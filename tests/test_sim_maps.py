@@ -1,4 +1,4 @@
-"""Grid maps and the CSV map format (issue 2): interpolation, resampling, loaders, clear errors."""
+"""Grid maps and the CSV map format: interpolation, resampling, loaders, clear errors."""
 from __future__ import annotations
 
 import math

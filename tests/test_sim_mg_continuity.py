@@ -1,4 +1,4 @@
-"""Machine electrical power is continuous in torque through T = 0 (loss-map formulation, issue 2 fix).
+"""Machine electrical power is continuous in torque through T = 0 (loss-map formulation).
 
 Both machines, both map sources (the default loss model and a CSV efficiency map converted to a
 loss map). The legacy ``map_mode="efficiency"`` (P/η, P·η) is checked to *fail* the same test, so

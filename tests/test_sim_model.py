@@ -1,4 +1,4 @@
-"""Prius model (issue 2): gear identities, enforced limits, projection flags, bad params, scalar ≡ array."""
+"""Prius model: gear identities, enforced limits, projection flags, bad params, scalar ≡ array."""
 from __future__ import annotations
 
 import numpy as np

@@ -63,8 +63,8 @@ def test_single_steps_in_the_default_loss_map_mode(tmp_path):
 def test_default_maps_within_ten_percent_of_reference_maps(tmp_path, cycle):
     vr = _script()
     c = get_cycle(cycle)
-    mine = vr.corrected_l_100km(Powertrain(), c)
-    theirs = vr.corrected_l_100km(Powertrain(vr.reference_params(REFERENCE, tmp_path)), c)
+    mine = vr.corrected_l_per_100km(Powertrain(), c)
+    theirs = vr.corrected_l_per_100km(Powertrain(vr.reference_params(REFERENCE, tmp_path)), c)
     assert abs(mine / theirs - 1.0) <= 0.10
 
 

@@ -1,4 +1,4 @@
-"""One vehicle step and one observation normalisation, shared by every loop (issue 10, item 2)."""
+"""One vehicle step and one observation normalisation, shared by every loop."""
 from __future__ import annotations
 
 import numpy as np

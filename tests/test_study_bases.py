@@ -138,8 +138,8 @@ def test_winners_agree_and_disagree_with_the_paper():
 
 
 def test_fuel_rows_put_the_yardsticks_beside_each_ddpg_row():
-    entries = [{"cell": c, "cycle": cyc, "fuel_l_100km_corr": 4.0, "soc_final": 0.6,
-                "pct_of_dp": 90.0, "dp_l_100km": 3.6} for c in ("a", "b") for cyc in ("NEDC", "X")]
+    entries = [{"cell": c, "cycle": cyc, "fuel_l_per_100km_corrected": 4.0, "soc_final": 0.6,
+                "pct_of_dp": 90.0, "dp_l_per_100km": 3.6} for c in ("a", "b") for cyc in ("NEDC", "X")]
     base = {"NEDC": {"rule": {"pct_of_dp": 97.5, "soc_final": 0.601},
                      "ECMS": {"pct_of_dp": 98.25, "soc_final": 0.604}}}
     rows, md = tables.fuel_rows(entries, ["cell", "cycle"], base)

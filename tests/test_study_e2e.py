@@ -156,4 +156,4 @@ def test_bag_replays_the_evaluated_episode(tiny_study):
     from hev_sim.model.accounting import fuel_l_per_100km
     assert soc_last == pytest.approx(entry["soc_final"], abs=1e-6)
     l100 = float(fuel_l_per_100km(fuel, get_cycle("ECE15").distance_m))
-    assert l100 == pytest.approx(entry["fuel_l_100km_raw"], rel=1e-6)
+    assert l100 == pytest.approx(entry["fuel_l_per_100km"], rel=1e-6)

@@ -1,4 +1,4 @@
-"""Paper-profile time projection (issue 6, study throughput): the arithmetic of
+"""Paper-profile time projection (study throughput): the arithmetic of
 ``study.projection.projection`` on hand-made rates, derived here independently from the cycle
 lengths, and a smoke run of ``scripts/bench_study.py`` on the tiny profile."""
 from __future__ import annotations

@@ -11,6 +11,7 @@ from scipy import stats as sp_stats
 
 from hev_sim import configtools
 from hev_sim.configtools import ConfigError
+from hev_ems_agent.convergence import expanding_moving_average
 from hev_ems_agent.study import config as scfg
 from hev_ems_agent.study import conclusions, grid, selection, stats, tables
 
@@ -84,7 +85,7 @@ def test_seed_stat_uses_student_t():
 def test_curve_band_and_moving_average():
     mean, hw = stats.curve_band([[0, 1, 2], [2, 3, 4, 9]])
     assert np.allclose(mean, [1, 2, 3]) and np.all(hw > 0)
-    assert np.allclose(stats.moving_average([1, 3, 5, 7], 2), [1, 2, 4, 6])
+    assert np.allclose(expanding_moving_average([1, 3, 5, 7], 2), [1, 2, 4, 6])
 
 
 def _synthetic(rng, final, noise, n=40):
@@ -148,11 +149,11 @@ def test_table3_and_paper_values(tmp_path):
 
 
 def test_fuel_rows_aggregate_over_seeds():
-    entries = [{"cell": "a", "fuel_l_100km_corr": 4.0 + s, "soc_final": 0.6, "pct_of_dp": 90.0,
-                "dp_l_100km": 3.6} for s in range(3)]
+    entries = [{"cell": "a", "fuel_l_per_100km_corrected": 4.0 + s, "soc_final": 0.6, "pct_of_dp": 90.0,
+                "dp_l_per_100km": 3.6} for s in range(3)]
     rows, md = tables.fuel_rows(entries, ["cell"])
-    assert rows[0]["fuel_l_100km_corr_mean"] == pytest.approx(5.0)
-    assert rows[0]["fuel_l_100km_corr_n"] == 3 and "3.6" in md
+    assert rows[0]["fuel_l_per_100km_corrected_mean"] == pytest.approx(5.0)
+    assert rows[0]["fuel_l_per_100km_corrected_n"] == 3 and "3.6" in md
 
 
 def test_conclusions_follow_the_data():

@@ -46,8 +46,8 @@ class EmsAgentConfig:
     explore: bool = True
     """Train mode: add the exploration noise to the actions (off = act greedily, still learn)."""
     torch_threads: int = field(default=1, metadata={"range": (1, 256)})
-    """torch intra-op threads (applied by the node through configure_runtime); 1 avoids thread thrashing on small nets (2 threads measured 12×
-    slower per update on a loaded 2-core machine)."""
+    """torch intra-op threads (applied by the node through configure_runtime); 1 avoids thread thrashing on small nets
+    (docs/architecture.md, "Measurements behind the code")."""
     dt_s: float = field(default=1.0, metadata={"range": (1e-3, 60.0)})
     """Step length used in the reward's electric term, s (the cycles' 1 s)."""
     reward: RewardConfig = field(default_factory=RewardConfig)
@@ -62,7 +62,7 @@ def numpy_actor(weights: dict, meta: dict):
     """The checkpoint's greedy actor as a numpy float32 function ``obs (3,) → fraction``.
 
     Same layers as ``hev_ems_agent.checkpoint.actor_forward_fn`` (Linear, ReLU, sigmoid output)
-    without torch's per-call overhead (one step costs ~20 µs instead of ~120 µs); returns None
+    without torch's per-call overhead (docs/architecture.md, "Measurements behind the code"); returns None
     for actors with layer norm, which keep the torch function. The sigmoid is evaluated in its
     overflow-free form (``exp`` of a non-positive argument only).
     """

@@ -1,9 +1,9 @@
 """Where a phase's agents train: this machine (``local``) or a Ray cluster (``ray``).
 
 :class:`BackendConfig` is the one declaration of the ``--backend`` / ``--ray-*`` flags of
-``hev-ems train`` / ``transfer`` (``hev_sim.configtools`` derives them); ``hev-ems study`` carries
-the same fields in :class:`~hev_ems_agent.study.config.StudyConfig` (a test keeps the two equal)
-and turns them into a BackendConfig with :func:`backend_config`.
+``hev-ems train`` / ``transfer`` (``hev_sim.configtools`` derives them); ``hev-ems study``'s
+:class:`~hev_ems_agent.study.config.StudyConfig` inherits the same fields from it (so the study's
+flags and YAML keys are the same) and :func:`backend_config` extracts them.
 
 :func:`train_agents` dispatches: ``local`` is :func:`hev_ems_agent.parallel.train_agents`
 unchanged (in-process, or ``--workers`` processes); ``ray`` is
@@ -44,7 +44,7 @@ class BackendConfig:
 
 
 BACKEND_FIELDS = tuple(f.name for f in fields(BackendConfig))
-"""Names of the backend fields (also fields of StudyConfig)."""
+"""Names of the backend fields (inherited by StudyConfig)."""
 
 
 def backend_config(cfg: Any) -> BackendConfig:

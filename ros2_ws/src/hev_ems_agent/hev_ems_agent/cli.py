@@ -31,7 +31,7 @@ from hev_ems_agent.runtime import configure_runtime
 from hev_sim import configtools
 
 STUDY_MODULE = "hev_ems_agent.study.cli"
-"""Module providing ``add_arguments(parser)`` / ``run(args)`` for ``hev-ems study`` (issue 6)."""
+"""Module providing ``add_arguments(parser)`` / ``run(args)`` for ``hev-ems study``."""
 
 
 def _add_run_flags(p: argparse.ArgumentParser, base: TrainerConfig) -> None:
@@ -79,7 +79,7 @@ def _run(args: argparse.Namespace, base: TrainerConfig, init: str = "", mode: st
     for name, rows in curves.items():
         last = rows[-1]
         print(f"{name}: {len(rows)} episodes, last mean reward {last['mean_reward']:.3f}, "
-              f"fuel {last['fuel_corr_l_100km']:.2f} L/100 km (SoC-corrected), "
+              f"fuel {last['fuel_l_per_100km_corrected']:.2f} L/100 km (SoC-corrected), "
               f"final SoC {last['soc_final']:.3f}")
     print(f"wrote {run_dir} and {png}")
     return 0
@@ -94,8 +94,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     out = []
     for cyc in cycle_set(args.cycles):
         r = evaluate(policy, cyc, soc0=args.soc0, name="ddpg")
-        row = {"cycle": cyc.name, "fuel_g": r.fuel_g, "fuel_l_100km": r.fuel_l_per_100km,
-               "fuel_corr_l_100km": r.fuel_l_per_100km_corrected, "soc_final": r.soc_final,
+        row = {"cycle": cyc.name, "fuel_g": r.fuel_g, "fuel_l_per_100km": r.fuel_l_per_100km,
+               "fuel_l_per_100km_corrected": r.fuel_l_per_100km_corrected, "soc_final": r.soc_final,
                "reward_mean": r.reward_mean, "engine_starts": r.engine_starts,
                "infeasible_share": r.infeasible_share}
         out.append(row)
@@ -174,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     with_study = bool(argv) and argv[0] == "study"
     if with_study and importlib.util.find_spec(STUDY_MODULE.rsplit(".", 1)[0]) is None:
-        print("hev-ems: error: 'study' needs hev_ems_agent.study (issue 6), not installed", file=sys.stderr)
+        print("hev-ems: error: 'study' needs hev_ems_agent.study, which is not installed", file=sys.stderr)
         return 2
     args = build_parser(with_study).parse_args(argv)
     try:

@@ -146,7 +146,7 @@ class PowertrainBatchEnv:
                       float(self.soc0[k]), float(self.soc[k]), getattr(self.pt.params, "battery", None))
         return {"cycle": s.cycle, "steps": s.steps, "return": s.episode_return,
                 "mean_reward": s.mean_reward, "fuel_g": s.fuel_g,
-                "fuel_l_100km": s.fuel_l_per_100km, "fuel_corr_l_100km": s.fuel_l_per_100km_corrected,
+                "fuel_l_per_100km": s.fuel_l_per_100km, "fuel_l_per_100km_corrected": s.fuel_l_per_100km_corrected,
                 "soc_final": s.soc_final,
                 **{f"mean_reward_{b}": float(ret[k]) / max(s.steps, 1)
                    for b, ret in self.ret_by_basis.items()}}

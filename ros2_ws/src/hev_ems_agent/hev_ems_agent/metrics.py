@@ -28,7 +28,7 @@ class TransferMetricsConfig:
     """Windows and band of the transfer metrics."""
 
     n_jump: int = field(default=50, metadata={"range": (1, 10**6)})
-    """Episodes averaged for the jumpstart (issue 4: the first 50 target episodes)."""
+    """Episodes averaged for the jumpstart (the paper's first 50 target episodes)."""
     n_conv: int = field(default=50, metadata={"range": (1, 10**6)})
     """Episodes of the convergence interval at the end of the run (AP)."""
     ma_window: int = field(default=10, metadata={"range": (1, 10**6)})
@@ -62,8 +62,12 @@ def asymptotic_performance(x, n_conv: int = 50) -> float:
     return float(a[-n_conv:].mean())
 
 
-def moving_average(x, window: int) -> np.ndarray:
-    """Trailing moving average; entry i is the mean of x[i − window + 1 … i] (len − window + 1 values)."""
+def valid_moving_average(x, window: int) -> np.ndarray:
+    """Trailing moving average over full windows only: entry i is the mean of x[i … i + window − 1]
+    (len − window + 1 values, none when the curve is shorter than the window).
+
+    :func:`hev_ems_agent.convergence.expanding_moving_average` is the same-length variant.
+    """
     a = _curve(x)
     if window > a.size:
         return np.empty(0)
@@ -76,7 +80,7 @@ def time_to_threshold(x, n_conv: int = 50, ma_window: int = 10, band_rel: float 
     a = _curve(x)
     ap = asymptotic_performance(a, n_conv)
     band = band_rel * abs(ap)
-    ma = moving_average(a, ma_window)
+    ma = valid_moving_average(a, ma_window)
     if ma.size == 0:
         return None
     outside = np.flatnonzero(np.abs(ma - ap) > band)

@@ -69,8 +69,8 @@ def layer_norm(h: torch.Tensor) -> torch.Tensor:
     """Parameter-free layer normalisation over the last dimension: (h − mean) / √(var + ε).
 
     torch's fused kernel (biased variance, as ``torch.nn.LayerNorm``): one kernel forward and
-    one backward instead of six elementwise/reduction passes, 3–4× faster forward + backward at
-    the trainer's shapes (K·64 × 200), which made layer-norm actors ~25 % of a batched step.
+    one backward instead of six elementwise/reduction passes (its speed-up at the trainer's shapes:
+    docs/architecture.md, "Measurements behind the code").
     """
     return torch.nn.functional.layer_norm(h, (h.shape[-1],), eps=LAYER_NORM_EPS)
 
@@ -98,7 +98,7 @@ def mlp_forward(params: list[torch.Tensor], x: torch.Tensor,
         if all_ln:
             h = layer_norm(h)
         elif use_ln:
-            # normalise only the layer-norm agents' rows (2× cheaper than torch.where over all
+            # normalise only the layer-norm agents' rows (cheaper than torch.where over all
             # K); in place is autograd-safe: baddbmm's backward does not need its output and
             # the layer norm saved its own (gathered) input
             h.index_copy_(0, ln_idx, layer_norm(h.index_select(0, ln_idx)))
@@ -109,9 +109,9 @@ def mlp_forward(params: list[torch.Tensor], x: torch.Tensor,
 def linear_out(h: torch.Tensor, w: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """Output layer ``h @ w + b`` of K stacked nets, (K, B, in) → (K, B, out).
 
-    A single output unit is a multiply and a row sum: a (64 × 50)·(50 × 1) bmm runs at
-    ~2 GFLOP/s on CPU (matrix-vector through the GEMM path) and is ~8× slower than the
-    elementwise form, forward and backward (scripts/bench_trainer.py, docs/algorithm.md).
+    A single output unit is a multiply and a row sum: a (64 × 50)·(50 × 1) bmm goes
+    matrix-vector through the GEMM path on CPU and is several times slower than the elementwise
+    form, forward and backward (scripts/bench_trainer.py; docs/architecture.md).
     """
     if w.shape[-1] != 1:
         return torch.baddbmm(b, h, w)

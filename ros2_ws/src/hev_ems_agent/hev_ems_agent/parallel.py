@@ -8,9 +8,9 @@ rounding, and resume works per agent whatever the split.
 
 Why processes instead of torch threads: one 2-thread trainer pays an OpenMP hand-off per tensor
 operation (~150 per update). With ``OMP_WAIT_POLICY=PASSIVE`` (which ``configure_runtime`` sets, because
-spinning collapsed throughput 6× whenever two jobs shared the cores) each hand-off wakes a
-sleeping thread. On these 2-vCPU VMs that made the study's source phase (K = 15) run 2× slower
-than with spinning threads. Two 1-thread processes need no hand-off and lose nothing to
+spinning collapses throughput whenever two jobs share the cores) each hand-off wakes a
+sleeping thread, which made the study's source phase slower than with spinning threads
+(figures: docs/architecture.md, "Measurements behind the code"). Two 1-thread processes need no hand-off and lose nothing to
 contention (``scripts/bench_study.py --workers``, docs/study.md).
 
 Worker command: ``python -m hev_ems_agent.parallel JOB.json`` (written by :func:`train_split`).

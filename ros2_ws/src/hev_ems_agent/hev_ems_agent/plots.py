@@ -39,7 +39,7 @@ def plot_learning_curves(curves: Mapping[str, Sequence[Mapping]], path: str | os
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(2, 1, figsize=FIG_SIZE_IN, sharex=True)
-    panels = (("mean_reward", "mean reward per step"), ("fuel_corr_l_100km", "SoC-corrected fuel, L/100 km"))
+    panels = (("mean_reward", "mean reward per step"), ("fuel_l_per_100km_corrected", "SoC-corrected fuel, L/100 km"))
     for name, rows in curves.items():
         ep = np.array([r["episode"] for r in rows], dtype=float)
         for ax, (key, _) in zip(axes, panels):

@@ -21,10 +21,12 @@ from typing import Any
 
 import numpy as np
 
+from hev_ems_agent.errors import HevEmsAgentError
+
 __all__ = ["PolicyCheckError", "check_policy", "probe_states"]
 
 
-class PolicyCheckError(ValueError):
+class PolicyCheckError(HevEmsAgentError):
     """A loaded checkpoint is unusable; the message names the tensor / field and the value."""
 
 

@@ -32,6 +32,7 @@ from typing import Any, Callable, Sequence
 
 from hev_sim import configtools
 from hev_sim.configtools import ConfigError, atomic_write_text
+from hev_ems_agent.errors import HevEmsAgentError
 
 
 RAY_REQUIREMENT = "ray==2.61.0"
@@ -47,17 +48,17 @@ ERROR_TAIL_CHARS = 2000
 DEFAULT_CPU_RATE = 738.0
 """Agent-steps per CPU-second of a single-threaded shard, used when the run folder holds no Ray
 measurement: the paper source phase (K = 15) on 2 single-threaded workers ran 1477 agent-steps/s
-(scripts/bench_study.py --steps 600 under load, docs/study.md) → 1477 / 2 CPUs."""
+(scripts/bench_study.py --steps 600; the run is in docs/study.md) → 1477 / 2 CPUs."""
 TASK_OVERHEAD_S = 10.0
 """Seconds a task is assumed to spend before training (a fresh worker importing torch, the
-trainer's construction): an estimate, not measured (this VM was at load 20–35 when the Ray
-backend was built; docs/study.md "On a Ray cluster")."""
+trainer's construction): an estimate, not measured (docs/study.md "On a Ray cluster")."""
 OVERHEAD_FRACTION = 0.05
 """Start-up of all tasks may cost at most this fraction of a phase's CPU time."""
 
 
-class RayUnavailableError(ConfigError):
-    """Ray is not installed, or the cluster at the given address cannot be reached."""
+class RayUnavailableError(ConfigError, HevEmsAgentError):
+    """Ray is not installed, or the cluster at the given address cannot be reached (a config
+    error of the backend choice, and so a :class:`HevEmsAgentError` as well)."""
 
 
 def _host_port(address: str) -> tuple[str, int] | None:

@@ -28,11 +28,16 @@ import torch
 from hev_sim.configtools import atomic_write_text
 from hev_ems_agent.checkpoint import CheckpointError, atomic_torch_save, sha256_file
 
-METRIC_FIELDS = ("episode", "cycle", "steps", "return", "mean_reward", "fuel_g", "fuel_l_100km",
-                 "fuel_corr_l_100km", "soc_final", "critic_loss", "actor_loss", "action_mean",
+METRIC_FIELDS = ("episode", "cycle", "steps", "return", "mean_reward", "fuel_g", "fuel_l_per_100km",
+                 "fuel_l_per_100km_corrected", "soc_final", "critic_loss", "actor_loss", "action_mean",
                  "action_std", "param_sigma", "param_distance", "mean_reward_project",
                  "mean_reward_paper_code")
 """Columns of metrics.csv, in order."""
+
+LEGACY_METRIC_NAMES = {"fuel_l_100km": "fuel_l_per_100km",
+                       "fuel_corr_l_100km": "fuel_l_per_100km_corrected"}
+"""Old metrics.csv column → its name now; :func:`read_metrics` reads runs written before the
+rename under the new names (and the next :func:`write_metrics` writes the new header)."""
 
 
 def agent_dir(run_dir: str | Path, name: str) -> Path:
@@ -51,11 +56,15 @@ def write_metrics(path: Path, rows: list[dict[str, Any]]) -> None:
 
 
 def read_metrics(path: str | Path) -> list[dict[str, Any]]:
-    """Rows of a metrics.csv with numbers parsed (``cycle`` stays text)."""
+    """Rows of a metrics.csv with numbers parsed (``cycle`` stays text).
+
+    Columns named as in :data:`LEGACY_METRIC_NAMES` come back under their current names.
+    """
     rows = []
     with open(path, newline="") as fh:
         for r in csv.DictReader(fh):
-            rows.append({k: (v if k == "cycle" else _num(v)) for k, v in r.items()})
+            rows.append({LEGACY_METRIC_NAMES.get(k, k): (v if k == "cycle" else _num(v))
+                         for k, v in r.items()})
     return rows
 
 

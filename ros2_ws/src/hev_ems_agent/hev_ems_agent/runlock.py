@@ -8,8 +8,8 @@ file itself is never deleted (deleting a locked file lets two processes lock dif
 
 :func:`die_with_parent` makes the calling process get SIGTERM when its parent dies
 (``prctl(PR_SET_PDEATHSIG)`` on Linux; elsewhere a daemon thread that watches ``getppid()``).
-A worker arms it first thing, but starting Python and importing takes seconds (measured ~70 s
-on a 2-core machine at load 15), so the parent also arms it between fork and exec with
+A worker arms it first thing, but starting Python and importing takes seconds (tens of them on a
+loaded machine: docs/architecture.md, "Measurements behind the code"), so the parent also arms it between fork and exec with
 :func:`parent_death_preexec` (``Popen(preexec_fn=...)``); the worker's own call then only
 catches a parent that died before that.
 """

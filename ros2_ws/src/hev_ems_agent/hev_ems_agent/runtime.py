@@ -3,13 +3,14 @@
 :func:`configure_runtime` is the one place that changes process state for speed:
 
 * ``OMP_WAIT_POLICY=PASSIVE`` (unless the caller chose one): with OpenMP's default active
-  spin-waiting, torch with more than one thread slowed down 8–40× on a shared 2-core machine
-  (``scripts/bench_trainer.py``, docs/algorithm.md). It takes effect only if torch (libgomp) has
+  spin-waiting, torch with more than one thread slows down many times on shared cores
+  (``scripts/bench_trainer.py``; figures in docs/architecture.md, "Measurements behind the
+  code"). It takes effect only if torch (libgomp) has
   not been loaded yet, so entry points call this first; child processes inherit it. PASSIVE makes
   each parallel region wake a sleeping thread, which is why the study trains with
   single-threaded worker processes (:mod:`hev_ems_agent.parallel`).
 * ``torch.set_flush_denormal(True)``: second moments of tiny gradients become subnormal floats,
-  20–50× slower on x86; flushing them to zero does not change learning measurably
+  much slower on x86 (docs/architecture.md); flushing them to zero does not change learning measurably
   (docs/algorithm.md, deviation 7).
 * ``torch.set_num_threads(torch_threads)`` when ``torch_threads`` > 0.
 * matplotlib's non-interactive ``Agg`` backend (``MPLBACKEND``, unless the caller chose one), so

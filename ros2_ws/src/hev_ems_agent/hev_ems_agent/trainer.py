@@ -101,11 +101,19 @@ class BatchedTrainer:
             raise configtools.ConfigError(f"agents: names {names} must be non-empty and unique")
         self._rebuild_args = (norm, cycle_lookup, env_factory, env is None)
         self.finished_rows: dict[str, list[dict]] = {}
-        self.cfg, self.run_dir, self.k = cfg, Path(run_dir), len(agents)
+        self.cfg, self.run_dir = cfg, Path(run_dir)
         self.device = torch.device(cfg.device)
         if self.device.type == "cuda" and not torch.cuda.is_available():
             raise configtools.ConfigError("config field 'device': cuda requested but "
                                           "torch.cuda.is_available() is False; use --device cpu")
+        self._build(agents, env, norm, cycle_lookup, env_factory, resume)
+
+    def _build(self, agents: list[AgentSpec], env: BatchEnv | None, norm: dict | None,
+               cycle_lookup: Callable[[str], Any] | None,
+               env_factory: Callable[[int], BatchEnv] | None, resume: bool) -> None:
+        """The batch of ``agents``: their learners, replay, noises and env, resumed from their
+        files when ``resume`` (arguments as in the constructor)."""
+        cfg, self.k = self.cfg, len(agents)
         if cycle_lookup is None:
             from hev_sim.cycles.library import get_cycle as cycle_lookup
         self.agents = [self._make_agent(a, cycle_lookup, norm) for a in agents]
@@ -190,18 +198,27 @@ class BatchedTrainer:
             return
         bar.total -= sum(self.cfg.episodes - a.episode for a in gone)
         bar.refresh()
-        norm, lookup, factory, rebuild = self._rebuild_args
-        if not rebuild:                       # injected env: stopped agents stay, masked
+        if not self._rebuild_args[3]:         # injected env: stopped agents stay, masked
             self.finished_rows.update({a.spec.name: a.rows for a in gone})
             return
         finished = {**self.finished_rows, **{a.spec.name: a.rows for a in gone}}
         keep = [a.spec for a in self.agents if not a.stopped]
         if keep:
-            self.__init__(self.cfg, keep, self.run_dir, norm=norm, cycle_lookup=lookup,
-                          env_factory=factory)
+            self._rebuild(keep)
         else:
             self.agents, self.k = [], 0
         self.finished_rows = finished
+
+    def _rebuild(self, specs: list[AgentSpec]) -> None:
+        """Rebuild the batch for ``specs`` only (the agents still training) at their new size.
+
+        Every agent restarts from the resume files its last checkpoint wrote (weights, optimiser
+        moments, replay, RNG and noise states), so the smaller batch goes on exactly where the
+        larger one stopped; the env comes from the constructor's ``env_factory`` (or the default
+        Prius batch), with the constructor's ``norm`` and ``cycle_lookup``.
+        """
+        norm, lookup, factory, _ = self._rebuild_args
+        self._build(specs, None, norm, lookup, factory, resume=True)
 
     def _begin_episode(self, k: int) -> None:
         a = self.agents[k]

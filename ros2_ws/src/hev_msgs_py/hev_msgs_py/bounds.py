@@ -13,12 +13,13 @@ reference speed above the vehicle's top speed, an engine command above its ratin
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 from .errors import ConversionError
 
 __all__ = ["Bounds", "STEP_DIGITS_MAX", "check_step_text", "clamp", "clip_state",
-           "check_range", "check_int"]
+           "check_range", "check_int", "check_positive"]
 
 STEP_DIGITS_MAX = 15
 """Longest decimal step index accepted in ``header.frame_id`` (10¹⁵ steps: far beyond any
@@ -62,9 +63,7 @@ class Bounds:
         for name in ("speed_max_mps", "accel_max_mps2", "power_eng_max_w", "power_batt_max_w",
                      "voltage_max_v", "current_max_a", "fuel_rate_max_g_s", "dt_s_min",
                      "dt_s_max", "t_s_max"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ConversionError(f"Bounds.{name} = {value!r}; give a finite number > 0")
+            check_positive(f"Bounds.{name}", getattr(self, name))
         if not self.dt_s_min <= self.dt_s_max:
             raise ConversionError(f"Bounds.dt_s_min {self.dt_s_min} > dt_s_max {self.dt_s_max}")
 
@@ -109,6 +108,22 @@ def check_range(where: str, value: object, low: float, high: float) -> float:
     if not math.isfinite(out) or not low <= out <= high:
         raise ConversionError(f"{where} = {out!r} is outside [{low}, {high}]")
     return out
+
+
+def check_positive(where: str, value: object, error: type[Exception] = ConversionError,
+                   unit: str = "") -> float:
+    """``value`` as a float if it is a finite real number > 0, else ``error`` naming ``where``.
+
+    Args:
+        where: the field, as the message should name it (e.g. ``Bounds.dt_s_min``).
+        value: the value to check.
+        error: the exception type raised (a package's own, e.g. hev_sim's CycleError).
+        unit: the unit, for the message (e.g. ``"s"``).
+    """
+    if (isinstance(value, bool) or not isinstance(value, numbers.Real)
+            or not math.isfinite(value) or not value > 0):
+        raise error(f"{where} = {value!r}; give a finite number > 0" + (f" ({unit})" if unit else ""))
+    return float(value)
 
 
 def check_int(where: str, value: object, low: int, high: int) -> int:

@@ -15,9 +15,9 @@ Names: the :class:`~hev_msgs_py.conversions.VehicleState` fields of step k (``st
 ``energy.done`` as 0/1, then its extras by name). Integers are exact in float64 up to 2⁵³. Units
 are in the names; battery current and power are positive when discharging.
 
-Why not a DiagnosticArray like ``vehicle/energy``: nested key/value messages cost ~180 µs per
-step in rclpy (build, serialise, deserialise, parse), a flat float array ~20 µs; measured in a
-two-process ping-pong on these machines, 2.0k vs 2.9k round trips/s (docs/topics.md). The
+Why not a DiagnosticArray like ``vehicle/energy``: nested key/value messages cost several times
+more per step in rclpy (build, serialise, deserialise, parse) than a flat float array (measured
+in a two-process ping-pong: docs/topics.md). The
 record has no header: the step and sim time are its first two values.
 """
 from __future__ import annotations

@@ -18,17 +18,16 @@ Why ``ems/engine_cmd`` is a ``diagnostic_msgs/DiagnosticArray``: no common_inter
 stamped scalar power; the alternatives (``Vector3Stamped.x``, ``JointState.effort``,
 ``Float64MultiArray``) either mislabel the quantity or drop the header. A DiagnosticArray is
 stamped, names its value (``power_eng_w``) so ``ros2 topic echo`` is self-explanatory, and uses
-the same code path as ``vehicle/energy``. Its cost (~30 µs to build and serialise on these
-machines) fits the 2000 steps/s budget.
+the same code path as ``vehicle/energy``; its cost fits the 2000 steps/s budget (docs/topics.md).
 
 Why ``vehicle/step`` exists next to the standard-typed state topics: an agent in lock-step needs
 SoC, speed, acceleration and the previous step's energy together. Four messages per step cost
-four executor wake-ups (the Python executor, not DDS, is the ceiling: ~3k callbacks/s), so the
+four executor wake-ups (the Python executor, not DDS, is the ceiling), so the
 sim also publishes them as one record; generic consumers keep the standard types. It is a flat
 ``std_msgs/Float64MultiArray`` whose layout label names the values (:mod:`hev_msgs_py.step_record`)
-rather than a key/value DiagnosticArray: rclpy spends ~180 µs per step building, serialising and
-parsing the nested key/values, the flat array ~20 µs, and this record is on the lock-step
-critical path (two-process ping-pong here: 2.0k vs 2.9k round trips/s). It has no header; its
+rather than a key/value DiagnosticArray: rclpy spends several times longer building, serialising
+and parsing nested key/values than a flat array, and this record is on the lock-step critical
+path (the measurements: docs/topics.md). It has no header; its
 first two values are the step and the sim time.
 """
 from __future__ import annotations
@@ -38,7 +37,7 @@ from dataclasses import dataclass
 __all__ = ["TopicSpec", "CYCLE_SPEED_REF", "CYCLE_ACCEL_REF", "VEHICLE_SPEED", "VEHICLE_ACCEL",
            "VEHICLE_BATTERY", "VEHICLE_ENERGY", "VEHICLE_STEP", "EMS_ENGINE_CMD", "EPISODE_EVENTS",
            "DIAGNOSTICS", "CLOCK",
-           "TOPICS", "STEP_TOPICS", "topic", "markdown_table"]
+           "TOPICS", "STEP_TOPICS", "topic", "topic_contract_table"]
 
 CYCLE_SPEED_REF = "cycle/speed_ref"
 """Reference speed of the drive cycle at a step (TwistStamped, twist.linear.x in m/s)."""
@@ -142,7 +141,7 @@ def topic(name: str) -> TopicSpec:
         raise KeyError(f"unknown topic {name!r}; known: {sorted(_BY_NAME)}") from None
 
 
-def markdown_table() -> str:
+def topic_contract_table() -> str:
     """The topic table as Markdown (the body of docs/topics.md and the README section)."""
     rows = ["| topic | type | QoS | publisher | content |", "|---|---|---|---|---|"]
     for t in TOPICS:

@@ -23,7 +23,7 @@ _PUBLIC = {
     "Limit": "hev_sim.model.operating_point",
     "PriusParams": "hev_sim.model.params", "prius": "hev_sim.model.params",
     "Cycle": "hev_sim.cycles.cycle", "CycleError": "hev_sim.cycles.cycle",
-    "load_cycle_csv": "hev_sim.cycles.cycle",
+    "load_cycle_csv": "hev_sim.cycles.files",
     "get_cycle": "hev_sim.cycles.library", "cycle_set": "hev_sim.cycles.library",
     "available_cycles": "hev_sim.cycles.library", "load_cycle": "hev_sim.cycles.library",
     "RewardConfig": "hev_sim.envs.reward", "paper_reward": "hev_sim.envs.reward",

@@ -1,4 +1,4 @@
-"""The comparative study (issue 6): the paper's experiment as one command, ``hev-ems study``.
+"""The comparative study: the paper's experiment as one command, ``hev-ems study``.
 
 Pipeline (``runner.py``): source phase (the noise grid, one batched trainer run) → source
 selection (``selection.py``, a documented stability criterion) → target phase (5 explorations ×

@@ -1,6 +1,6 @@
 """``hev-ems study``: the comparative study as one command (registered lazily by hev_ems_agent.cli).
 
-    hev-ems study                      # quick profile: the full grid, ≤ 15 min on 2 cores
+    hev-ems study                      # quick profile: the full grid, a short run (docs/study.md)
     hev-ems study --profile paper      # the full protocol (hours); prints throughput + projection
     hev-ems study --config my.yaml --target-seeds 5 --extra-cycles US06,my_cycle.csv
 

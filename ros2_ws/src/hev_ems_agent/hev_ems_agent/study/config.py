@@ -2,7 +2,8 @@
 
 :class:`StudyConfig` is one frozen dataclass with a one-line docstring under each field, so
 ``hev_sim.configtools`` derives the ``hev-ems study`` flags and the YAML files
-(``config/study_quick.yaml``, ``config/study_paper.yaml``) from this one declaration.
+(``config/study_quick.yaml``, ``config/study_paper.yaml``) from this one declaration (and the
+backend fields it inherits from :class:`hev_ems_agent.backend.BackendConfig`).
 
 The dataclass defaults ARE the paper profile (Xu et al., Section IV: 1000 source episodes on a
 set of standard cycles, 300 target episodes on NEDC, the noise grid of their Fig. 4). ``quick``
@@ -19,6 +20,7 @@ from typing import Any, Literal, Mapping
 
 from hev_sim import configtools
 from hev_sim.configtools import ConfigError
+from hev_ems_agent.backend import BackendConfig
 
 ProfileName = Literal["quick", "converged", "paper", "tiny"]
 
@@ -29,8 +31,12 @@ EXPLORATIONS = ("none", "gaussian_as", "ou_as", "ps", "as_ps")
 
 
 @dataclass(frozen=True)
-class StudyConfig:
-    """The comparative study's protocol (defaults = the paper profile)."""
+class StudyConfig(BackendConfig):
+    """The comparative study's protocol (defaults = the paper profile).
+
+    Where its phases train (``backend``, ``ray_*``) are the fields of the base
+    :class:`~hev_ems_agent.backend.BackendConfig`, declared once there.
+    """
 
     name: str = "paper"
     """Study name; artefacts go to <runs_dir>/<name>/."""
@@ -113,9 +119,9 @@ class StudyConfig:
     checkpoint_every: int = field(default=10, metadata={"range": (1, 10**7)})
     """Episodes between trainer checkpoints (resume granularity)."""
     dp_soc_step: float = field(default=0.001, metadata={"range": (1e-5, 0.1)})
-    """DP state-of-charge grid step (issue 3 default 0.001)."""
+    """DP state-of-charge grid step (the DP solver's default 0.001)."""
     dp_power_step_w: float = field(default=1000.0, metadata={"range": (10.0, 56e3)})
-    """DP engine-power grid step, W (issue 3 default 1 kW)."""
+    """DP engine-power grid step, W (the DP solver's default 1 kW)."""
     extra_cycles: tuple = ()
     """Generalisation cycles no agent trained on: names or cycle files (get_cycle), checked first."""
     write_bags: bool = True
@@ -129,28 +135,8 @@ class StudyConfig:
     """torch.set_num_threads for training; 0 leaves the torch default."""
     workers: int = field(default=2, metadata={"range": (1, 256)})
     """Processes each phase's batch is split over, each with threads/workers torch threads
-    (1 = the whole batch in this process); 2 single-threaded workers ran the source phase ~2×
-    faster than one 2-thread process on 2 cores."""
-    backend: Literal["local", "ray"] = "local"
-    """Where each phase's agents train: local (this machine, in-process or over --workers
-    processes) or ray (shards of agents as Ray tasks on a cluster; the run folder must be a path
-    every node sees)."""
-    ray_address: str = "auto"
-    """Ray cluster to join with --backend ray: auto (the cluster `ray start` runs on this node,
-    or RAY_ADDRESS), host:port of the head node, ray://host:port (Ray Client), or local (a
-    private instance on this machine)."""
-    ray_agents_per_task: int = field(default=0, metadata={"range": (0, 10**6)})
-    """Agents per Ray task (one stacked batch each); 0 = chosen from the measured per-agent rate
-    and the cluster's CPUs (ray_backend.agents_per_task)."""
-    ray_cpus_per_task: int = field(default=1, metadata={"range": (1, 1024)})
-    """CPUs each Ray task requests (its torch threads); 1 = the single-threaded worker the local
-    split uses."""
-    ray_gpus_per_task: float = field(default=1.0, metadata={"range": (0.0, 64.0)})
-    """GPUs each Ray task requests when the device is cuda (a fraction shares one GPU); ignored
-    on cpu."""
-    ray_max_retries: int = field(default=2, metadata={"range": (0, 100)})
-    """Retries of a failed Ray task (its worker died or raised) before the phase stops with the
-    worker's error; a retry resumes from the shard's last checkpoint."""
+    (1 = the whole batch in this process); on 2 cores, 2 single-threaded workers beat one
+    2-thread process (docs/study.md)."""
     progress: bool = True
     """Show progress bars with ETA."""
 
@@ -205,7 +191,7 @@ def _with_basis_soc(data: dict[str, Any], explicit: Mapping[str, Any]) -> dict[s
 
 
 #: Profile → overrides of the paper defaults. quick: the full grid, few episodes, one seed,
-#: sized to finish in ≤ 15 min on 2 shared cores; converged: the full grid and 3 target seeds,
+#: sized for a short run (its wall time: docs/study.md); converged: the full grid and 3 target seeds,
 #: every run trained until it has converged (early_stop) within maxima sized from the measured
 #: learning curves (docs/study.md, "Sizing the converged profile"), the paper code's noise
 #: scales; tiny: the full grid at toy size for the tests.

@@ -72,24 +72,24 @@ def dp_reference(cycle, soc0: float, soc_step: float, power_step_w: float,
     return sol, evaluate(sol.policy(), cycle, vehicle, soc0=soc0, name="DP")
 
 
-def pct_of_dp(policy_l_100km: float, dp_l_100km: float) -> float:
+def pct_of_dp(policy_l_per_100km: float, dp_l_per_100km: float) -> float:
     """DP fuel economy as a percentage of the policy's: 100 · DP L/100 km / policy L/100 km.
 
     100 % = as good as DP; lower = worse. NaN when either value is not positive and finite.
     """
-    if not (math.isfinite(policy_l_100km) and math.isfinite(dp_l_100km)) or policy_l_100km <= 0:
+    if not (math.isfinite(policy_l_per_100km) and math.isfinite(dp_l_per_100km)) or policy_l_per_100km <= 0:
         return math.nan
-    return 100.0 * dp_l_100km / policy_l_100km
+    return 100.0 * dp_l_per_100km / policy_l_per_100km
 
 
 def fuel_entry(res, dp_res, dp_feasible: bool = True, **keys) -> dict:
     """One fuel-table entry (see ``tables.fuel_rows``) from an EvalResult and DP's."""
     dp_l = float(dp_res.fuel_l_per_100km_corrected) if dp_res is not None else math.nan
     pol = float(res.fuel_l_per_100km_corrected)
-    return {**keys, "cycle": res.cycle, "fuel_l_100km_corr": pol,
-            "fuel_l_100km_raw": float(res.fuel_l_per_100km), "soc_final": float(res.soc_final),
+    return {**keys, "cycle": res.cycle, "fuel_l_per_100km_corrected": pol,
+            "fuel_l_per_100km": float(res.fuel_l_per_100km), "soc_final": float(res.soc_final),
             "reward_mean": float(res.reward_mean), "pct_of_dp": pct_of_dp(pol, dp_l),
-            "dp_l_100km": dp_l if math.isfinite(dp_l) else None, "dp_feasible": bool(dp_feasible),
+            "dp_l_per_100km": dp_l if math.isfinite(dp_l) else None, "dp_feasible": bool(dp_feasible),
             "infeasible_share": float(res.infeasible_share)}
 
 

@@ -17,9 +17,11 @@ from typing import Mapping, Sequence
 import matplotlib.pyplot as plt
 import numpy as np
 
+from hev_ems_agent.convergence import expanding_moving_average
+
 from .config import EXPLORATIONS, INITIALISATIONS
 from .grid import EXPLORATION_LABELS, FAMILIES
-from .stats import curve_band, moving_average
+from .stats import curve_band
 
 FAMILY_TITLES = {"gaussian": "Gaussian action noise", "ou": "OU action noise",
                  "param": "parameter-space noise", "mixture": "action + parameter noise",
@@ -32,7 +34,7 @@ SMOOTH_FRACTION = 0.05
 
 
 def _smooth(y: np.ndarray) -> np.ndarray:
-    return moving_average(y, max(1, int(round(SMOOTH_FRACTION * len(y)))))
+    return expanding_moving_average(y, max(1, int(round(SMOOTH_FRACTION * len(y)))))
 
 
 def _panel_grid(title: str):

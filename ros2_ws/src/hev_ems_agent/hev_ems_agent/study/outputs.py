@@ -170,7 +170,7 @@ def _best_runs(cfg: StudyConfig, ev: dict) -> dict:
         if not e["run"].endswith("__s0"):
             continue
         best = picks.get(e["init"])
-        if best is None or e["fuel_l_100km_corr"] < ev["target"][best]["fuel_l_100km_corr"]:
+        if best is None or e["fuel_l_per_100km_corrected"] < ev["target"][best]["fuel_l_per_100km_corrected"]:
             picks[e["init"]] = i
     return {f"{ev['target'][i]['init']} ({EXPLORATION_LABELS[ev['target'][i]['exploration']]})": i
             for i in picks.values()}

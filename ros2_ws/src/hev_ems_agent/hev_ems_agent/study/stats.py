@@ -13,7 +13,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats as _sp
 
-from hev_ems_agent.convergence import expanding_moving_average
 
 #: Confidence level of every interval in the study's tables and figures.
 CONFIDENCE = 0.95
@@ -93,8 +92,3 @@ def curve_band(curves, confidence: float = CONFIDENCE) -> tuple[np.ndarray, np.n
         return mean, np.zeros_like(mean)
     hw = t_quantile(mat.shape[0], confidence) * mat.std(axis=0, ddof=1) / math.sqrt(mat.shape[0])
     return mean, hw
-
-
-def moving_average(x, window: int) -> np.ndarray:
-    """Trailing moving average (the first values average what exists so far)."""
-    return expanding_moving_average(x, window)

@@ -149,7 +149,7 @@ def fuel_rows(entries: Sequence[Mapping[str, Any]], group_keys: Sequence[str],
 
     Args:
         entries: One dict per evaluated policy × cycle with the ``group_keys`` plus
-            ``fuel_l_100km_corr`` (SoC-corrected L/100 km), ``soc_final`` and ``pct_of_dp``
+            ``fuel_l_per_100km_corrected`` (SoC-corrected L/100 km), ``soc_final`` and ``pct_of_dp``
             (DP fuel economy as a percentage: 100 · DP L/100 km / policy L/100 km).
         group_keys: Keys that identify a row (e.g. exploration, initialisation, cycle).
         baselines: Optional cycle → policy (``rule``, ``ECMS``) → fuel entry of that policy on
@@ -163,7 +163,7 @@ def fuel_rows(entries: Sequence[Mapping[str, Any]], group_keys: Sequence[str],
     policies = [p for p in BASELINE_POLICIES if any(p in by for by in (baselines or {}).values())]
     for e in entries:
         groups.setdefault(tuple(e[k] for k in group_keys), []).append(e)
-    quantities = (("fuel_l_100km_corr", "L/100 km (SoC-corr.)", 4), ("soc_final", "final SoC", 3),
+    quantities = (("fuel_l_per_100km_corrected", "L/100 km (SoC-corr.)", 4), ("soc_final", "final SoC", 3),
                   ("pct_of_dp", "% of DP", 3))
     rows, md_rows = [], []
     for key, items in groups.items():
@@ -177,8 +177,8 @@ def fuel_rows(entries: Sequence[Mapping[str, Any]], group_keys: Sequence[str],
         row["infeasible_share_max"] = unmet
         if unmet > 0:  # the fuel figure is for a slower drive than the cycle: say so loudly
             md[len(group_keys)] += f" (**demand unmet on {100 * unmet:.1f} % of steps!**)"
-        dp, feasible = items[0].get("dp_l_100km"), items[0].get("dp_feasible", True)
-        row["dp_l_100km"], row["dp_feasible"] = dp, feasible
+        dp, feasible = items[0].get("dp_l_per_100km"), items[0].get("dp_feasible", True)
+        row["dp_l_per_100km"], row["dp_feasible"] = dp, feasible
         md.append("n/a" if dp is None else f"{dp:.4g}" + ("" if feasible else " (infeasible!)"))
         md += _baseline_cells(row, (baselines or {}).get(items[0].get("cycle"), {}), policies)
         rows.append(row)

@@ -1,4 +1,4 @@
-"""JP / AP / TT of one target learning curve, via ``hev_ems_agent.metrics`` (issue 4).
+"""JP / AP / TT of one target learning curve, via ``hev_ems_agent.metrics``.
 
 The definitions live in :mod:`hev_ems_agent.metrics` (JP = mean of the first n_jump episodes,
 AP = mean of the last n_conv, TT = first episode from which the trailing moving average stays

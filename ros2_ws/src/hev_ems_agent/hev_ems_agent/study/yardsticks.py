@@ -19,6 +19,10 @@ from hev_sim.configtools import atomic_write_text
 #: Cache format; bump when an entry's fields or the evaluation change.
 CACHE_VERSION = 2
 
+#: Entry keys of caches written before the L/100 km rename → their names now (same values).
+LEGACY_KEYS = {"fuel_l_100km_corrected": "fuel_l_per_100km_corrected",
+               "fuel_l_100km": "fuel_l_per_100km"}
+
 
 def _policies(vehicle, dt_s: float) -> dict:
     from hev_sim.control.baselines.ecms import EcmsPolicy
@@ -57,14 +61,15 @@ def yardstick_entries(cycle, soc0: float, dp_res, dp_feasible: bool, cache_dir: 
     path = Path(cache_dir) / f"yardsticks_{cache_key(cycle, soc0, vehicle)}.json"
     try:
         raw = json.loads(path.read_text())
+        raw = {name: {LEGACY_KEYS.get(k, k): v for k, v in r.items()} for name, r in raw.items()}
     except (OSError, ValueError):
         raw = None
     if raw is None:
         raw = {}
         for name, policy in _policies(vehicle, cycle.dt_s).items():
             res = evaluate(policy, cycle, vehicle, soc0=float(soc0), name=name)
-            raw[name] = {"fuel_l_100km_corrected": float(res.fuel_l_per_100km_corrected),
-                         "fuel_l_100km": float(res.fuel_l_per_100km),
+            raw[name] = {"fuel_l_per_100km_corrected": float(res.fuel_l_per_100km_corrected),
+                         "fuel_l_per_100km": float(res.fuel_l_per_100km),
                          "soc_final": float(res.soc_final), "reward_mean": float(res.reward_mean),
                          "infeasible_share": float(res.infeasible_share)}
         atomic_write_text(path, json.dumps(raw, indent=1))
@@ -77,8 +82,8 @@ class _Result:
 
     def __init__(self, cycle: str, r: dict) -> None:
         self.cycle = cycle
-        self.fuel_l_per_100km_corrected = r["fuel_l_100km_corrected"]
-        self.fuel_l_per_100km = r["fuel_l_100km"]
+        self.fuel_l_per_100km_corrected = r["fuel_l_per_100km_corrected"]
+        self.fuel_l_per_100km = r["fuel_l_per_100km"]
         self.soc_final = r["soc_final"]
         self.reward_mean = r["reward_mean"]
         self.infeasible_share = r.get("infeasible_share", float("nan"))

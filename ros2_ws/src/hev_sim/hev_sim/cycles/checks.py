@@ -19,6 +19,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from hev_msgs_py.bounds import check_positive
 from hev_sim.cycles.cycle import MAX_PLAUSIBLE_ACCEL_MPS2, CycleError
 from hev_sim.units import KMH_PER_MPS
 from hev_sim.cycles.columns import SPEED_UNITS
@@ -139,8 +140,7 @@ def to_grid(name: str, time_s, speed_mps, *, dt_s: float | None = None,
     uniform = bool(np.all(np.abs(steps - median) <= UNIFORM_STEP_RTOL * median))
     own_dt = float(t[-1] / (t.size - 1)) if uniform else median
     want = own_dt if dt_s is None else float(dt_s)
-    if not (want > 0 and np.isfinite(want)):
-        raise CycleError(f"{name}: dt_s must be a positive number of seconds, got {dt_s}")
+    check_positive(f"{name}: dt_s", want, CycleError, unit="s")
     on_grid = uniform and abs(own_dt - want) <= UNIFORM_STEP_RTOL * want
     n = _check_duration(name, float(t[-1]), want, limits)
     if on_grid:

@@ -1,4 +1,4 @@
-"""Driving cycles: the :class:`Cycle` container, the user CSV loader and the named cycle library.
+"""Driving cycles: the :class:`Cycle` container and the (time, speed) resampler.
 
 A cycle is a speed trace sampled every ``dt_s`` seconds, ``v_0 … v_N`` (``N + 1`` samples,
 duration ``N·dt_s``). The simulator steps it ``N`` times; step ``k`` covers
@@ -20,20 +20,14 @@ file-system order.
 """
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
+from hev_msgs_py.bounds import check_positive
 from hev_sim.errors import HevSimError
-from hev_sim.units import KMH_PER_MPS, MPH_PER_MPS, STANDARD_GRAVITY_MPS2
+from hev_sim.units import STANDARD_GRAVITY_MPS2
 
-SPEED_UNITS = {"mps": 1.0, "m/s": 1.0, "kmh": 1.0 / KMH_PER_MPS, "km/h": 1.0 / KMH_PER_MPS,
-               "kph": 1.0 / KMH_PER_MPS, "mph": 1.0 / MPH_PER_MPS}
-"""Accepted speed unit names → factor to m/s."""
-TIME_UNITS = {"s": 1.0, "min": 60.0, "h": 3600.0}
-"""Accepted time unit names → factor to s."""
 TYRE_ROAD_FRICTION = 0.8
 """Dry-asphalt peak tyre-road friction coefficient (Wong, Theory of Ground Vehicles, Table 1.3)."""
 MAX_PLAUSIBLE_ACCEL_MPS2 = TYRE_ROAD_FRICTION * STANDARD_GRAVITY_MPS2
@@ -74,8 +68,7 @@ class Cycle:
         if v.ndim != 1 or v.size < 2:
             raise CycleError(f"cycle {self.name!r}: trace_speed_mps needs ≥ 2 samples, "
                              f"got shape {v.shape}")
-        if not (self.dt_s > 0 and np.isfinite(self.dt_s)):
-            raise CycleError(f"cycle {self.name!r}: dt_s must be a positive number, got {self.dt_s}")
+        check_positive(f"cycle {self.name!r}: dt_s", self.dt_s, CycleError, unit="s")
         if not np.all(np.isfinite(v)):
             raise CycleError(f"cycle {self.name!r}: trace_speed_mps contains NaN/inf")
         if np.any(v < 0):
@@ -160,70 +153,3 @@ def cycle_from_samples(name: str, time_s, speed_mps, dt_s: float = 1.0, source: 
         raise CycleError(f"cycle {name!r}: duration {t[-1]} s is shorter than one step dt_s = {dt_s}")
     grid = np.arange(n + 1) * dt_s
     return Cycle(name=name, dt_s=float(dt_s), trace_speed_mps=np.interp(grid, t, v), source=source)
-
-
-def _unit_of(column: str, units: dict[str, float], kind: str) -> tuple[str, float]:
-    for unit in sorted(units, key=len, reverse=True):
-        suffix = unit.replace("/", "")
-        if column.lower().endswith("_" + suffix):
-            return unit, units[unit]
-    raise CycleError(f"{kind} column {column!r} does not declare a unit; name it "
-                     f"{kind}_<unit> with unit in {sorted(u for u in units if '/' not in u)} "
-                     f"or pass {kind}_unit=")
-
-
-def load_cycle_csv(path: str | Path, *, name: str | None = None, dt_s: float = 1.0,
-                   time_column: str | None = None, speed_column: str | None = None,
-                   time_unit: str | None = None, speed_unit: str | None = None,
-                   max_abs_accel_mps2: float = MAX_PLAUSIBLE_ACCEL_MPS2) -> Cycle:
-    """Load a user cycle from a CSV with a header row and resample it to ``dt_s``.
-
-    By default the first column is time and the second speed, and their units come from the
-    header suffix: ``time_s`` / ``time_min`` / ``time_h`` and ``speed_mps`` / ``speed_kmh`` /
-    ``speed_kph`` / ``speed_mph``. Explicit ``*_unit`` arguments override the suffix.
-
-    Args:
-        path: CSV file.
-        name: cycle name (default: the file stem).
-        dt_s: resampling step, s.
-        time_column, speed_column: header names to use instead of columns 1 and 2.
-        time_unit: one of ``s``, ``min``, ``h``.
-        speed_unit: one of ``mps``, ``m/s``, ``kmh``, ``km/h``, ``kph``, ``mph``.
-        max_abs_accel_mps2: plausibility limit on |acceleration|, m/s².
-
-    Raises:
-        CycleError: missing file/column, unknown unit, bad numbers (see :func:`cycle_from_samples`).
-    """
-    path = Path(path)
-    if not path.is_file():
-        raise CycleError(f"cycle file {path} does not exist; check the path")
-    with path.open(newline="", encoding="utf-8-sig") as fh:
-        rows = [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
-    if len(rows) < 3:
-        raise CycleError(f"cycle file {path}: needs a header row and ≥ 2 data rows")
-    header = [h.strip() for h in rows[0]]
-    cols = []
-    for wanted, default_idx in ((time_column, 0), (speed_column, 1)):
-        if wanted is None:
-            cols.append(default_idx)
-        elif wanted in header:
-            cols.append(header.index(wanted))
-        else:
-            raise CycleError(f"cycle file {path}: no column {wanted!r}; columns are {header}")
-    if max(cols) >= len(header):
-        raise CycleError(f"cycle file {path}: needs a time and a speed column, header is {header}")
-    units = []
-    for unit, table, col, kind in ((time_unit, TIME_UNITS, cols[0], "time"),
-                                   (speed_unit, SPEED_UNITS, cols[1], "speed")):
-        if unit is None:
-            units.append(_unit_of(header[col], table, kind)[1])
-        elif unit in table:
-            units.append(table[unit])
-        else:
-            raise CycleError(f"unknown {kind} unit {unit!r}; use one of {sorted(table)}")
-    try:
-        data = np.array([[float(r[cols[0]]), float(r[cols[1]])] for r in rows[1:]])
-    except (ValueError, IndexError) as exc:
-        raise CycleError(f"cycle file {path}: a row is not two numbers ({exc})") from None
-    return cycle_from_samples(name or path.stem, data[:, 0] * units[0], data[:, 1] * units[1],
-                              dt_s=dt_s, source=f"file {path}", max_abs_accel_mps2=max_abs_accel_mps2)

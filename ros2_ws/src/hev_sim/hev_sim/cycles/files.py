@@ -5,7 +5,8 @@ else is read as delimited text, see :mod:`hev_sim.cycles.text`), finds the time 
 and their units, puts the samples on a uniform grid (:func:`hev_sim.cycles.checks.to_grid`) and
 checks the result is drivable (:func:`hev_sim.cycles.checks.check_plausible`). Every error is a
 :class:`CycleError` that names the file, the problem and the fix. ``docs/cycles.md`` lists every
-accepted form with an example.
+accepted form with an example. :func:`load_cycle_csv` is the same reader with a fixed grid step
+and linear resampling (the built-in cycles' files).
 """
 from __future__ import annotations
 
@@ -13,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hev_sim.cycles.cycle import Cycle, CycleError
+from hev_msgs_py.bounds import check_positive
+from hev_sim.cycles.cycle import MAX_PLAUSIBLE_ACCEL_MPS2, Cycle, CycleError
 from hev_sim.cycles.checks import CycleLimits, check_plausible, plausible_units, to_grid
 from hev_sim.cycles.text import read_text_columns
 from hev_sim.cycles.columns import (SPEED_UNITS, parse_header, speed_factor, time_factor,
@@ -101,9 +103,7 @@ def _speed_only_time(label: str, n: int, sample_dt_s, dt_s, limits: CycleLimits)
         raise CycleError(f"{label}: a speed-only trace ({n} samples, no time); pass "
                          f"sample_dt_s= the sample step in s (e.g. sample_dt_s=1 for 1 Hz; on the "
                          f"command line FILE?sample_dt_s=1)")
-    step = float(step)
-    if not (step > 0 and np.isfinite(step)):
-        raise CycleError(f"{label}: sample_dt_s must be a positive number of seconds, got {step}")
+    step = check_positive(f"{label}: sample_dt_s", float(step), CycleError, unit="s")
     if (n - 1) * step > limits.max_duration_s:
         raise CycleError(f"{label}: {n} samples every {step:g} s last {(n - 1) * step:g} s, over "
                          f"the cap max_duration_s = {limits.max_duration_s:g} s")
@@ -251,3 +251,33 @@ def load_cycle_file(path: str | Path, name: str, **opts) -> Cycle:
         if opts.pop(k, None) is not None:
             raise CycleError(f"cycle file {path}: {k}= applies to .mat/.mcap files only")
     return read_text(path, name, limits=limits, **opts)
+
+
+def load_cycle_csv(path: str | Path, *, name: str | None = None, dt_s: float = 1.0,
+                   time_column: str | None = None, speed_column: str | None = None,
+                   time_unit: str | None = None, speed_unit: str | None = None,
+                   max_abs_accel_mps2: float = MAX_PLAUSIBLE_ACCEL_MPS2) -> Cycle:
+    """A cycle from a text file with (time, speed) columns, resampled linearly to ``dt_s``.
+
+    The text reader of :func:`load_cycle_file` (``hev_sim.cycles.text``: delimiter, header and
+    units recognised as in docs/cycles.md) with a fixed ``dt_s`` and linear resampling, the form
+    the built-in cycles' own files (``time_s,speed_mps``) are read in.
+
+    Args:
+        path: the file.
+        name: cycle name (default: the file stem).
+        dt_s: step of the resampled grid, s.
+        time_column, speed_column: header names (or 0-based indices) instead of the detected ones.
+        time_unit: e.g. ``s``, ``min``, ``h`` (default: from the header, else s).
+        speed_unit: e.g. ``m/s``, ``km/h``, ``mph`` (default: from the header).
+        max_abs_accel_mps2: plausibility limit on |acceleration| between samples, m/s².
+
+    Raises:
+        CycleError: missing file or column, undeclared or unknown unit, bad numbers, an
+            implausible trace (the message names the file and the fix).
+    """
+    path = Path(path)
+    limits = CycleLimits.with_overrides(max_abs_accel_mps2=max_abs_accel_mps2)
+    return load_cycle_file(path, name or path.stem, time_column=time_column,
+                           speed_column=speed_column, time_unit=time_unit,
+                           speed_unit=speed_unit, dt_s=dt_s, resample="linear", limits=limits)

@@ -25,7 +25,8 @@ from importlib import resources
 import numpy as np
 
 from hev_sim.cycles import spec
-from hev_sim.cycles.cycle import Cycle, CycleError, cycle_from_samples, load_cycle_csv
+from hev_sim.cycles.cycle import Cycle, CycleError, cycle_from_samples
+from hev_sim.cycles.files import load_cycle_csv
 from hev_sim.units import KMH_PER_MPS
 
 R83_DT_S = 1.0
