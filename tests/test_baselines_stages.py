@@ -74,7 +74,7 @@ def test_charge_neutral_command_zeroes_the_bus_power(pt):
         if cmds.size > grid_p.size:
             added += 1
             bus = pt.electrical_demand(cycle.speed_mps[k], cycle.accel_mps2[k], cmds[-1:])
-            assert abs(float(bus["power_bus_w"][0])) < 50.0
+            assert abs(float(bus.power_bus_w[0])) < 50.0
     assert added >= 6   # cruising: the engine alone can carry the load at most steps
     plain = PowertrainStages(cycle, pt, grid_p, charge_neutral=False)
     np.testing.assert_array_equal(plain.commands(300), grid_p)

@@ -50,11 +50,11 @@ def test_sim_core_matches_powertrain_and_falls_back():
         soc, fuel = float(r.soc_next), fuel + float(r.fuel_g)
     assert core.summary()["soc_final"] == pytest.approx(soc, abs=1e-12)
     assert core.summary()["fuel_g"] == pytest.approx(fuel, rel=1e-12)
-    assert [r["step"] for r in recs] == list(range(cyc.n_steps)) and recs[-1]["done"]
+    assert [r.step for r in recs] == list(range(cyc.n_steps)) and recs[-1].done
     assert core.counts["fallback"] == len(range(0, cyc.n_steps, 3))
     hold = SimCore(VehicleSimConfig(fallback="hold"))
     recs = _run_episode(hold, cyc, lambda k: 5000.0 if k < 2 else float("nan"))
-    assert recs[5]["power_eng_cmd_w"] == 5000.0 and recs[5]["cmd_status"] == "rejected"
+    assert recs[5].power_eng_cmd_w == 5000.0 and recs[5].cmd_status == "rejected"
 
 
 def test_sim_core_time_continues_and_soc_resets_per_episode():

@@ -1,4 +1,4 @@
-"""Machine electrical power is continuous in torque through T = 0 (loss-map formulation, issue 2 fix).
+"""Machine electrical power is continuous in torque through T = 0 (the loss-map formulation).
 
 Both machines, both map sources (the default loss model and a CSV efficiency map converted to a
 loss map). The legacy ``map_mode="efficiency"`` (P/η, P·η) is checked to *fail* the same test, so
@@ -107,7 +107,7 @@ def test_bus_power_follows_the_engine_command_smoothly():
     # the DP engineer's case: at 22 m/s cruise, 3500 → 3750 W used to drop the bus power by 2.8 kW
     pt = Powertrain()
     cmd = np.arange(1000.0, 20000.0, 50.0)
-    bus = pt.electrical_demand(22.0, 0.0, cmd)["power_bus_w"]
+    bus = pt.electrical_demand(22.0, 0.0, cmd).power_bus_w
     assert np.max(np.abs(np.diff(bus))) <= 3.0 * 50.0
     assert np.all(np.diff(bus) < 0.0)          # more engine power, less battery power
     r = pt.step(22.0, 0.0, np.array([3500.0, 3750.0]), 0.6)

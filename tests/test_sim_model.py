@@ -1,4 +1,4 @@
-"""Prius model (issue 2): gear identities, enforced limits, projection flags, bad params, scalar ≡ array."""
+"""Prius model: gear identities, enforced limits, projection flags, bad params, scalar ≡ array."""
 from __future__ import annotations
 
 import numpy as np
@@ -11,7 +11,8 @@ from hev_sim.model.maps import NUMPY_OPS as O
 from hev_sim.model.operating_point import Limit
 from hev_sim.model.params import DEFAULT_YAML, PriusParams, load_prius, prius
 from hev_sim.model.planetary_gear import PlanetaryGearParams
-from hev_sim.model.powertrain import Powertrain, StepResult
+from hev_sim.model.powertrain import Powertrain
+from hev_sim.model.states import FLAT_FIELDS
 from hev_sim.model.vehicle_body import VehicleBodyParams
 
 N = 4000
@@ -55,7 +56,8 @@ def test_every_limit_is_enforced(pt, batch):
     assert np.all(np.abs(r.speed_mg1_rad_s) <= m1.speed_max_rad_s + 1e-6)
     assert np.all(np.abs(r.torque_mg1_nm) <= pt.mg1.torque_max(O, r.speed_mg1_rad_s) + 1e-9)
     assert np.all(np.abs(r.torque_mg2_nm) <= pt.mg2.torque_max(O, r.speed_mg2_rad_s) + 1e-9)
-    lo, hi, _, _ = pt.battery.power_limits(O, soc, 1.0)
+    lim = pt.battery.power_limits(O, soc, 1.0)
+    lo, hi = lim.power_min_w, lim.power_max_w
     assert np.all(r.power_batt_w <= hi + 1e-6) and np.all(r.power_batt_w >= lo - 1e-6)
     assert np.all(r.current_batt_a <= bp.current_dis_max_a + 1e-9)
     assert np.all(-r.current_batt_a <= bp.current_chg_max_a + 1e-9)
@@ -120,7 +122,7 @@ def test_scalar_path_equals_array_path(pt, batch):
     v, a, cmd, soc, r = batch
     for i in range(0, N, 97):
         s = pt.step(float(v[i]), float(a[i]), float(cmd[i]), float(soc[i]))
-        for name in StepResult.__dataclass_fields__:
+        for name in FLAT_FIELDS:
             assert np.asarray(getattr(s, name)).shape == ()
             np.testing.assert_allclose(getattr(s, name), getattr(r, name)[i], rtol=1e-9, atol=1e-9,
                                        err_msg=name)
@@ -130,7 +132,7 @@ def test_length_one_arrays_take_the_scalar_path_with_array_results(pt, batch):
     v, a, cmd, soc, r = batch
     for i in (3, 500, 1501):
         one = pt.step(v[i:i + 1], a[i:i + 1], cmd[i:i + 1], soc[i:i + 1])
-        for name in StepResult.__dataclass_fields__:
+        for name in FLAT_FIELDS:
             got = getattr(one, name)
             assert got.shape == (1,) and got.dtype == getattr(r, name).dtype, name
             np.testing.assert_allclose(got[0], getattr(r, name)[i], rtol=1e-9, atol=1e-9, err_msg=name)
@@ -153,7 +155,7 @@ def test_battery_current_solves_the_circuit(pt, batch):
 def test_electrical_demand_matches_step(pt, batch):
     v, a, cmd, soc, r = batch
     d = pt.electrical_demand(v, a, cmd)
-    np.testing.assert_allclose(d["power_bus_w"], r.power_bus_demand_w)
+    np.testing.assert_allclose(d.power_bus_w, r.power_bus_demand_w)
 
 
 def test_default_maps_hit_their_calibration_targets(pt):

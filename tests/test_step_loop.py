@@ -1,4 +1,4 @@
-"""One vehicle step and one observation normalisation, shared by every loop (issue 10, item 2)."""
+"""One vehicle step and one observation normalisation, shared by every loop."""
 from __future__ import annotations
 
 import numpy as np
@@ -63,7 +63,7 @@ def test_every_loop_takes_the_same_step():
     rec = sim.apply(cmd)
     assert _same(r_env, want) and _same(rows["reward"][:, 0], want) and _same(out.reward, want)
     r1, _, _ = drive_step(PT, cyc.speed_mps[k], cyc.accel_mps2[k], cmd, 0.6, 1.0)
-    assert rec["soc"] == float(r1.soc_next) and rec["fuel_g"] == float(r1.fuel_g)
+    assert rec.soc == float(r1.soc_next) and rec.fuel_g == float(r1.fuel_g)
 
 
 def test_one_normalisation_everywhere():

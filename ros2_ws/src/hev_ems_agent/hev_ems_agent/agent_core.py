@@ -46,8 +46,8 @@ class EmsAgentConfig:
     explore: bool = True
     """Train mode: add the exploration noise to the actions (off = act greedily, still learn)."""
     torch_threads: int = field(default=1, metadata={"range": (1, 256)})
-    """torch intra-op threads (applied by the node through configure_runtime); 1 avoids thread thrashing on small nets (2 threads measured 12×
-    slower per update on a loaded 2-core machine)."""
+    """torch intra-op threads (applied by the node through configure_runtime); 1 avoids thread
+    thrashing on small nets (see docs/architecture.md, "Figures moved out of the code")."""
     dt_s: float = field(default=1.0, metadata={"range": (1e-3, 60.0)})
     """Step length used in the reward's electric term, s (the cycles' 1 s)."""
     reward: RewardConfig = field(default_factory=RewardConfig)
@@ -62,7 +62,7 @@ def numpy_actor(weights: dict, meta: dict):
     """The checkpoint's greedy actor as a numpy float32 function ``obs (3,) → fraction``.
 
     Same layers as ``hev_ems_agent.checkpoint.actor_forward_fn`` (Linear, ReLU, sigmoid output)
-    without torch's per-call overhead (one step costs ~20 µs instead of ~120 µs); returns None
+    without torch's per-call overhead (several times cheaper per step); returns None
     for actors with layer norm, which keep the torch function. The sigmoid is evaluated in its
     overflow-free form (``exp`` of a non-positive argument only).
     """
@@ -312,8 +312,8 @@ def run_lockstep(agent: AgentCore, sim: Any, reference: Any, episodes: int,
             cmd_w = agent.act(st.step, st.soc, st.speed_mps, st.accel_mps2)
             _hand_over(agent, learn)
             rec = sim.apply(cmd_w)
-            agent.on_energy(rec["step"], rec["fuel_g"], rec["power_batt_w"], rec["soc"],
-                            rec["power_eng_w"], rec["done"])
+            agent.on_energy(step=rec.step, fuel_g=rec.fuel_g, power_batt_w=rec.power_batt_w,
+                            soc_next=rec.soc, power_eng_w=rec.power_eng_w, done=rec.done)
         _hand_over(agent, learn)
     return agent.returns[start:]
 

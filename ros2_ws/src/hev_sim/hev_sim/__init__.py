@@ -19,7 +19,7 @@ import importlib
 __version__ = "0.1.0"
 
 _PUBLIC = {
-    "Powertrain": "hev_sim.model.powertrain", "StepResult": "hev_sim.model.powertrain",
+    "Powertrain": "hev_sim.model.powertrain", "StepResult": "hev_sim.model.states",
     "Limit": "hev_sim.model.operating_point",
     "PriusParams": "hev_sim.model.params", "prius": "hev_sim.model.params",
     "Cycle": "hev_sim.cycles.cycle", "CycleError": "hev_sim.cycles.cycle",

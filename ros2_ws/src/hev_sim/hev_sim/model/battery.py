@@ -24,6 +24,7 @@ import numpy as np
 from hev_sim.configtools import ConfigError
 from hev_sim.model.map_csv import load_table_csv
 from hev_sim.model.maps import Map1D
+from hev_sim.model.states import BatteryLimits, BatteryState
 
 _S_PER_H = 3600.0
 
@@ -35,7 +36,7 @@ class BatteryParams:
     capacity_ah: float = field(default=6.5, metadata={"range": (0.01, 1e4)})
     """Nominal capacity Q, Ah (paper Table I: 6.5 Ah)."""
     n_cells: int = field(default=168, metadata={"range": (1, 10000)})
-    """Series cells, – (28 modules × 6 cells, 201.6 V nominal; issue 2)."""
+    """Series cells, – (28 modules × 6 cells, 201.6 V nominal)."""
     cell_voltage_nom_v: float = field(default=1.2, metadata={"range": (0.1, 10.0)})
     """Ni-MH nominal cell voltage, V (1.2 V; 168 × 1.2 = 201.6 V)."""
     cell_ocv_slope_v: float = field(default=0.12, metadata={"range": (0.0, 10.0)})
@@ -141,8 +142,9 @@ class Battery:
         """Feasible terminal power range for one step (``tables`` = :meth:`tables`, if known).
 
         Returns:
-            (power_min_w ≤ 0, power_max_w ≥ 0, kind_min, kind_max) — the kinds say which limit
-            sets each bound: 0 power, 1 current, 2 SoC window, 3 Voc²/4R (max only).
+            :class:`~hev_sim.model.states.BatteryLimits`: power_min_w ≤ 0, power_max_w ≥ 0 and
+            the kinds that say which limit sets each bound: 0 power, 1 current, 2 SoC window,
+            3 Voc²/4R (max only).
         """
         p = self.params
         voc, rd, rc = tables if tables is not None else self.tables(o, soc)
@@ -156,10 +158,12 @@ class Battery:
         i_chg = o.minimum(p.current_chg_max_a, i_soc_chg)
         p_chg = voc * i_chg + rc * i_chg * i_chg
         kind_min = o.where(p_chg > p.power_chg_max_w, 0, o.where(i_chg == i_soc_chg, 2, 1))
-        return -o.minimum(p_chg, p.power_chg_max_w), o.minimum(p_dis, p.power_dis_max_w), kind_min, kind_max
+        return BatteryLimits(power_min_w=-o.minimum(p_chg, p.power_chg_max_w),
+                             power_max_w=o.minimum(p_dis, p.power_dis_max_w), kind_min=kind_min,
+                             kind_max=kind_max)
 
     def step(self, o, power_batt_w, soc, dt_s, tables=None):
-        """Current, voltage, chemical power and next SoC for a (feasible) terminal power.
+        """Current, voltage, chemical power, loss and next SoC for a (feasible) terminal power.
 
         Args:
             power_batt_w: terminal power, W (positive = discharging); must respect power_limits.
@@ -167,7 +171,7 @@ class Battery:
             dt_s: step length, s.
 
         Returns:
-            (current_a, voltage_v, power_chem_w, soc_next); power_chem_w is the rate of change of
+            :class:`~hev_sim.model.states.BatteryState`; its power_chem_w is the rate of change of
             stored energy (Voc·I, or Voc·η_c·I when charging), so loss = power_chem − power_batt.
         """
         voc, rd, rc = tables if tables is not None else self.tables(o, soc)
@@ -176,4 +180,7 @@ class Battery:
         current = (voc - o.sqrt(disc)) / (2.0 * r)
         i_eff = o.where(current > 0.0, current, self.params.coulombic_eff_chg * current)
         soc_next = soc - i_eff * dt_s / self._q
-        return current, voc - r * current, voc * i_eff, soc_next
+        chem = voc * i_eff
+        return BatteryState(soc_next=soc_next, power_w=power_batt_w, current_a=current,
+                            voltage_v=voc - r * current, power_chem_w=chem,
+                            power_loss_w=chem - power_batt_w)

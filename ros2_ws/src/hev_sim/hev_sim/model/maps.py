@@ -2,7 +2,7 @@
 
 One implementation of the physics serves both a single vehicle and N vehicles: every component
 function takes an *ops* namespace first — :data:`NUMPY_OPS` (numpy arrays of any broadcast shape)
-or :data:`SCALAR_OPS` (plain Python floats, ≈ 8× faster than a length-1 array) — and uses only the
+or :data:`SCALAR_OPS` (plain Python floats, several times faster than a length-1 array) — and uses only the
 operations listed on :class:`_NumpyOps`.
 
 Maps are stored on **uniform** axes so a lookup is index arithmetic (no search). A grid read from a
@@ -109,21 +109,20 @@ class _NumpyOps:
         return bool(b.any()) if type(b) is np.ndarray else bool(np.any(b))
 
     @staticmethod
-    def select(values: dict, mask):
-        """The entries of a dict of equal-length 1-D arrays where mask holds, and the indices."""
+    def select(values: list, mask):
+        """The elements of a list of equal-length 1-D arrays where mask holds, and the indices."""
         idx = np.flatnonzero(mask)
-        return {k: v[idx] for k, v in values.items()}, idx
+        return [v[idx] for v in values], idx
 
     @staticmethod
-    def merge(values: dict, subset: dict, idx) -> dict:
-        """Write a :meth:`select`-ed subset back into copies of the full arrays."""
-        out = {}
-        for k, v in values.items():
-            sub = subset[k]
+    def merge(values: list, subset: list, idx) -> list:
+        """Write a :meth:`select`-ed subset back into copies of the full arrays (same order)."""
+        out = []
+        for v, sub in zip(values, subset, strict=True):
             same = type(v) is np.ndarray and v.dtype == getattr(sub, "dtype", None)
             full = v.copy() if same else np.array(v, dtype=np.result_type(v, sub))
             full[idx] = sub
-            out[k] = full
+            out.append(full)
         return out
 
 
@@ -153,12 +152,12 @@ class _ScalarOps:
         return not b
 
     @staticmethod
-    def select(values: dict, mask):
+    def select(values: list, mask):
         """One vehicle: the subset is the whole (the caller only asks when mask holds)."""
         return values, None
 
     @staticmethod
-    def merge(values: dict, subset: dict, idx) -> dict:
+    def merge(values: list, subset: list, idx) -> list:
         """One vehicle: the subset replaces the whole."""
         return subset
 

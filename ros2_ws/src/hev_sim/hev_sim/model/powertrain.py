@@ -22,7 +22,7 @@ Energy identity per step (exact up to rounding; see tests/test_sim_energy.py):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -33,94 +33,11 @@ from hev_sim.model.motor_generator import MotorGenerator, efficiency_from_powers
 from hev_sim.model.operating_point import drive_from_command, fuel_rate, project_battery
 from hev_sim.model.params import PriusParams, prius
 from hev_sim.model.planetary_gear import PlanetaryGear
+from hev_sim.model.states import BodyState, BusDemand, EngineState, MachineState, StepResult
 from hev_sim.model.vehicle_body import VehicleBody
 
 __all__ = ["Powertrain", "StepResult"]
-
-
-@dataclass(frozen=True)
-class StepResult:
-    """One step for N vehicles; every field an array of the inputs' broadcast shape."""
-
-    soc_next: np.ndarray
-    """State of charge after the step, –."""
-    fuel_rate_g_s: np.ndarray
-    """Fuel mass flow, g/s."""
-    fuel_g: np.ndarray
-    """Fuel burnt during the step, g."""
-    power_batt_w: np.ndarray
-    """Battery terminal power, W (positive = discharging)."""
-    current_batt_a: np.ndarray
-    """Battery current, A (positive = discharging)."""
-    voltage_batt_v: np.ndarray
-    """Battery terminal voltage, V."""
-    power_eng_w: np.ndarray
-    """Engine brake power applied (after projection), W."""
-    speed_eng_rad_s: np.ndarray
-    """Engine (carrier) speed, rad/s."""
-    torque_eng_nm: np.ndarray
-    """Engine brake torque, Nm."""
-    eng_on: np.ndarray
-    """Engine fuelled (bool)."""
-    speed_mg1_rad_s: np.ndarray
-    """MG1 (sun) speed, rad/s."""
-    torque_mg1_nm: np.ndarray
-    """MG1 torque, Nm (positive along positive sun speed)."""
-    power_mg1_elec_w: np.ndarray
-    """MG1 DC-bus power, W (positive = motoring)."""
-    speed_mg2_rad_s: np.ndarray
-    """MG2 (ring) speed, rad/s."""
-    torque_mg2_nm: np.ndarray
-    """MG2 torque, Nm (positive = traction)."""
-    power_mg2_elec_w: np.ndarray
-    """MG2 DC-bus power, W (positive = motoring)."""
-    eff_eng: np.ndarray
-    """Engine brake efficiency, – (0 when off)."""
-    eff_mg1: np.ndarray
-    """MG1 efficiency from its powers, – (P_mech/P_elec motoring, P_elec/P_mech generating, else 0)."""
-    eff_mg2: np.ndarray
-    """MG2 efficiency from its powers, – (as eff_mg1)."""
-    power_wheel_w: np.ndarray
-    """Wheel power demanded by the cycle, W (positive = traction)."""
-    power_brake_w: np.ndarray
-    """Friction-brake power, W (≥ 0)."""
-    power_unmet_w: np.ndarray
-    """Traction power demanded but not delivered, W (≥ 0)."""
-    limit_flags: np.ndarray
-    """Bits of :class:`Limit` that acted (int)."""
-    power_eng_cmd_w: np.ndarray
-    """Engine power command as received, W."""
-    power_fuel_w: np.ndarray
-    """Fuel chemical power, fuel rate × LHV, W."""
-    power_batt_chem_w: np.ndarray
-    """Rate of decrease of stored battery energy, W (positive = discharging)."""
-    power_loss_eng_w: np.ndarray
-    """Engine loss, fuel power − brake power, W."""
-    power_loss_mg1_w: np.ndarray
-    """MG1 + inverter loss, P_elec − P_mech, W (≥ 0; the loss map at the operating point)."""
-    power_loss_mg2_w: np.ndarray
-    """MG2 + inverter loss, P_elec − P_mech, W (≥ 0; the loss map at the operating point)."""
-    power_loss_batt_w: np.ndarray
-    """Battery internal loss (I²R and coulombic), W (≥ 0)."""
-    power_road_load_w: np.ndarray
-    """Rolling + aerodynamic + grade power, W."""
-    power_inertia_w: np.ndarray
-    """m·a·v, W."""
-    power_bus_demand_w: np.ndarray
-    """DC-bus power the command asked for before the battery limits, W."""
-
-
-_FIELDS = tuple(f.name for f in fields(StepResult))
-
-
-def _result(values) -> StepResult:
-    """Build a StepResult without the 34-argument frozen __init__ (hot path; same fields)."""
-    r = object.__new__(StepResult)
-    r.__dict__.update(zip(_FIELDS, values))
-    return r
-
-
-_I_ENG_ON, _I_FLAGS = _FIELDS.index("eng_on"), _FIELDS.index("limit_flags")
+"""StepResult is defined in :mod:`hev_sim.model.states` with the component states."""
 
 
 @dataclass(frozen=True)
@@ -168,10 +85,7 @@ class Powertrain:
             raise ValueError(f"dt_s must be > 0 (got {dt_s!r})")
         args = (speed_mps, accel_mps2, power_eng_cmd_w, soc, grade_rad)
         if all(np.ndim(a) == 0 for a in args):
-            out = self._scalar(*args, dt_s)
-            vals = list(map(np.float64, out))
-            vals[_I_ENG_ON], vals[_I_FLAGS] = np.bool_(out[_I_ENG_ON]), np.int64(out[_I_FLAGS])
-            return _result(vals)
+            return _convert_leaves(self._scalar(*args, dt_s), np.float64, np.bool_, np.int64)
         scalar_grade = np.ndim(grade_rad) == 0
         if scalar_grade:                            # one grade for all: kept a scalar (no cos/sin of N)
             arrs, grade = _broadcast(args[:4]), float(grade_rad)
@@ -179,22 +93,24 @@ class Powertrain:
             *arrs, grade = _broadcast(args)
         shape = arrs[0].shape
         if arrs[0].size == 1:                       # one vehicle in an array: the fast scalar path
-            out = self._scalar(*(a.reshape(-1)[0] for a in arrs), grade if scalar_grade else grade.reshape(-1)[0],
-                               dt_s)
-            block = np.array(out, dtype=float).reshape((len(out),) + shape)
-            vals = list(block)
-            vals[_I_ENG_ON], vals[_I_FLAGS] = block[_I_ENG_ON] != 0, block[_I_FLAGS].astype(np.int64)
-            return _result(vals)
+            r = self._scalar(*(a.reshape(-1)[0] for a in arrs), grade if scalar_grade else grade.reshape(-1)[0],
+                             dt_s)
+            return _convert_leaves(r, lambda x: np.array(x, dtype=float).reshape(shape),
+                                   lambda x: np.array(x, dtype=float).reshape(shape) != 0,
+                                   lambda x: np.array(x, dtype=float).reshape(shape).astype(np.int64))
         v, a, p, s = arrs
         total = v.sum() + a.sum() + p.sum() + s.sum() + (grade if scalar_grade else grade.sum())
         if not (v.min() >= 0.0 and s.min() >= 0.0 and s.max() <= 1.0 and np.isfinite(total)):
             _check_inputs(v, a, p, s, grade)
         flat = [x.reshape(-1) for x in arrs]
-        out = _physics(NUMPY_OPS, self._parts, *flat, float(dt_s), grade if scalar_grade else grade.reshape(-1))
-        return _result(out if len(shape) == 1 else [x.reshape(shape) for x in out])
+        r = _physics(NUMPY_OPS, self._parts, *flat, float(dt_s), grade if scalar_grade else grade.reshape(-1))
+        if len(shape) == 1:
+            return r
+        return _convert_leaves(r, lambda x: x.reshape(shape), lambda x: x.reshape(shape),
+                               lambda x: x.reshape(shape))
 
-    def _scalar(self, speed_mps, accel_mps2, power_eng_cmd_w, soc, grade_rad, dt_s) -> tuple:
-        """One vehicle through the scalar namespace; raw outputs in StepResult field order."""
+    def _scalar(self, speed_mps, accel_mps2, power_eng_cmd_w, soc, grade_rad, dt_s) -> StepResult:
+        """One vehicle through the scalar namespace (Python floats, bool and int)."""
         v, a, p, s, g = float(speed_mps), float(accel_mps2), float(power_eng_cmd_w), float(soc), float(grade_rad)
         if not (v >= 0.0 and 0.0 <= s <= 1.0 and math.isfinite(a + p + g + v)):
             _check_inputs(v, a, p, s, g)
@@ -207,15 +123,36 @@ class Powertrain:
         ``Battery.power_limits`` / ``Battery.step`` (e.g. dynamic programming over a SoC grid).
 
         Returns:
-            dict of arrays: power_bus_w (positive = battery discharging), fuel_rate_g_s,
-            power_eng_w, power_brake_w, power_unmet_w, limit_flags.
+            :class:`~hev_sim.model.states.BusDemand` of arrays of the inputs' broadcast shape.
         """
         arrs = np.broadcast_arrays(*(np.asarray(a, dtype=float)
                                      for a in (speed_mps, accel_mps2, power_eng_cmd_w, grade_rad)))
-        d = drive_from_command(NUMPY_OPS, self._parts, *(a.reshape(-1) for a in arrs))
-        d["fuel_rate_g_s"] = fuel_rate(NUMPY_OPS, self._parts, d)
-        keys = ("power_bus_w", "fuel_rate_g_s", "power_eng_w", "power_brake_w", "power_unmet_w", "limit_flags")
-        return {k: d[k].reshape(arrs[0].shape) for k in keys}
+        op = drive_from_command(NUMPY_OPS, self._parts, *(a.reshape(-1) for a in arrs))
+        shape = arrs[0].shape
+        return BusDemand(power_bus_w=op.power_bus_w.reshape(shape),
+                         fuel_rate_g_s=fuel_rate(NUMPY_OPS, self._parts, op).reshape(shape),
+                         power_eng_w=op.power_eng_w.reshape(shape),
+                         power_brake_w=op.power_brake_w.reshape(shape),
+                         power_unmet_w=op.power_unmet_w.reshape(shape),
+                         limit_flags=op.limit_flags.reshape(shape))
+
+
+_PARTS = ("engine", "mg1", "mg2", "battery", "body")
+"""The component states of a StepResult."""
+
+
+def _convert_leaves(r: StepResult, to_float, to_bool, to_int) -> StepResult:
+    """Convert every value of ``r`` in place: engine.on by ``to_bool``, limit_flags by
+    ``to_int``, the rest by ``to_float`` (numpy scalars or reshaped arrays for the callers)."""
+    on = r.engine.on
+    for part in _PARTS:
+        state = getattr(r, part)
+        for name in state.__slots__:
+            setattr(state, name, to_float(getattr(state, name)))
+    r.engine.on = to_bool(on)
+    r.limit_flags = to_int(r.limit_flags)
+    r.power_bus_demand_w = to_float(r.power_bus_demand_w)
+    return r
 
 
 def _broadcast(args) -> list:
@@ -240,22 +177,31 @@ def _check_inputs(speed_mps, accel_mps2, power_eng_cmd_w, soc, grade_rad) -> Non
         raise ValueError("step input soc must lie in [0, 1] (a fraction, not %)")
 
 
-def _physics(o, parts, speed_mps, accel_mps2, power_eng_cmd_w, soc, dt_s, grade_rad):
-    """The whole step over namespace o; returns values in StepResult field order."""
-    d = drive_from_command(o, parts, speed_mps, accel_mps2, power_eng_cmd_w, grade_rad)
-    p_bus_demand = d["power_bus_w"]
+def _physics(o, parts, speed_mps, accel_mps2, power_eng_cmd_w, soc, dt_s, grade_rad) -> StepResult:
+    """The whole step over namespace o."""
+    op = drive_from_command(o, parts, speed_mps, accel_mps2, power_eng_cmd_w, grade_rad)
+    p_bus_demand = op.power_bus_w
     tables = parts.battery.tables(o, soc)
-    d = project_battery(o, parts, d, soc, dt_s, tables)
-    p_batt = d["p1_elec"] + d["p2_elec"]
-    current, voltage, chem, soc_next = parts.battery.step(o, p_batt, soc, dt_s, tables)
-    lhv = parts.engine.params.fuel_lhv_j_g
-    fuel = fuel_rate(o, parts, d)
-    p_fuel = fuel * lhv
-    p_e = d["power_eng_w"]
-    eff_eng = o.where(fuel > 0.0, p_e / o.maximum(p_fuel, 1e-12), 0.0)
-    return (soc_next, fuel, fuel * dt_s, p_batt, current, voltage, p_e, d["w_e"], d["t_e"], d["on"],
-            d["w_s"], d["t_s"], d["p1_elec"], d["w_ring"], d["t2"], d["p2_elec"], eff_eng,
-            efficiency_from_powers(o, d["p1_mech"], d["p1_elec"]),
-            efficiency_from_powers(o, d["p2_mech"], d["p2_elec"]), d["p_wheel"], d["power_brake_w"], d["power_unmet_w"],
-            d["flags"], power_eng_cmd_w, p_fuel, chem, p_fuel - p_e, d["p1_elec"] - d["p1_mech"],
-            d["p2_elec"] - d["p2_mech"], chem - p_batt, d["p_road"], d["p_in"], p_bus_demand)
+    op = project_battery(o, parts, op, soc, dt_s, tables)
+    p1_elec, p1_mech = op.power_mg1_elec_w, op.power_mg1_mech_w
+    p2_elec, p2_mech = op.power_mg2_elec_w, op.power_mg2_mech_w
+    battery = parts.battery.step(o, p1_elec + p2_elec, soc, dt_s, tables)
+    fuel = fuel_rate(o, parts, op)
+    p_fuel = fuel * parts.engine.params.fuel_lhv_j_g
+    p_e = op.power_eng_w
+    engine = EngineState(speed_rad_s=op.speed_eng_rad_s, torque_nm=op.torque_eng_nm, power_w=p_e,
+                         power_cmd_w=power_eng_cmd_w, on=op.eng_on, fuel_rate_g_s=fuel,
+                         fuel_g=fuel * dt_s, power_fuel_w=p_fuel, power_loss_w=p_fuel - p_e,
+                         eff=o.where(fuel > 0.0, p_e / o.maximum(p_fuel, 1e-12), 0.0))
+    mg1 = MachineState(speed_rad_s=op.speed_mg1_rad_s, torque_nm=op.torque_mg1_nm,
+                       power_elec_w=p1_elec, power_loss_w=p1_elec - p1_mech,
+                       eff=efficiency_from_powers(o, p1_mech, p1_elec))
+    mg2 = MachineState(speed_rad_s=op.ring.speed_rad_s, torque_nm=op.torque_mg2_nm,
+                       power_elec_w=p2_elec, power_loss_w=p2_elec - p2_mech,
+                       eff=efficiency_from_powers(o, p2_mech, p2_elec))
+    wheel = op.wheel
+    body = BodyState(power_wheel_w=wheel.power_wheel_w, power_inertia_w=wheel.power_inertia_w,
+                     power_road_load_w=wheel.power_road_load_w, power_brake_w=op.power_brake_w,
+                     power_unmet_w=op.power_unmet_w)
+    return StepResult(engine=engine, mg1=mg1, mg2=mg2, battery=battery, body=body,
+                      limit_flags=op.limit_flags, power_bus_demand_w=p_bus_demand)

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hev_sim.configtools import ConfigError
+from hev_sim.model.states import WheelDemand
 
 _POS = {"range": (1e-9, 1e9)}
 
@@ -86,10 +87,12 @@ class VehicleBody:
         """Wheel torque, speed and the power split of the demand.
 
         Returns:
-            (torque_wheel_nm, speed_wheel_rad_s, power_inertia_w, power_road_load_w); the wheel
-            power is their sum (positive = traction).
+            :class:`~hev_sim.model.states.WheelDemand`; the wheel power is the sum of the inertia
+            and road-load powers (positive = traction).
         """
         f_in, f_road = self.forces(o, speed_mps, accel_mps2, grade_rad)
         r = self.params.wheel_radius_m
-        return (f_in + f_road) * r, speed_mps / r, f_in * speed_mps, f_road * speed_mps
+        p_in, p_road = f_in * speed_mps, f_road * speed_mps
+        return WheelDemand(torque_wheel_nm=(f_in + f_road) * r, speed_wheel_rad_s=speed_mps / r,
+                           power_inertia_w=p_in, power_road_load_w=p_road, power_wheel_w=p_in + p_road)
 

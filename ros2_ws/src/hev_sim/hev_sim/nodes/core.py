@@ -140,6 +140,40 @@ class SimState:
     """State of charge at the start of step k, 0-1."""
 
 
+@dataclass(frozen=True, slots=True, kw_only=True)
+class EnergyRecord:
+    """The outcome of one simulated step (:meth:`SimCore.apply`)."""
+
+    step: int
+    """Step index k within the episode."""
+    t_s: float
+    """Sim time of the step's start, s."""
+    fuel_rate_g_s: float
+    """Engine fuel rate during the step, g/s."""
+    fuel_g: float
+    """Fuel burnt in the step, g."""
+    power_batt_w: float
+    """Battery terminal power, W (positive = discharging)."""
+    current_batt_a: float
+    """Battery current, A (positive = discharging)."""
+    voltage_batt_v: float
+    """Battery terminal voltage, V."""
+    power_eng_w: float
+    """Engine power applied (after projection onto the limits), W."""
+    power_eng_cmd_w: float
+    """Engine power command after sanitising / fallback, W."""
+    soc: float
+    """State of charge after the step, 0-1."""
+    limit_flags: int
+    """Bits of ``hev_sim.model.operating_point.Limit`` that bound the step."""
+    cmd_status: str
+    """ok | clamped | rejected | fallback."""
+    episode: int
+    """Episode counter."""
+    done: bool
+    """True on the episode's last step."""
+
+
 class SimCore:
     """Lock-step bookkeeping of one simulated vehicle, one episode at a time (no ROS).
 
@@ -205,13 +239,8 @@ class SimCore:
         """The command applied when none (valid) arrived in time, W."""
         return self.last_cmd_w if self.cfg.fallback == "hold" else self.cfg.fallback_power_eng_w
 
-    def apply(self, power_cmd_w: float | None) -> dict[str, Any]:
-        """Advance step k with a command (None = fallback); returns the energy record.
-
-        The record holds the step's outcome: ``step, fuel_rate_g_s, fuel_g, power_batt_w``
-        (+ discharging), ``power_eng_w`` (applied), ``power_eng_cmd_w``, ``soc`` (after the step),
-        ``limit_flags``, ``cmd_status`` (ok | clamped | rejected | fallback), ``episode``, ``done``.
-        """
+    def apply(self, power_cmd_w: float | None) -> EnergyRecord:
+        """Advance step k with a command (None = fallback); returns the step's energy record."""
         if power_cmd_w is None:
             cmd_w, status = self.fallback_w(), "fallback"
         else:
@@ -229,12 +258,13 @@ class SimCore:
         self.k += 1
         done = self.k >= self.n_steps
         self.active = not done
-        return {"step": st.step, "t_s": st.t_s, "fuel_rate_g_s": float(r.fuel_rate_g_s),
-                "fuel_g": float(r.fuel_g), "power_batt_w": float(r.power_batt_w),
-                "current_batt_a": float(r.current_batt_a), "voltage_batt_v": float(r.voltage_batt_v),
-                "power_eng_w": float(r.power_eng_w), "power_eng_cmd_w": float(cmd_w),
-                "soc": self.soc, "limit_flags": int(r.limit_flags), "cmd_status": status,
-                "episode": self.episode, "done": done}
+        return EnergyRecord(step=st.step, t_s=st.t_s, fuel_rate_g_s=float(r.fuel_rate_g_s),
+                            fuel_g=float(r.fuel_g), power_batt_w=float(r.power_batt_w),
+                            current_batt_a=float(r.current_batt_a),
+                            voltage_batt_v=float(r.voltage_batt_v), power_eng_w=float(r.power_eng_w),
+                            power_eng_cmd_w=float(cmd_w), soc=self.soc,
+                            limit_flags=int(r.limit_flags), cmd_status=status,
+                            episode=self.episode, done=done)
 
     def abort(self) -> None:
         """End the running episode early (its remaining steps are never simulated)."""
@@ -293,7 +323,7 @@ def take_all(subscription: Any) -> list:
 
     The hot path of the nodes reads its secondary topics this way (``take_message`` is what
     rclpy's executor calls internally): one executor wake-up per step instead of one per message,
-    which measured ~4× cheaper per message on these machines (see docs/architecture.md, issue 5).
+    which is several times cheaper per message (see docs/architecture.md).
     """
     out = []
     while (msg := take_one(subscription)) is not None:

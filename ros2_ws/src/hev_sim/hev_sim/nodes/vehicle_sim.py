@@ -172,26 +172,28 @@ class VehicleSim(Node):
         t_cmd = time.monotonic()
         self.wall["agent_s"] += t_cmd - self.sent_wall
         rec = self.core.apply(power_w)
-        note = f"step {rec['step']}: command {power_w} → {rec['cmd_status']}, " \
-               f"applied {rec['power_eng_cmd_w']:.0f} W"
-        if rec["cmd_status"] == "clamped":       # one throttle per kind (per call site)
+        note = f"step {rec.step}: command {power_w} → {rec.cmd_status}, " \
+               f"applied {rec.power_eng_cmd_w:.0f} W"
+        if rec.cmd_status == "clamped":          # one throttle per kind (per call site)
             self.get_logger().warn(note, throttle_duration_sec=1.0)
-        elif rec["cmd_status"] != "ok":
+        elif rec.cmd_status != "ok":
             self.get_logger().warn(note, throttle_duration_sec=1.0)
-        self.voltage_v, self.current_a = rec["voltage_batt_v"], rec["current_batt_a"]
-        extras = {"power_eng_cmd_w": rec["power_eng_cmd_w"], "current_batt_a": self.current_a,
+        self.voltage_v, self.current_a = rec.voltage_batt_v, rec.current_batt_a
+        extras = {"power_eng_cmd_w": rec.power_eng_cmd_w, "current_batt_a": self.current_a,
                   "voltage_batt_v": self.voltage_v,
-                  "cmd_fallback": float(rec["cmd_status"] in ("fallback", "rejected"))}
-        report = cv.EnergyReport(rec["step"], rec["t_s"], rec["fuel_rate_g_s"], rec["fuel_g"],
-                                 rec["power_batt_w"], rec["power_eng_w"], rec["soc"],
-                                 rec["limit_flags"], rec["episode"], rec["done"], extras)
+                  "cmd_fallback": float(rec.cmd_status in ("fallback", "rejected"))}
+        report = cv.EnergyReport(step=rec.step, t_s=rec.t_s, fuel_rate_g_s=rec.fuel_rate_g_s,
+                                 fuel_g=rec.fuel_g, power_batt_w=rec.power_batt_w,
+                                 power_eng_w=rec.power_eng_w, soc=rec.soc,
+                                 limit_flags=rec.limit_flags, episode=rec.episode, done=rec.done,
+                                 extras=extras)
         self.last_report = report
         self.wall["sim_s"] += time.monotonic() - t_cmd
-        if rec["done"]:
+        if rec.done:
             self._publish_energy(report)         # the last one: the agent's done
             self._event("end", {**self.core.summary(), "wall": dict(self.wall)})
             self.inputs.publish()
-            self.get_logger().info(f"episode {rec['episode']} done: {self.core.summary()}, "
+            self.get_logger().info(f"episode {rec.episode} done: {self.core.summary()}, "
                                    f"wall {self.wall}")
             self._maybe_begin()
         else:

@@ -23,6 +23,7 @@ from hev_sim.envs.reward import paper_reward
 from hev_sim.model.maps import NUMPY_OPS
 from hev_sim.model.operating_point import Limit
 from hev_sim.model.powertrain import Powertrain
+from hev_sim.model.states import BusDemand
 
 _NEUTRAL_ITERATIONS = 3
 """Regula-falsi steps locating the charge-neutral engine power (bus power within ~1 W)."""
@@ -59,7 +60,7 @@ class PowertrainStages:
         fast: use the SoC-independent drivetrain split (same results, several times faster).
         projected: also offer commands the powertrain re-projects onto a battery limit (their
             projected outcome); False keeps only commands the battery accepts as they are — unless
-            no command of a SoC column does — which is ~5× faster and loses only grid resolution.
+            no command of a SoC column does — which is much faster and loses only grid resolution.
         charge_neutral: add the step's charge-neutral command to the grid (see :meth:`commands`).
     """
 
@@ -117,7 +118,7 @@ class PowertrainStages:
     def _with_neutral(self, k: int) -> np.ndarray:
         grid = self.power_grid_w
         v, a = self.speed_mps[k], self.accel_mps2[k]
-        p_bus = np.asarray(self.vehicle.electrical_demand(v, a, grid)["power_bus_w"], float)
+        p_bus = np.asarray(self.vehicle.electrical_demand(v, a, grid).power_bus_w, float)
         cross = np.flatnonzero((p_bus[:-1] > 0.0) & (p_bus[1:] <= 0.0))
         if cross.size == 0:
             return grid
@@ -125,28 +126,29 @@ class PowertrainStages:
         lo, hi, b_lo, b_hi = grid[j], grid[j + 1], p_bus[j], p_bus[j + 1]
         for _ in range(_NEUTRAL_ITERATIONS):   # regula falsi on the bus power
             p = lo + b_lo * (hi - lo) / (b_lo - b_hi)
-            b = float(self.vehicle.electrical_demand(v, a, np.array([p]))["power_bus_w"][0])
+            b = float(self.vehicle.electrical_demand(v, a, np.array([p])).power_bus_w[0])
             lo, b_lo, hi, b_hi = (p, b, hi, b_hi) if b > 0.0 else (lo, b_lo, p, b)
         return np.append(grid, p)
 
     def _limits(self, soc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if self._lim_soc is None or self._lim_soc.shape != soc.shape or not np.array_equal(self._lim_soc, soc):
-            lo, hi, _, _ = self.vehicle.battery.power_limits(NUMPY_OPS, soc, self.dt_s)
-            self._lim_soc, self._lim = soc.copy(), (np.asarray(lo, float), np.asarray(hi, float))
+            lim = self.vehicle.battery.power_limits(NUMPY_OPS, soc, self.dt_s)
+            self._lim_soc = soc.copy()
+            self._lim = (np.asarray(lim.power_min_w, float), np.asarray(lim.power_max_w, float))
         return self._lim
 
     def _split(self, k: int, soc: np.ndarray) -> dict[str, np.ndarray]:
         v, a, grid = self.speed_mps[k], self.accel_mps2[k], self.commands(k)
         d = self.vehicle.electrical_demand(v, a, grid)
         shape = (grid.size, soc.size)
-        p_bus = np.broadcast_to(np.asarray(d["power_bus_w"], float)[:, None], shape)
+        p_bus = np.broadcast_to(np.asarray(d.power_bus_w, float)[:, None], shape)
         lo, hi = self._limits(soc)
         # Battery maps are looked up once per SoC node: (n_p, 1) power × (1, n_soc) SoC broadcast.
-        soc_next = self.vehicle.battery.step(NUMPY_OPS, p_bus[:, :1], soc[None, :], self.dt_s)[3]
+        soc_next = self.vehicle.battery.step(NUMPY_OPS, p_bus[:, :1], soc[None, :], self.dt_s).soc_next
         out = {"power_batt_w": p_bus.copy(),
                "soc_next": np.array(np.broadcast_to(soc_next, shape)),
-               "fuel_g": np.repeat(np.asarray(d["fuel_rate_g_s"], float)[:, None] * self.dt_s, soc.size, 1),
-               "power_unmet_w": np.repeat(np.asarray(d["power_unmet_w"], float)[:, None], soc.size, 1)}
+               "fuel_g": np.repeat(np.asarray(d.fuel_rate_g_s, float)[:, None] * self.dt_s, soc.size, 1),
+               "power_unmet_w": np.repeat(np.asarray(d.power_unmet_w, float)[:, None], soc.size, 1)}
         out["admissible"] = np.ones(shape, dtype=bool)
         outside = (p_bus < lo[None, :]) | (p_bus > hi[None, :])
         if outside.any():
@@ -156,15 +158,15 @@ class PowertrainStages:
                 self._fallback(k, soc, grid, d, need, out)
         return out
 
-    def _fallback(self, k: int, soc: np.ndarray, grid: np.ndarray, d: dict, need: np.ndarray,
+    def _fallback(self, k: int, soc: np.ndarray, grid: np.ndarray, d: BusDemand, need: np.ndarray,
                   out: dict) -> None:
         """Full ``Powertrain.step`` for the ``need`` pairs, once per distinct drivetrain row.
 
         Engine-off rows (every command below the engine's on-threshold, or while braking) are
         identical, so one representative per SoC column is evaluated and scattered to the rest.
         """
-        eng = np.asarray(d["power_eng_w"], float)
-        key = np.stack([np.asarray(d["power_bus_w"], float), np.asarray(d["fuel_rate_g_s"], float),
+        eng = np.asarray(d.power_eng_w, float)
+        key = np.stack([np.asarray(d.power_bus_w, float), np.asarray(d.fuel_rate_g_s, float),
                         eng, np.where(eng > 0.0, grid, 0.0)], axis=1)
         _, first, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
         rep = first[np.ravel(inverse)]
