@@ -147,7 +147,11 @@ def project_battery(o, parts, op: OperatingPoint, soc, dt_s, tables=None) -> Ope
     p_lo, p_hi = lim.power_min_w, lim.power_max_w
     over0, under0 = op.power_bus_w > p_hi, op.power_bus_w < p_lo
     viol = over0 | under0
-    if o.any(viol):
+    if o.any(viol) and o.is_scalar:             # one vehicle: the subset is the whole point
+        wheel = op.wheel
+        op = _project_subset(o, parts, op, p_lo, p_hi)
+        op.wheel = wheel
+    elif o.any(viol):
         ring = op.ring
         full = [getattr(op, k) for k in POINT_FIELDS]
         sub, idx = o.select(full + [getattr(ring, k) for k in RING_FIELDS] + [p_lo, p_hi], viol)

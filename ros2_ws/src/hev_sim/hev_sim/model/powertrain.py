@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -33,7 +34,7 @@ from hev_sim.model.motor_generator import MotorGenerator, efficiency_from_powers
 from hev_sim.model.operating_point import drive_from_command, fuel_rate, project_battery
 from hev_sim.model.params import PriusParams, prius
 from hev_sim.model.planetary_gear import PlanetaryGear
-from hev_sim.model.states import BodyState, BusDemand, EngineState, MachineState, StepResult
+from hev_sim.model.states import BatteryState, BodyState, BusDemand, EngineState, MachineState, StepResult
 from hev_sim.model.vehicle_body import VehicleBody
 
 __all__ = ["Powertrain", "StepResult"]
@@ -85,7 +86,7 @@ class Powertrain:
             raise ValueError(f"dt_s must be > 0 (got {dt_s!r})")
         args = (speed_mps, accel_mps2, power_eng_cmd_w, soc, grade_rad)
         if all(np.ndim(a) == 0 for a in args):
-            return _convert_leaves(self._scalar(*args, dt_s), np.float64, np.bool_, np.int64)
+            return self._scalar(*args, dt_s, _NUMPY_SCALARS)
         scalar_grade = np.ndim(grade_rad) == 0
         if scalar_grade:                            # one grade for all: kept a scalar (no cos/sin of N)
             arrs, grade = _broadcast(args[:4]), float(grade_rad)
@@ -93,28 +94,23 @@ class Powertrain:
             *arrs, grade = _broadcast(args)
         shape = arrs[0].shape
         if arrs[0].size == 1:                       # one vehicle in an array: the fast scalar path
-            r = self._scalar(*(a.reshape(-1)[0] for a in arrs), grade if scalar_grade else grade.reshape(-1)[0],
-                             dt_s)
-            return _convert_leaves(r, lambda x: np.array(x, dtype=float).reshape(shape),
-                                   lambda x: np.array(x, dtype=float).reshape(shape) != 0,
-                                   lambda x: np.array(x, dtype=float).reshape(shape).astype(np.int64))
+            return self._scalar(*(a.reshape(-1)[0] for a in arrs), grade if scalar_grade else grade.reshape(-1)[0],
+                                dt_s, _Leaves.shaped(shape))
         v, a, p, s = arrs
         total = v.sum() + a.sum() + p.sum() + s.sum() + (grade if scalar_grade else grade.sum())
         if not (v.min() >= 0.0 and s.min() >= 0.0 and s.max() <= 1.0 and np.isfinite(total)):
             _check_inputs(v, a, p, s, grade)
         flat = [x.reshape(-1) for x in arrs]
-        r = _physics(NUMPY_OPS, self._parts, *flat, float(dt_s), grade if scalar_grade else grade.reshape(-1))
-        if len(shape) == 1:
-            return r
-        return _convert_leaves(r, lambda x: x.reshape(shape), lambda x: x.reshape(shape),
-                               lambda x: x.reshape(shape))
+        leaves = _AS_IS if len(shape) == 1 else _Leaves.reshaped(shape)
+        return _physics(NUMPY_OPS, self._parts, *flat, float(dt_s), grade if scalar_grade else grade.reshape(-1),
+                        leaves)
 
-    def _scalar(self, speed_mps, accel_mps2, power_eng_cmd_w, soc, grade_rad, dt_s) -> StepResult:
-        """One vehicle through the scalar namespace (Python floats, bool and int)."""
+    def _scalar(self, speed_mps, accel_mps2, power_eng_cmd_w, soc, grade_rad, dt_s, leaves) -> StepResult:
+        """One vehicle through the scalar namespace; ``leaves`` converts its values."""
         v, a, p, s, g = float(speed_mps), float(accel_mps2), float(power_eng_cmd_w), float(soc), float(grade_rad)
         if not (v >= 0.0 and 0.0 <= s <= 1.0 and math.isfinite(a + p + g + v)):
             _check_inputs(v, a, p, s, g)
-        return _physics(SCALAR_OPS, self._parts, v, a, p, s, float(dt_s), g)
+        return _physics(SCALAR_OPS, self._parts, v, a, p, s, float(dt_s), g, leaves)
 
     def electrical_demand(self, speed_mps, accel_mps2, power_eng_cmd_w, grade_rad=0.0):
         """SoC-independent part of a step: DC-bus power and fuel for an engine command.
@@ -137,22 +133,37 @@ class Powertrain:
                          limit_flags=op.limit_flags.reshape(shape))
 
 
-_PARTS = ("engine", "mg1", "mg2", "battery", "body")
-"""The component states of a StepResult."""
+def _same(x):
+    return x
 
 
-def _convert_leaves(r: StepResult, to_float, to_bool, to_int) -> StepResult:
-    """Convert every value of ``r`` in place: engine.on by ``to_bool``, limit_flags by
-    ``to_int``, the rest by ``to_float`` (numpy scalars or reshaped arrays for the callers)."""
-    on = r.engine.on
-    for part in _PARTS:
-        state = getattr(r, part)
-        for name in state.__slots__:
-            setattr(state, name, to_float(getattr(state, name)))
-    r.engine.on = to_bool(on)
-    r.limit_flags = to_int(r.limit_flags)
-    r.power_bus_demand_w = to_float(r.power_bus_demand_w)
-    return r
+@dataclass(frozen=True)
+class _Leaves:
+    """How :func:`_physics` turns its raw values into the StepResult's: floats, ``eng_on``, flags."""
+
+    num: Callable = _same
+    flag: Callable = _same
+    bits: Callable = _same
+
+    @staticmethod
+    def shaped(shape) -> "_Leaves":
+        """Scalar values → arrays of ``shape`` (float64; bool ``eng_on``; int64 flags)."""
+        def num(x):
+            return np.array(x, dtype=float).reshape(shape)
+        return _Leaves(num, lambda x: num(x) != 0, lambda x: num(x).astype(np.int64))
+
+    @staticmethod
+    def reshaped(shape) -> "_Leaves":
+        """Flat arrays → arrays of ``shape``."""
+        def num(x):
+            return x.reshape(shape)
+        return _Leaves(num, num, num)
+
+
+_AS_IS = _Leaves()
+"""Flat arrays for a flat batch: the values as computed."""
+_NUMPY_SCALARS = _Leaves(np.float64, np.bool_, np.int64)
+"""One vehicle from scalars: numpy scalars."""
 
 
 def _broadcast(args) -> list:
@@ -177,31 +188,37 @@ def _check_inputs(speed_mps, accel_mps2, power_eng_cmd_w, soc, grade_rad) -> Non
         raise ValueError("step input soc must lie in [0, 1] (a fraction, not %)")
 
 
-def _physics(o, parts, speed_mps, accel_mps2, power_eng_cmd_w, soc, dt_s, grade_rad) -> StepResult:
-    """The whole step over namespace o."""
+def _physics(o, parts, speed_mps, accel_mps2, power_eng_cmd_w, soc, dt_s, grade_rad,
+             leaves: _Leaves = _AS_IS) -> StepResult:
+    """The whole step over namespace o; ``leaves`` converts each value of the result."""
     op = drive_from_command(o, parts, speed_mps, accel_mps2, power_eng_cmd_w, grade_rad)
     p_bus_demand = op.power_bus_w
     tables = parts.battery.tables(o, soc)
     op = project_battery(o, parts, op, soc, dt_s, tables)
     p1_elec, p1_mech = op.power_mg1_elec_w, op.power_mg1_mech_w
     p2_elec, p2_mech = op.power_mg2_elec_w, op.power_mg2_mech_w
-    battery = parts.battery.step(o, p1_elec + p2_elec, soc, dt_s, tables)
+    b = parts.battery.step(o, p1_elec + p2_elec, soc, dt_s, tables)
     fuel = fuel_rate(o, parts, op)
     p_fuel = fuel * parts.engine.params.fuel_lhv_j_g
     p_e = op.power_eng_w
-    engine = EngineState(speed_rad_s=op.speed_eng_rad_s, torque_nm=op.torque_eng_nm, power_w=p_e,
-                         power_cmd_w=power_eng_cmd_w, on=op.eng_on, fuel_rate_g_s=fuel,
-                         fuel_g=fuel * dt_s, power_fuel_w=p_fuel, power_loss_w=p_fuel - p_e,
-                         eff=o.where(fuel > 0.0, p_e / o.maximum(p_fuel, 1e-12), 0.0))
-    mg1 = MachineState(speed_rad_s=op.speed_mg1_rad_s, torque_nm=op.torque_mg1_nm,
-                       power_elec_w=p1_elec, power_loss_w=p1_elec - p1_mech,
-                       eff=efficiency_from_powers(o, p1_mech, p1_elec))
-    mg2 = MachineState(speed_rad_s=op.ring.speed_rad_s, torque_nm=op.torque_mg2_nm,
-                       power_elec_w=p2_elec, power_loss_w=p2_elec - p2_mech,
-                       eff=efficiency_from_powers(o, p2_mech, p2_elec))
-    wheel = op.wheel
-    body = BodyState(power_wheel_w=wheel.power_wheel_w, power_inertia_w=wheel.power_inertia_w,
-                     power_road_load_w=wheel.power_road_load_w, power_brake_w=op.power_brake_w,
-                     power_unmet_w=op.power_unmet_w)
+    f = leaves.num
+    engine = EngineState(speed_rad_s=f(op.speed_eng_rad_s), torque_nm=f(op.torque_eng_nm), power_w=f(p_e),
+                         power_cmd_w=f(power_eng_cmd_w), on=leaves.flag(op.eng_on),
+                         fuel_rate_g_s=f(fuel), fuel_g=f(fuel * dt_s), power_fuel_w=f(p_fuel),
+                         power_loss_w=f(p_fuel - p_e),
+                         eff=f(o.where(fuel > 0.0, p_e / o.maximum(p_fuel, 1e-12), 0.0)))
+    mg1 = MachineState(speed_rad_s=f(op.speed_mg1_rad_s), torque_nm=f(op.torque_mg1_nm),
+                       power_elec_w=f(p1_elec), power_loss_w=f(p1_elec - p1_mech),
+                       eff=f(efficiency_from_powers(o, p1_mech, p1_elec)))
+    mg2 = MachineState(speed_rad_s=f(op.ring.speed_rad_s), torque_nm=f(op.torque_mg2_nm),
+                       power_elec_w=f(p2_elec), power_loss_w=f(p2_elec - p2_mech),
+                       eff=f(efficiency_from_powers(o, p2_mech, p2_elec)))
+    battery = BatteryState(soc_next=f(b.soc_next), power_w=f(b.power_w), current_a=f(b.current_a),
+                           voltage_v=f(b.voltage_v), power_chem_w=f(b.power_chem_w),
+                           power_loss_w=f(b.power_loss_w))
+    w = op.wheel
+    body = BodyState(power_wheel_w=f(w.power_wheel_w), power_inertia_w=f(w.power_inertia_w),
+                     power_road_load_w=f(w.power_road_load_w), power_brake_w=f(op.power_brake_w),
+                     power_unmet_w=f(op.power_unmet_w))
     return StepResult(engine=engine, mg1=mg1, mg2=mg2, battery=battery, body=body,
-                      limit_flags=op.limit_flags, power_bus_demand_w=p_bus_demand)
+                      limit_flags=leaves.bits(op.limit_flags), power_bus_demand_w=f(p_bus_demand))
