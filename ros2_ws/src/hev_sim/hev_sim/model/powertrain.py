@@ -112,7 +112,7 @@ class Powertrain:
             _check_inputs(v, a, p, s, g)
         return _physics(SCALAR_OPS, self._parts, v, a, p, s, float(dt_s), g, leaves)
 
-    def electrical_demand(self, speed_mps, accel_mps2, power_eng_cmd_w, grade_rad=0.0):
+    def electrical_demand(self, speed_mps, accel_mps2, power_eng_cmd_w, grade_rad=0.0) -> BusDemand:
         """SoC-independent part of a step: DC-bus power and fuel for an engine command.
 
         Battery limits are *not* applied (they depend on SoC); combine with
@@ -134,6 +134,7 @@ class Powertrain:
 
 
 def _same(x):
+    """The value unchanged."""
     return x
 
 
@@ -142,8 +143,11 @@ class _Leaves:
     """How :func:`_physics` turns its raw values into the StepResult's: floats, ``eng_on``, flags."""
 
     num: Callable = _same
+    """Applied to every float quantity."""
     flag: Callable = _same
+    """Applied to ``engine.on`` (bool)."""
     bits: Callable = _same
+    """Applied to ``limit_flags`` (int)."""
 
     @staticmethod
     def shaped(shape) -> "_Leaves":
