@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import torch
 
+from hev_ems_agent import compat_torch
 from hev_ems_agent.config import DDPGConfig
 from hev_ems_agent.networks import StackedMLP, actor_spec, critic_spec, mlp_forward
 from hev_ems_agent.replay import Batch
@@ -37,11 +38,9 @@ class StackedAdam:
         self.trainable = [torch.ones(k, dtype=torch.bool, device=params[0].device) for _ in params]
 
     def _fused(self, params, grads, ms, vs, t: float) -> None:
-        """torch's fused Adam kernel on tensors of agents that all share step count ``t``."""
-        steps = [torch.tensor(t, device=self.t.device)] * len(params)   # read-only in the kernel
-        torch._fused_adam_(params, grads, ms, vs, [], steps, lr=self.lr, beta1=ADAM_BETAS[0],
-                           beta2=ADAM_BETAS[1], weight_decay=0.0, eps=self.eps, amsgrad=False,
-                           maximize=False)
+        """Fused Adam (:func:`compat_torch.fused_adam_`) on agents that share step count ``t``."""
+        compat_torch.fused_adam_(params, grads, ms, vs, t, lr=self.lr, beta1=ADAM_BETAS[0],
+                                 beta2=ADAM_BETAS[1], eps=self.eps)
 
     @torch.no_grad()
     def step(self, grads: list[torch.Tensor], learners: torch.Tensor) -> None:
@@ -85,7 +84,7 @@ def polyak_update(targets: list[torch.Tensor], sources: list[torch.Tensor],
     """target ← target + τ (source − target), τ of shape (K,) (0 leaves an agent unchanged)."""
     with torch.no_grad():
         if bool((tau == tau[0]).all()):        # every agent learnt: one fused multi-tensor lerp
-            torch._foreach_lerp_(targets, [s.detach() for s in sources], float(tau[0]))
+            compat_torch.foreach_lerp_(targets, [s.detach() for s in sources], float(tau[0]))
             return
         for t, s in zip(targets, sources):
             t.lerp_(s, tau.view((-1,) + (1,) * (t.dim() - 1)))
