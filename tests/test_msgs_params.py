@@ -1,4 +1,4 @@
-"""hev_msgs_py.params: specs → declared ROS parameters with descriptors, read-back, validation."""
+"""hev_msgs_py.config + params: specs → declared ROS parameters with descriptors, read-back, validation."""
 import argparse
 from dataclasses import dataclass, field
 
@@ -6,6 +6,7 @@ import pytest
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 
+from hev_msgs_py import config as hc
 from hev_msgs_py import params as hp
 from hev_msgs_py.errors import ParamError
 from ros_helpers import ros_domain  # noqa: F401  (fixture)
@@ -38,13 +39,14 @@ class NodeCfg:
 
 
 def _specs():
-    """ParamSpec-like records as hev_sim.configtools.parameter_specs makes them (flattened)."""
-    beta = hp.LocalSpec("inner.beta", 350.0, "Weight of the SoC term.", float, (0.0, 1e6))
-    return hp.specs_of(NodeCfg)[:-1] + [beta]
+    """The flattened specs of NodeCfg (the nested section dotted)."""
+    return hc.parameter_specs(NodeCfg)
 
 
-def test_specs_of_reads_docstrings_ranges_choices():
-    specs = {s.name: s for s in hp.specs_of(NodeCfg)}
+def test_parameter_specs_read_docstrings_ranges_choices():
+    specs = {s.name: s for s in hc.parameter_specs(NodeCfg)}
+    assert specs["inner.beta"] == hc.ParamSpec("inner.beta", 350.0, "Weight of the SoC term.",
+                                               float, (0.0, 1e6))
     assert specs["rate"].doc == "Rate factor." and specs["rate"].range == (0.1, 100.0)
     assert specs["mode"].choices == ("lockstep", "realtime")
     assert specs["policy_path"].type is str and specs["policy_path"].default is None
@@ -61,7 +63,7 @@ def test_descriptor_ranges_and_types():
     assert "lockstep" in hp.descriptor_for(specs["mode"]).additional_constraints
     assert hp.descriptor_for(specs["topics"]).type == ParameterType.PARAMETER_STRING_ARRAY
     with pytest.raises(ParamError, match="cannot be a ROS parameter"):
-        hp.descriptor_for(hp.LocalSpec("x", {}, "", dict))
+        hp.descriptor_for(hc.ParamSpec("x", {}, "", dict))
 
 
 def test_declare_read_validate(ros_domain):
@@ -89,7 +91,7 @@ def test_declare_read_validate(ros_domain):
 
 
 def test_check_value_rejects_nan_and_ranges():
-    spec = hp.LocalSpec("rate", 1.0, "", float, (0.1, 100.0))
+    spec = hc.ParamSpec("rate", 1.0, "", float, (0.1, 100.0))
     assert "finite" in hp.check_value(spec, float("nan"))
     assert "outside" in hp.check_value(spec, 0.0)
     assert hp.check_value(spec, 1.0) is None
@@ -97,10 +99,12 @@ def test_check_value_rejects_nan_and_ranges():
 
 def test_cli_flags_become_overrides():
     parser = argparse.ArgumentParser()
-    specs = hp.specs_of(NodeCfg)[:-1]
-    hp.add_cli_flags(parser, specs)
+    specs = hc.parameter_specs(NodeCfg)
+    hc.add_arguments(parser, NodeCfg)
     ns = parser.parse_args(["--rate", "3", "--topics", "x,y", "--mode", "realtime"])
-    got = {p.name: p.value for p in hp.cli_overrides(ns, specs)}
+    values = hc.flag_values(ns, NodeCfg, split_tuples=True)
+    got = {p.name: p.value for p in hp.parameter_overrides(values, specs)}
     assert got == {"rate": 3.0, "topics": ["x", "y"], "mode": "realtime"}
     with pytest.raises(ParamError, match="outside"):
-        hp.cli_overrides(parser.parse_args(["--rate", "1000"]), specs)
+        hp.parameter_overrides(hc.flag_values(parser.parse_args(["--rate", "1000"]), NodeCfg),
+                               specs)

@@ -11,7 +11,7 @@ import pytest
 from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig, PolicyLoadError
 from hev_sim.cycles.library import get_cycle
 from hev_sim.envs.reward import RewardConfig, paper_reward
-from hev_sim.nodes.core import (cli_overrides, CyclePlayerConfig, sanitize_command, sanitize_speed,
+from hev_sim.nodes.core import (CyclePlayerConfig, sanitize_command, sanitize_speed,
                                 SimCore, VehicleSimConfig)
 from hev_sim.nodes.reference import load_reference, ReferenceLoadError
 from test_graph_helpers import REPO, actor_command_w, write_checkpoint
@@ -89,12 +89,15 @@ def test_load_reference_named_csv_bag_and_errors(tmp_path):
         load_reference(str(tmp_path / "x.mcap"))
 
 
-def test_cli_overrides_and_help():
-    over, ros = cli_overrides(["prog", "--loops", "3", "--ros-args", "-r", "__ns:=/car2"],
-                              CyclePlayerConfig, "cycle_player", "doc")
+def test_parse_node_flags_and_help():
+    from hev_msgs_py.nodes.runtime import parse_node_flags
+    from hev_sim import configtools
+    over, ros = parse_node_flags(["prog", "--loops", "3", "--ros-args", "-r", "__ns:=/car2"],
+                                 CyclePlayerConfig, "cycle_player", "doc", configtools.from_dict)
     assert over == {"loops": 3} and ros == ["prog", "--ros-args", "-r", "__ns:=/car2"]
     with pytest.raises(SystemExit):
-        cli_overrides(["prog", "--window", "0"], CyclePlayerConfig, "cycle_player", "doc")
+        parse_node_flags(["prog", "--window", "0"], CyclePlayerConfig, "cycle_player", "doc",
+                         configtools.from_dict)
     for module in ("hev_sim.nodes.cycle_player", "hev_sim.nodes.vehicle_sim",
                    "hev_ems_agent.nodes.ems_agent"):
         out = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True,

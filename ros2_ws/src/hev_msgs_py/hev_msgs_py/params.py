@@ -1,23 +1,19 @@
 """ROS parameters from config specs: declare with descriptors and ranges, read back, validate.
 
-Works on any record with the attributes of ``hev_sim.configtools.ParamSpec`` (``name, default,
-doc, type, range, choices``) — duck-typed, so this package does not depend on hev_sim::
+Works on :class:`hev_msgs_py.config.ParamSpec` records (or any record with their attributes
+``name, default, doc, type, range, choices``)::
 
-    from hev_sim import configtools as ct
-    specs = ct.parameter_specs(VehicleSimConfig)
+    from hev_msgs_py.config import parameter_specs
+    specs = parameter_specs(VehicleSimConfig)
     declare_from_specs(node, specs, read_only={"dt_s"})
     add_validator(node, specs)                       # rejects bad runtime sets with a reason
-    cfg = ct.from_dict(VehicleSimConfig, read_values(node, specs))   # or read_into(node, cls)
+    cfg = read_into(node, VehicleSimConfig)
 
 This module imports rclpy message types only; it needs a node for the calls, not at import.
 """
 from __future__ import annotations
 
-import argparse
-import ast
 import dataclasses
-import inspect
-import textwrap
 import math
 import types
 import typing
@@ -28,7 +24,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 
 from .errors import ParamError
 
-__all__ = ["LocalSpec", "specs_of", "add_cli_flags", "cli_overrides", "descriptor_for",
+__all__ = ["parameter_overrides", "descriptor_for",
            "declare_from_specs", "read_values", "read_into", "check_value", "make_validator",
            "add_validator"]
 
@@ -216,59 +212,12 @@ def add_validator(node: Any, specs: Sequence[Any], checks: Mapping[str, Check] |
     return callback
 
 
-@dataclasses.dataclass(frozen=True)
-class LocalSpec:
-    """A ParamSpec-like record for hev_msgs_py's own node configs (no hev_sim dependency)."""
+def parameter_overrides(values: Mapping[str, Any], specs: Sequence[Any]) -> list[Any]:
+    """rclpy ``Parameter`` overrides (for ``Node(parameter_overrides=...)``) from flag values.
 
-    name: str
-    """Parameter name."""
-    default: Any
-    """Default value (None = unset)."""
-    doc: str
-    """One-line description (the field docstring)."""
-    type: Any
-    """Python type: bool, int, float, str or tuple."""
-    range: tuple[float, float] | None = None
-    """Inclusive bounds for numbers, or None."""
-    choices: tuple[str, ...] | None = None
-    """Allowed string values, or None."""
-
-
-def specs_of(cls: type) -> list[LocalSpec]:
-    """Specs of a flat config dataclass whose fields carry a docstring below them.
-
-    The same convention as ``hev_sim.configtools.parameter_specs`` (range/choices in the field
-    metadata), reimplemented for flat configs so hev_msgs_py keeps no dependency on hev_sim.
-    """
-    body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0].body  # type: ignore
-    docs = {a.target.id: " ".join(b.value.value.split()) for a, b in zip(body, body[1:])
-            if isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name)
-            and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant)}
-    hints = typing.get_type_hints(cls)
-    return [LocalSpec(f.name, f.default if f.default is not dataclasses.MISSING else None,
-                      docs.get(f.name, ""), _base(hints[f.name]), f.metadata.get("range"),
-                      f.metadata.get("choices")) for f in dataclasses.fields(cls)]
-
-
-def add_cli_flags(parser: argparse.ArgumentParser, specs: Sequence[Any]) -> None:
-    """One ``--flag`` per spec (help = its doc); values become parameter overrides."""
-    for spec in specs:
-        kw: dict[str, Any] = {"dest": spec.name, "default": None,
-                              "help": f"{spec.doc} (default: {spec.default!r})"}
-        if spec.type is bool:
-            kw.update(type=lambda s: s.lower() in ("1", "true", "yes", "on"),
-                      metavar="{true,false}")
-        elif spec.type in (tuple, list):
-            kw.update(type=lambda s: tuple(x for x in s.split(",") if x), metavar="A,B,...")
-        else:
-            kw["type"] = spec.type
-        if spec.choices:
-            kw["choices"] = list(spec.choices)
-        parser.add_argument("--" + spec.name.replace("_", "-").replace(".", "-"), **kw)
-
-
-def cli_overrides(ns: argparse.Namespace, specs: Sequence[Any]) -> list[Any]:
-    """rclpy ``Parameter`` overrides for the flags given on the command line.
+    Args:
+        values: ``{spec name: value}`` of the flags given (``config.flag_values``).
+        specs: the node's ParamSpec records (ranges and choices are checked).
 
     Raises:
         ParamError: a value outside its range or choices (checked before ROS starts).
@@ -276,7 +225,7 @@ def cli_overrides(ns: argparse.Namespace, specs: Sequence[Any]) -> list[Any]:
     from rclpy.parameter import Parameter
     out = []
     for spec in specs:
-        value = getattr(ns, spec.name, None)
+        value = values.get(spec.name)
         if value is None:
             continue
         reason = check_value(spec, value)

@@ -11,8 +11,10 @@ CleanRL ``Args`` style::
 Optional bounds go in the field metadata: ``field(default=0.6, metadata={"range": (0.0, 1.0)})``.
 From that one declaration this module derives
 
-* :func:`field_docs` — the docstrings, by parsing the class source;
-* :func:`add_arguments` / :func:`from_namespace` — ``argparse`` flags (``--beta``);
+* :func:`field_docs`, :func:`parameter_specs`, :func:`add_arguments` — the docstrings, the flat
+  ``ParamSpec`` records and the ``argparse`` flags (``--beta``): the shared config-to-parameters
+  layer, defined once in :mod:`hev_msgs_py.config` (used by every node) and exported here;
+* :func:`from_namespace` — a validated config from the parsed flags;
 * :func:`to_dict` / :func:`from_dict` / :func:`load_yaml` / :func:`save_yaml` — YAML/JSON with
   validation that names the bad field and the fix;
 * :func:`parameter_specs` — plain ``ParamSpec`` records a ROS node turns into
@@ -20,115 +22,35 @@ From that one declaration this module derives
 
 Only scalar fields (bool, int, float, str) and tuples of scalars are supported on the CLI and as
 ROS parameters; nested dataclasses are flattened with a dotted prefix (``reward.beta``).
-This module imports neither rclpy nor any message package.
+This module imports neither rclpy nor any message package (``hev_msgs_py.config`` neither).
 """
 from __future__ import annotations
 
 import argparse
-import ast
-import dataclasses
-import inspect
 import json
 import os
 import tempfile
-import textwrap
 import types
 import typing
-from dataclasses import MISSING, dataclass, fields, is_dataclass
-from functools import lru_cache
+from dataclasses import fields, is_dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
+from hev_msgs_py.config import (ParamSpec, add_arguments, base_type, field_docs, flag_values,
+                                flatten, parameter_specs, to_dict)
 from hev_sim.errors import HevSimError
+
+__all__ = ["ConfigError", "ParamSpec", "field_docs", "parameter_specs", "add_arguments",
+           "from_namespace", "from_dict", "validate", "to_dict", "replace", "atomic_write_text",
+           "save_yaml", "read_yaml", "load_yaml", "dumps_json"]
 
 
 class ConfigError(HevSimError):
     """A configuration value is missing, unknown or out of range; the message names the field."""
 
 
-@dataclass(frozen=True)
-class ParamSpec:
-    """A flat, ROS-agnostic description of one configuration field."""
-
-    name: str
-    """Dotted field name, e.g. ``reward.beta``."""
-    default: Any
-    """Default value (a scalar or a tuple of scalars)."""
-    doc: str
-    """The field's one-line docstring."""
-    type: type
-    """Python type of the value: bool, int, float, str or tuple."""
-    range: tuple[float, float] | None = None
-    """Inclusive (low, high) bounds for numbers, or None."""
-    choices: tuple[str, ...] | None = None
-    """Allowed values for strings, or None."""
-
-
-@lru_cache(maxsize=None)
-def field_docs(cls: type) -> dict[str, str]:
-    """Return ``{field_name: docstring}`` for a dataclass whose fields carry a docstring below them."""
-    docs: dict[str, str] = {}
-    for klass in reversed(cls.__mro__):
-        if not is_dataclass(klass):
-            continue
-        try:
-            src = textwrap.dedent(inspect.getsource(klass))
-        except (OSError, TypeError):
-            continue
-        body = ast.parse(src).body[0].body  # type: ignore[attr-defined]
-        for node, nxt in zip(body, body[1:]):
-            if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
-                    and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
-                    and isinstance(nxt.value.value, str)):
-                docs[node.target.id] = " ".join(nxt.value.value.split())
-    return docs
-
-
-def _resolved_types(cls: type) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
-
-
-def _default_of(f: dataclasses.Field) -> Any:
-    if f.default is not MISSING:
-        return f.default
-    if f.default_factory is not MISSING:  # type: ignore[misc]
-        return f.default_factory()  # type: ignore[misc]
-    return MISSING
-
-
-def _base_type(tp: Any) -> Any:
-    """Strip Optional[...] and Literal[...] to a concrete scalar type (or tuple)."""
-    origin = typing.get_origin(tp)
-    if origin is typing.Union or origin is types.UnionType:
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
-        return _base_type(args[0]) if len(args) == 1 else str
-    if origin is typing.Literal:
-        return type(typing.get_args(tp)[0])
-    if origin is tuple:
-        return tuple
-    return tp
-
-
-def parameter_specs(cls: type, prefix: str = "") -> list[ParamSpec]:
-    """Flatten a config dataclass into :class:`ParamSpec` records (nested dataclasses dotted)."""
-    docs, hints, specs = field_docs(cls), _resolved_types(cls), []
-    for f in fields(cls):
-        tp, name = hints[f.name], prefix + f.name
-        default = _default_of(f)
-        if is_dataclass(tp):
-            specs += parameter_specs(tp, prefix=name + ".")
-            continue
-        choices = None
-        if typing.get_origin(tp) is typing.Literal:
-            choices = tuple(str(a) for a in typing.get_args(tp))
-        specs.append(ParamSpec(name=name, default=default, doc=docs.get(f.name, ""),
-                               type=_base_type(tp), range=f.metadata.get("range"),
-                               choices=choices or f.metadata.get("choices")))
-    return specs
-
-
 def _check_value(spec_name: str, value: Any, tp: Any, meta: Mapping[str, Any]) -> Any:
-    base = _base_type(tp)
+    base = base_type(tp)
     if value is None and typing.get_origin(tp) in (typing.Union, types.UnionType):
         return None
     try:
@@ -179,7 +101,7 @@ def from_dict(cls: type, data: Mapping[str, Any] | None, prefix: str = "") -> An
         if not isinstance(sub, dict):
             raise ConfigError(f"config field '{prefix}{head}' is both a value and a section")
         sub[rest] = data.pop(key)
-    hints, kwargs = _resolved_types(cls), {}
+    hints, kwargs = typing.get_type_hints(cls), {}
     known = {f.name for f in fields(cls)}
     unknown = sorted(set(data) - known)
     if unknown:
@@ -204,32 +126,11 @@ def validate(cfg: Any) -> Any:
     return from_dict(type(cfg), to_dict(cfg))
 
 
-def to_dict(cfg: Any) -> dict[str, Any]:
-    """Nested plain-Python dict of a config (tuples become lists, for YAML/JSON)."""
-    def conv(v: Any) -> Any:
-        if is_dataclass(v):
-            return {f.name: conv(getattr(v, f.name)) for f in fields(v)}
-        if isinstance(v, (tuple, list)):
-            return [conv(x) for x in v]
-        return v
-    return conv(cfg)
-
-
 def replace(cfg: Any, **changes: Any) -> Any:
     """``dataclasses.replace`` with validation; dotted keys reach nested configs."""
     data = to_dict(cfg)
-    merged = from_dict(type(cfg), {**_flatten(data), **changes})
+    merged = from_dict(type(cfg), {**flatten(data), **changes})
     return merged
-
-
-def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        if isinstance(v, Mapping):
-            out.update(_flatten(v, prefix + k + "."))
-        else:
-            out[prefix + k] = v
-    return out
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
@@ -283,41 +184,8 @@ def dumps_json(cfg: Any) -> str:
     return json.dumps(to_dict(cfg), indent=2, sort_keys=False)
 
 
-def add_arguments(parser: argparse.ArgumentParser, cls: type, prefix: str = "",
-                  defaults: Any | None = None) -> None:
-    """Add one ``--flag`` per (flattened) field of ``cls``; help text is the field docstring.
-
-    Flags default to ``None`` (meaning "not given"), so :func:`from_namespace` can layer CLI values
-    over a YAML file over the dataclass defaults.
-    """
-    group = parser.add_argument_group(cls.__name__, (cls.__doc__ or "").strip().split("\n")[0])
-    base = to_dict(defaults) if defaults is not None else None
-    for spec in parameter_specs(cls):
-        flag = "--" + (prefix + spec.name).replace("_", "-")
-        default = spec.default
-        if base is not None:
-            default = _flatten(base).get(spec.name, default)
-        shown = f" (default: {default!r})" if default is not MISSING else " (required)"
-        kw: dict[str, Any] = {"dest": (prefix + spec.name).replace(".", "__"), "default": None,
-                              "help": (spec.doc + shown).replace("%", "%%")}  # argparse %-formats help
-        if spec.type is bool:
-            kw["type"] = lambda s: s.lower() in ("1", "true", "yes", "on")
-            kw["metavar"] = "{true,false}"
-        elif spec.type is tuple:
-            kw["type"] = str
-            kw["metavar"] = "A,B,..."
-        else:
-            kw["type"] = spec.type
-        if spec.choices:
-            kw["choices"] = [spec.type(c) for c in spec.choices]
-        group.add_argument(flag, **kw)
-
-
 def from_namespace(cls: type, ns: argparse.Namespace, prefix: str = "", base: Any | None = None) -> Any:
     """Build ``cls`` from parsed flags layered over ``base`` (an instance) or the defaults."""
-    data = _flatten(to_dict(base)) if base is not None else {}
-    for spec in parameter_specs(cls):
-        value = getattr(ns, (prefix + spec.name).replace(".", "__"), None)
-        if value is not None:
-            data[spec.name] = value
+    data = flatten(to_dict(base)) if base is not None else {}
+    data.update(flag_values(ns, cls, prefix))
     return from_dict(cls, data)

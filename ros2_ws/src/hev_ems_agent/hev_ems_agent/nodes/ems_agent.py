@@ -26,11 +26,12 @@ from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig, PolicyLoadError
 from hev_ems_agent.runtime import configure_runtime
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics, validation
+from hev_msgs_py.compat_rclpy import take_all, take_subscription
 from hev_msgs_py.params import make_validator
 from hev_sim import configtools
-from hev_sim.nodes.core import event_source, take_all
+from hev_sim.nodes.core import event_source
 from hev_sim.nodes.graph_runtime import (InputDiagnostics, declare_config,
-                                         episode_event_or_warn, node_main, unused_callback)
+                                         episode_event_or_warn, node_main)
 
 NODE_NAME = "ems_agent"
 """Default node name."""
@@ -56,8 +57,8 @@ class EmsAgent(Node):
         self.taken = Node(NODE_NAME + "_take", start_parameter_services=False)
         self.io.create_subscription(topics.topic(topics.VEHICLE_STEP).msg_type,
                                     topics.VEHICLE_STEP, self._on_step, st)
-        self.sub_energy = self.taken.create_subscription(
-            topics.topic(topics.VEHICLE_ENERGY).msg_type, topics.VEHICLE_ENERGY, unused_callback, st)
+        self.sub_energy = take_subscription(
+            self.taken, topics.topic(topics.VEHICLE_ENERGY).msg_type, topics.VEHICLE_ENERGY, st)
         self.create_subscription(topics.topic(topics.EPISODE_EVENTS).msg_type,
                                  topics.EPISODE_EVENTS, self._on_event, qos.EVENTS_QOS)
         self.create_service(Trigger, "~/save_checkpoint", self._on_save)

@@ -11,16 +11,17 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from hev_msgs_py.bag import bag_info, read_bag
+from hev_msgs_py.compat_rclpy import is_rcl_error
+from hev_msgs_py.config import parameter_specs
 from hev_msgs_py.errors import HevMsgsError, ParamError
-from hev_msgs_py.nodes._common import (message_class, parse_node_args, quiet_signals,
-                                       spin_once_safe, spin_until_shutdown)
-from hev_msgs_py.params import declare_from_specs, specs_of
+from hev_msgs_py.nodes.runtime import (message_class, parse_node_flags, spin_once_safe,
+                                       spin_until_shutdown, start_ros, try_shutdown)
+from hev_msgs_py.params import declare_from_specs, parameter_overrides
 from hev_msgs_py.qos import CLOCK_QOS, STATE_QOS
 from hev_msgs_py.topics import CLOCK
 
@@ -59,7 +60,7 @@ class PlayerConfig:
     """Play a bag a killed recorder left unfinished: its readable messages (bag_recover)."""
 
 
-SPECS = specs_of(PlayerConfig)
+SPECS = parameter_specs(PlayerConfig)
 
 
 def _parse_remaps(entries: tuple) -> dict[str, str]:
@@ -97,6 +98,8 @@ class BagPlayer(Node):
         self._clock = self.create_publisher(Clock, CLOCK, CLOCK_QOS) if self.cfg.clock else None
         self.published = 0
         """Messages published so far."""
+        self.should_stop = lambda: False
+        """Polled between messages: True ends the wait or the playback (SIGINT/SIGTERM)."""
 
     def _published_name(self, name: str, remaps: dict[str, str]) -> str:
         if name in remaps:
@@ -112,7 +115,7 @@ class BagPlayer(Node):
             pubs = [*self._pubs.values(), *([self._clock] if self._clock else [])]
             if all(p.get_subscription_count() >= need for p in pubs):
                 return
-            if not spin_once_safe(executor, self.context, 0.01):
+            if not spin_once_safe(executor, self.context, 0.01, self.should_stop):
                 return
         if need:
             self.get_logger().warning(f"not every topic has {need} subscriber(s) after "
@@ -134,7 +137,8 @@ class BagPlayer(Node):
         for msg in messages:
             due = t0 + int((msg.t_ns - t_rec0) / self.cfg.rate)
             while (late := due - time.monotonic_ns()) > SLEEP_MARGIN_S * 1e9:
-                if not spin_once_safe(executor, self.context, late / 1e9 - SLEEP_MARGIN_S):
+                if not spin_once_safe(executor, self.context, late / 1e9 - SLEEP_MARGIN_S,
+                                      self.should_stop):
                     return
             while time.monotonic_ns() < due:
                 pass                                  # the last ≤ 2 ms: no scheduler wake-up
@@ -142,14 +146,15 @@ class BagPlayer(Node):
                 return
 
     def _publish_safe(self, msg) -> bool:
-        """Publish ``msg`` (and /clock); False when ROS was shut down (SIGINT/SIGTERM)."""
-        from rclpy._rclpy_pybind11 import RCLError
+        """Publish ``msg`` (and /clock); False when stopped or ROS was shut down."""
+        if self.should_stop():
+            return False
         try:
             if self._clock is not None:
                 self._clock.publish(_clock(msg.t_ns))
             self._pubs[msg.topic].publish(msg.data)
-        except RCLError:
-            if self.context.ok():
+        except Exception as exc:  # noqa: BLE001 - judged below
+            if not is_rcl_error(exc) or self.context.ok():
                 raise
             return False
         self.published += 1
@@ -164,28 +169,31 @@ def _clock(t_ns: int) -> Clock:
 
 def main(argv: list[str] | None = None) -> int:
     """Console entry point: ``bag_player [flags] [--ros-args …]``."""
-    overrides, init_args = parse_node_args(argv, "bag_player", __doc__, SPECS)
-    quiet_signals()
-    rclpy.init(args=init_args)
+    values, init_args = parse_node_flags([sys.argv[0], *(sys.argv[1:] if argv is None else argv)],
+                                         PlayerConfig, "bag_player", __doc__, epilog=None)
+    stop = start_ros(init_args)
+    node = None
     try:
-        node = BagPlayer(parameter_overrides=overrides)
+        node = BagPlayer(parameter_overrides=parameter_overrides(values, SPECS))
+        node.should_stop = stop
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         node.wait_for_subscribers(executor)
         start = time.monotonic() + node.cfg.delay_s
-        spin_until_shutdown(executor, executor.context, lambda: time.monotonic() >= start, 0.01)
+        spin_until_shutdown(executor, executor.context,
+                            lambda: stop() or time.monotonic() >= start, 0.01)
         node.play(executor)
         end = time.monotonic() + node.cfg.linger_s
-        spin_until_shutdown(executor, executor.context, lambda: time.monotonic() > end)
+        spin_until_shutdown(executor, executor.context, lambda: stop() or time.monotonic() > end)
         print(f"bag_player: published {node.published} messages", flush=True)
         return 0
     except HevMsgsError as exc:
         print(f"bag_player: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        return 0
     finally:
-        rclpy.try_shutdown()
+        if node is not None:
+            node.destroy_node()
+        try_shutdown()
 
 
 if __name__ == "__main__":

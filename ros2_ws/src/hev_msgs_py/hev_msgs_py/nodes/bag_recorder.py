@@ -14,16 +14,16 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass, field
 
-import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from hev_msgs_py.bag import BagWriter
 from hev_msgs_py.errors import BagFormatError, HevMsgsError
-from hev_msgs_py.nodes._common import (message_class, parse_node_args, quiet_signals,
-                                       spin_until_shutdown)
-from hev_msgs_py.params import declare_from_specs, specs_of
+from hev_msgs_py.config import parameter_specs
+from hev_msgs_py.nodes.runtime import (message_class, parse_node_flags, spin_until_shutdown,
+                                       start_ros, try_shutdown)
+from hev_msgs_py.params import declare_from_specs, parameter_overrides
 
 SKIPPED_TOPICS = frozenset({"/rosout", "/parameter_events"})
 """Topics never recorded when recording 'all'."""
@@ -45,7 +45,7 @@ class RecorderConfig:
     """Flush the pending MCAP chunk this often [s] (wall time): the most a SIGKILL loses."""
 
 
-SPECS = specs_of(RecorderConfig)
+SPECS = parameter_specs(RecorderConfig)
 
 
 def _wall_clock():
@@ -119,15 +119,15 @@ class BagRecorder(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Console entry point: ``bag_recorder [flags] [--ros-args …]``."""
-    overrides, init_args = parse_node_args(argv, "bag_recorder", __doc__, SPECS)
-    quiet_signals()
-    rclpy.init(args=init_args)
+    values, init_args = parse_node_flags([sys.argv[0], *(sys.argv[1:] if argv is None else argv)],
+                                         RecorderConfig, "bag_recorder", __doc__, epilog=None)
+    stop = start_ros(init_args)
     node = None
     try:
-        node = BagRecorder(parameter_overrides=overrides)
+        node = BagRecorder(parameter_overrides=parameter_overrides(values, SPECS))
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        spin_until_shutdown(executor, executor.context)
+        spin_until_shutdown(executor, executor.context, stop)
         return 0
     except HevMsgsError as exc:
         print(f"bag_recorder: {exc}", file=sys.stderr)
@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
         if node is not None:
             node.close()
             node.destroy_node()
-        rclpy.try_shutdown()
+        try_shutdown()
 
 
 if __name__ == "__main__":

@@ -23,7 +23,6 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from hev_sim import configtools
 from hev_sim.envs.step import drive_step
 from hev_sim.model.powertrain import Powertrain
 
@@ -249,97 +248,6 @@ class SimCore:
                 "soc_init": self.cfg.soc_init, "commands": dict(self.counts)}
 
 
-def cli_overrides(argv: list[str], cls: type, prog: str, doc: str | None) -> tuple[dict, list[str]]:
-    """Split a node's command line into config overrides (``--flag value``) and ROS arguments.
-
-    Everything after ``--ros-args`` goes to rclpy untouched; the flags before it are the config
-    dataclass's fields (``configtools.add_arguments``), so ``--help`` works without ROS.
-
-    Returns:
-        ``(overrides, ros_argv)``: the flags given (dotted field → value) and ``[argv[0], ...ros]``.
-
-    Raises:
-        SystemExit: after printing ``--help``, or on a bad flag (argparse's message).
-    """
-    import argparse
-    head, ros = argv[1:], []
-    if "--ros-args" in head:
-        cut = head.index("--ros-args")
-        head, ros = head[:cut], head[cut:]
-    parser = argparse.ArgumentParser(prog=prog, description=(doc or "").split("\n\n")[0],
-                                     epilog="ROS arguments follow --ros-args, e.g. "
-                                            "--ros-args -r __ns:=/car2 -p mode:=realtime")
-    configtools.add_arguments(parser, cls)
-    ns = parser.parse_args(head)
-    overrides = {}
-    for spec in configtools.parameter_specs(cls):
-        value = getattr(ns, spec.name.replace(".", "__"), None)
-        if value is not None:
-            overrides[spec.name] = value
-    try:
-        configtools.from_dict(cls, overrides)
-    except configtools.ConfigError as exc:
-        parser.error(str(exc))
-    return overrides, argv[:1] + ros
-
-
 def event_source(event: Any) -> str:
     """The node that published an episode event (``info["source"]``), or ''."""
     return str(getattr(event, "info", {}).get("source", ""))
-
-
-def take_all(subscription: Any) -> list:
-    """Messages waiting on a subscription that no executor spins, oldest first.
-
-    The hot path of the nodes reads its secondary topics this way (``take_message`` is what
-    rclpy's executor calls internally): one executor wake-up per step instead of one per message,
-    which measured ~4× cheaper per message on these machines (see docs/architecture.md, issue 5).
-    """
-    out = []
-    while (msg := take_one(subscription)) is not None:
-        out.append(msg)
-    return out
-
-
-def take_one(subscription: Any) -> Any:
-    """The oldest message waiting on ``subscription``, or None (rclpy's ``take_message``)."""
-    with subscription.handle:
-        taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
-    return None if taken is None else taken[0]
-
-
-def spin_loop(fast: Any, slow: Any, poll: Any, fast_timeout_s: float,
-              slow_period_s: float = 0.01, should_stop: Any = None) -> None:
-    """Bounded ``spin_once`` loop over two SingleThreadedExecutors, one thread.
-
-    ``fast`` spins the per-step entities (a node without parameter services); ``slow`` the node
-    with parameters, services and episode events, at most every ``slow_period_s``. Everything
-    runs in this thread, so a parameter callback (e.g. a policy swap) always falls between two
-    steps.
-
-    Args:
-        fast: executor of the per-step node.
-        slow: executor of the main node.
-        poll: called after every iteration (timeouts, draining taken topics).
-        fast_timeout_s: longest wait for a per-step callback, s.
-        slow_period_s: period of the main node's ``spin_once(0)``, s.
-        should_stop: optional callable; the loop ends when it returns True.
-
-    An exception raised after the context was shut down (rclpy's SIGINT handler runs between
-    any two calls: ``take_message`` then raised RuntimeError and the node exited 1) ends the
-    loop cleanly; one raised while the context is still up propagates.
-    """
-    import time
-    context, next_slow = fast.context, 0.0
-    while context.ok() and not (should_stop is not None and should_stop()):
-        try:
-            fast.spin_once(timeout_sec=fast_timeout_s)
-            now = time.monotonic()
-            if now >= next_slow:
-                slow.spin_once(timeout_sec=0.0)
-                next_slow = now + slow_period_s
-            poll()
-        except Exception:  # noqa: BLE001 - judged below
-            if context.ok():
-                raise
-            return              # SIGINT shut the context down mid-call (e.g. in take_message)

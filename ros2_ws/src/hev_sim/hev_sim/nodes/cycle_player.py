@@ -19,9 +19,10 @@ from rclpy.node import Node
 
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics, validation
-from hev_sim.nodes.core import CyclePlayerConfig, event_source, take_all
+from hev_msgs_py.compat_rclpy import take_all, take_subscription
+from hev_sim.nodes.core import CyclePlayerConfig, event_source
 from hev_sim.nodes.graph_runtime import (InputDiagnostics, declare_config,
-                                         episode_event_or_warn, node_main, unused_callback)
+                                         episode_event_or_warn, node_main)
 from hev_sim.nodes.reference import load_reference, ReferenceLoadError
 
 NODE_NAME = "cycle_player"
@@ -48,8 +49,8 @@ class CyclePlayer(Node):
         # per-step entities: the sim's progress is taken (drained in poll), never spun
         self.io = Node(NODE_NAME + "_io", start_parameter_services=False)
         self.taken = Node(NODE_NAME + "_take", start_parameter_services=False)
-        self.sub_progress = self.taken.create_subscription(
-            topics.topic(topics.VEHICLE_SPEED).msg_type, topics.VEHICLE_SPEED, unused_callback, st)
+        self.sub_progress = take_subscription(
+            self.taken, topics.topic(topics.VEHICLE_SPEED).msg_type, topics.VEHICLE_SPEED, st)
         self.create_subscription(topics.topic(topics.EPISODE_EVENTS).msg_type,
                                  topics.EPISODE_EVENTS, self._on_event, ev)
         self.episode, self.next_k, self.sim_k, self.t0_s = -1, 0, -1, 0.0

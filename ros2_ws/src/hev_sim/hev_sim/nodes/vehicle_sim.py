@@ -18,12 +18,11 @@ from rclpy.node import Node
 
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics, validation
+from hev_msgs_py.compat_rclpy import take_all, take_subscription
 from hev_msgs_py.step_record import step_record_to_msg
-from hev_sim.nodes.core import (SimCore, VehicleSimConfig, event_source, publishes_state_topics,
-                                take_all)
+from hev_sim.nodes.core import SimCore, VehicleSimConfig, event_source, publishes_state_topics
 from hev_sim.nodes.graph_runtime import (InputDiagnostics, declare_config,
-                                         episode_event_or_warn, make_pub, node_main,
-                                         unused_callback)
+                                         episode_event_or_warn, make_pub, node_main)
 from hev_sim.nodes.message_bounds import message_bounds
 
 NODE_NAME = "vehicle_sim"
@@ -55,10 +54,10 @@ class VehicleSim(Node):
         self.sub_cmd = self.io.create_subscription(topics.topic(topics.EMS_ENGINE_CMD).msg_type,
                                                    topics.EMS_ENGINE_CMD, self._on_cmd,
                                                    qos.COMMAND_QOS)
-        self.sub_speed_ref = self.refs.create_subscription(
-            topics.topic(topics.CYCLE_SPEED_REF).msg_type, topics.CYCLE_SPEED_REF, unused_callback, qos.REF_QOS)
-        self.sub_accel_ref = self.refs.create_subscription(
-            topics.topic(topics.CYCLE_ACCEL_REF).msg_type, topics.CYCLE_ACCEL_REF, unused_callback, qos.REF_QOS)
+        self.sub_speed_ref = take_subscription(
+            self.refs, topics.topic(topics.CYCLE_SPEED_REF).msg_type, topics.CYCLE_SPEED_REF, qos.REF_QOS)
+        self.sub_accel_ref = take_subscription(
+            self.refs, topics.topic(topics.CYCLE_ACCEL_REF).msg_type, topics.CYCLE_ACCEL_REF, qos.REF_QOS)
         self.queued: list[cv.EpisodeEvent] = []
         self.begun: cv.EpisodeEvent | None = None    # the start event of the running episode
         self.published_k = -1            # step whose state is out, awaiting its command
