@@ -99,7 +99,7 @@ _SUBS: "weakref.WeakKeyDictionary[Any, tuple[_Inboxes, collections.deque]]" = \
 def take_subscription(node: Any, msg_type: type, topic: str, qos: Any, raw: bool = False) -> Any:
     """A subscription on ``node`` (which no executor spins) to be read with :func:`take_all`."""
     inbox: collections.deque = collections.deque()
-    sub = node.create_subscription(msg_type, topic, inbox.append, qos, raw=raw)
+    sub = node.create_subscription(msg_type, topic, lambda msg: inbox.append(msg), qos, raw=raw)
     group = _NODES.setdefault(node, _Inboxes(node))
     group.inboxes.append(inbox)
     _SUBS[sub] = (group, inbox)
