@@ -8,42 +8,9 @@ import pytest
 import torch
 
 from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig, PolicyLoadError
-from hev_ems_agent.checkpoint import load_checkpoint, save_checkpoint
 from hev_ems_agent.config import DDPGConfig
-from test_graph_helpers import write_checkpoint
-
-HIDDEN = (8, 8, 8)
-"""Small networks: the checks do not depend on the size."""
-
-
-def _corrupt(tmp_path, name: str, weights_fn=None, meta_fn=None):
-    """A copy of a good checkpoint with its weights and/or metadata edited."""
-    good = write_checkpoint(tmp_path / "good.pt", seed=1, hidden=HIDDEN)
-    weights, meta = load_checkpoint(good)
-    if weights_fn:
-        weights_fn(weights)
-    if meta_fn:
-        meta_fn(meta)
-    meta.pop("format_version", None)
-    return save_checkpoint(tmp_path / f"{name}.pt", weights, meta)
-
-
-BAD = {
-    "nan actor weight": dict(weights_fn=lambda w: w[next(k for k in w if k.startswith("actor"))]
-                             .view(-1).__setitem__(0, math.nan)),
-    "inf critic weight": dict(weights_fn=lambda w: w[next(k for k in w if k.startswith("critic"))]
-                              .view(-1).__setitem__(0, math.inf)),
-    "obs_norm scale 0": dict(meta_fn=lambda m: m["obs_norm"].__setitem__("scale", [0.2, 0.0, 1.0])),
-    "obs_norm scale -1": dict(meta_fn=lambda m: m["obs_norm"].__setitem__("scale", [-1, 1, 1])),
-    "obs_norm mean nan": dict(meta_fn=lambda m: m["obs_norm"].__setitem__("mean", [math.nan, 0, 0])),
-    "power_eng_max_w < 0": dict(meta_fn=lambda m: m.__setitem__("power_eng_max_w", -56000.0)),
-    "power_eng_max_w 0": dict(meta_fn=lambda m: m.__setitem__("power_eng_max_w", 0.0)),
-    "power_eng_max_w string": dict(meta_fn=lambda m: m.__setitem__("power_eng_max_w", "56k")),
-    "state_dim 4": dict(meta_fn=lambda m: m["architecture"].__setitem__("state_dim", 4)),
-}
-"""Checkpoint corruptions a swap must refuse (NaN weights were adopted and killed the agent;
-obs_norm.scale 0 crashed the parameter callback after the learner had replaced its weights;
-a negative power limit kept the engine off silently)."""
+from helpers.bad_inputs import BAD_CHECKPOINTS, HIDDEN, corrupt_checkpoint
+from helpers.graph import write_checkpoint
 
 
 def _core(mode: str, tmp_path) -> AgentCore:
@@ -60,11 +27,11 @@ def _snapshot(core: AgentCore):
 
 
 @pytest.mark.parametrize("mode", ["infer", "train"])
-@pytest.mark.parametrize("case", sorted(BAD))
+@pytest.mark.parametrize("case", sorted(BAD_CHECKPOINTS))
 def test_bad_checkpoint_swap_is_rejected_and_the_policy_kept(tmp_path, mode, case):
     core = _core(mode, tmp_path)
     before = _snapshot(core)
-    bad = _corrupt(tmp_path, case.replace(" ", "_"), **BAD[case])
+    bad = corrupt_checkpoint(tmp_path, case.replace(" ", "_"), **BAD_CHECKPOINTS[case])
     with pytest.raises(PolicyLoadError, match="rejected"):
         core.load_policy(str(bad))
     after = _snapshot(core)
@@ -110,7 +77,7 @@ def test_the_probe_pass_is_run_on_the_weights(tmp_path):
         for k in w:
             if k.startswith("actor") and k.endswith("weight"):
                 w[k].mul_(1e30)
-    bad = _corrupt(tmp_path, "huge", weights_fn=huge)
+    bad = corrupt_checkpoint(tmp_path, "huge", weights_fn=huge)
     meta = json.loads(bad.with_suffix(".json").read_text())
     assert meta["power_eng_max_w"] > 0
     core = _core("infer", tmp_path)

@@ -14,7 +14,7 @@ from hev_ems_agent.config import AgentSpec, NoiseConfig, TrainerConfig
 from hev_ems_agent.convergence import StopRule, curve_stability
 from hev_ems_agent.study.selection import stability
 from hev_ems_agent.trainer import BatchedTrainer
-from test_agent_trainer import NORM, SMALL, ToyBatchEnv, toy_cycle
+from helpers.training import NORM, SMALL, ToyBatchEnv, toy_cycle
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

@@ -9,7 +9,7 @@ from std_msgs.msg import String
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from test_graph_helpers import SIM, wait_graph_up, write_checkpoint
+from helpers.graph import SIM, wait_graph_up, write_checkpoint
 
 DATA = Path(__file__).parent / "data" / "cycles"
 MAT = DATA / "ece15_cyc_mph.mat"

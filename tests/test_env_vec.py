@@ -9,7 +9,7 @@ from hev_sim.cycles.library import cycle_set, get_cycle
 from hev_sim.envs.config import EnvConfig
 from hev_sim.envs.hev_env import HevEnv
 from hev_sim.envs.vec_env import VecHevEnv
-from test_env import FakePowertrain, short_cycle
+from helpers.envs import FakePowertrain, short_cycle
 
 
 def test_matches_independent_single_envs_on_real_model():

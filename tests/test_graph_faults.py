@@ -1,26 +1,24 @@
 """Bad input and a crashing agent: the sim rejects/clamps, logs, falls back and keeps running."""
 from __future__ import annotations
 
-import json
-
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from std_msgs.msg import String
 
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_msgs_py.step_record import record_step
-from hev_msgs_py.stamps import set_header
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from test_graph_helpers import SIM, wait_graph_up, write_checkpoint
+from helpers.graph import SIM, wait_graph_up, write_checkpoint
+from helpers.graph_faults import (GOOD_COMMAND_W, deep_history, fake_player, play_episode,
+                                   raw_cmd)
 
 pytestmark = pytest.mark.ros
 N_STEPS = 20
 """Steps of the hand-made episode of the bad-input test."""
 BAD_COMMANDS = {0: float("nan"), 1: -5000.0, 2: 1e9, 3: float("inf")}
 """Step → command the fake agent sends (all others: GOOD_COMMAND_W)."""
-GOOD_COMMAND_W = 10_000.0
 NAN_SPEED_STEP = 5
 """Step whose reference speed is NaN."""
 DEAD_AGENT_TIMEOUT_S = 0.5
@@ -28,58 +26,16 @@ DEAD_AGENT_TIMEOUT_S = 0.5
 live agent missed under load only adds to the fallback count, which is bounded from below."""
 
 
-def _deep(profile):
-    return qos.deep_qos(profile, 5000)
-
-
-def _raw_cmd(step: int, power_w: float) -> DiagnosticArray:
-    """An engine command built by hand (the conversions refuse NaN, a buggy agent might not)."""
-    msg = DiagnosticArray(status=[DiagnosticStatus(
-        name=cv.COMMAND_STATUS_NAME, values=[KeyValue(key="power_eng_w", value=repr(power_w))])])
-    set_header(msg.header, step, float(step))
-    return msg
-
-
-def _fake_player(ros_domain):
-    """A probe node standing in for cycle_player and ems_agent: (probe, deep QoS, publishers of
-    speed refs, accel refs, events, commands, and the collector of vehicle/energy)."""
-    probe = ros_domain.node("probe")
-    deep = _deep(qos.STATE_QOS)
-    pubs = (probe.create_publisher(TwistStamped, topics.CYCLE_SPEED_REF, deep),
-            probe.create_publisher(AccelStamped, topics.CYCLE_ACCEL_REF, deep),
-            probe.create_publisher(String, topics.EPISODE_EVENTS, qos.EVENTS_QOS),
-            probe.create_publisher(DiagnosticArray, topics.EMS_ENGINE_CMD, qos.COMMAND_QOS))
-    energy = ros_domain.collect(probe, DiagnosticArray, topics.VEHICLE_ENERGY, deep)
-    return probe, deep, pubs, energy
-
-
-def _play_episode(ros_domain, pubs, n_steps: int, speed_mps, accel_mps2: float) -> None:
-    """Once the sim matched every publisher: announce a 'fake' episode, stream its references."""
-    pub_speed, pub_accel, pub_events, _ = pubs
-    for pub in pubs:                                         # volatile topics: match first
-        ros_domain.wait_for_match(pub, 1, timeout_s=30.0)
-    pub_events.publish(String(data=json.dumps({"kind": "start", "episode": 0, "cycle": "fake",
-                                               "n_steps": n_steps, "t_s": 0.0,
-                                               "info": {"source": "cycle_player", "dt_s": 1.0}})))
-    for k in range(n_steps):
-        twist, accel = TwistStamped(), AccelStamped()
-        set_header(twist.header, k, float(k))
-        set_header(accel.header, k, float(k))
-        twist.twist.linear.x, accel.accel.linear.x = speed_mps(k), accel_mps2
-        pub_accel.publish(accel)
-        pub_speed.publish(twist)
-
-
 def test_bad_commands_and_states_are_rejected_or_clamped(ros_domain):
-    probe, deep, pubs, energy = _fake_player(ros_domain)
+    probe, deep, pubs, energy = fake_player(ros_domain)
     pub_cmd = pubs[3]
     speeds = ros_domain.collect(probe, TwistStamped, topics.VEHICLE_SPEED, deep)
     ros_domain.collect(probe, AccelStamped, topics.VEHICLE_ACCEL, deep)
     step_type = topics.topic(topics.VEHICLE_STEP).msg_type
     probe.create_subscription(step_type, topics.VEHICLE_STEP, lambda m: pub_cmd.publish(
-        _raw_cmd(record_step(m), BAD_COMMANDS.get(record_step(m), GOOD_COMMAND_W))), deep)
+        raw_cmd(record_step(m), BAD_COMMANDS.get(record_step(m), GOOD_COMMAND_W))), deep)
     sim = ros_domain.start(SIM, name="vehicle_sim")         # 5 s timeout: no load fallback
-    _play_episode(ros_domain, pubs, N_STEPS,
+    play_episode(ros_domain, pubs, N_STEPS,
                   lambda k: float("nan") if k == NAN_SPEED_STEP else 5.0 + 0.5 * k, 0.5)
     ros_domain.spin_until(lambda: len(energy) >= N_STEPS, 60.0, f"{N_STEPS} energy reports")
     reps = {r.step: r for r in map(cv.energy_from_msg, energy.msgs)}
@@ -101,7 +57,7 @@ def test_killed_agent_leaves_sim_on_fallback_and_graph_recovers(ros_domain, tmp_
     ckpt = write_checkpoint(tmp_path / "agent.pt", seed=5)
     probe = ros_domain.node("probe")
     energy = ros_domain.collect(probe, DiagnosticArray, topics.VEHICLE_ENERGY,
-                                _deep(qos.STATE_QOS))
+                                deep_history(qos.STATE_QOS))
     events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
     agent_cmd = ["-m", "hev_ems_agent.nodes.ems_agent", "--policy-path", str(ckpt)]
     agent = ros_domain.start(agent_cmd, name="ems_agent")
@@ -134,19 +90,19 @@ def test_killed_agent_leaves_sim_on_fallback_and_graph_recovers(ros_domain, tmp_
 
 def test_step0_handshake_waits_for_a_late_agent_instead_of_falling_back(ros_domain):
     """The agent ignores the first step-0 state (a lost reply / warming up): no fallback."""
-    probe, deep, pubs, energy = _fake_player(ros_domain)
+    probe, deep, pubs, energy = fake_player(ros_domain)
     seen = []
 
     def late_agent(msg):
         k = record_step(msg)
         seen.append(k)
         if seen.count(0) > 1 or k > 0:                   # the first step-0 state goes unanswered
-            pubs[3].publish(_raw_cmd(k, GOOD_COMMAND_W))
+            pubs[3].publish(raw_cmd(k, GOOD_COMMAND_W))
     probe.create_subscription(topics.topic(topics.VEHICLE_STEP).msg_type, topics.VEHICLE_STEP,
                               late_agent, deep)
     sim = ros_domain.start(SIM, name="vehicle_sim")   # re-sends step 0 after cmd_timeout_s
     n_steps = 3
-    _play_episode(ros_domain, pubs, n_steps, lambda k: 5.0, 0.0)
+    play_episode(ros_domain, pubs, n_steps, lambda k: 5.0, 0.0)
     ros_domain.spin_until(lambda: len(energy) >= n_steps, 60.0, f"{n_steps} energy reports")
     reps = [cv.energy_from_msg(m) for m in energy.msgs]
     assert seen[:2] == [0, 0], "step 0 must be re-sent while unanswered"

@@ -30,9 +30,8 @@ from hev_msgs_py.step_record import step_record_to_msg
 from hev_msgs_py import validation as va
 from hev_msgs_py.validation import inputs_from_msg
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from test_agent_policy_check import BAD as BAD_CHECKPOINTS, _corrupt
-from test_graph_helpers import SIM, write_checkpoint
-from test_msgs_validation import BAD_EVENTS, BAD_FRAME_IDS
+from helpers.graph import SIM, write_checkpoint
+from helpers.bad_inputs import BAD_CHECKPOINTS, BAD_EVENTS, BAD_FRAME_IDS, corrupt_checkpoint
 
 pytestmark = pytest.mark.ros
 CYCLE, N_STEPS = "ECE15", 195
@@ -178,7 +177,7 @@ def test_fuzzed_graph_survives_counts_every_rejection_and_completes_the_episode(
                               name="player")
     for topic, pub in pubs.items():                    # volatile topics: every reader matched
         ros_domain.wait_for_match(pub, len(READERS[topic]), timeout_s=TIMEOUT_S)
-    bad_ckpts = [_corrupt(tmp_path, f"bad{i}", **BAD_CHECKPOINTS[k])
+    bad_ckpts = [corrupt_checkpoint(tmp_path, f"bad{i}", **BAD_CHECKPOINTS[k])
                  for i, k in enumerate(sorted(BAD_CHECKPOINTS))]
 
 

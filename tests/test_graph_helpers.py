@@ -1,68 +1,10 @@
-"""Shared helpers of the graph tests (checkpoints, the in-process reference run) + their tests."""
+"""The graph tests' helpers (``helpers.graph``) themselves: seeded checkpoints, the actor's command."""
 from __future__ import annotations
-
-import functools
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
-"""Repository root."""
-LAUNCHER = REPO / "scripts" / "launch_graph.py"
-"""The one-command graph launcher."""
-CMD_TIMEOUT_S = 5.0
-"""vehicle_sim ``cmd_timeout_s`` in the graph tests: a loaded 2-core CI machine can stall a
-process for longer than the 0.25 s default, and a genuinely missed command still shows up as a
-fallback (counted in the episode summary, which the tests assert to be zero)."""
-SIM = ["-m", "hev_sim.nodes.vehicle_sim", "--cmd-timeout-s", str(CMD_TIMEOUT_S)]
-"""vehicle_sim command line of the graph tests."""
-
-
-def write_checkpoint(path: Path, seed: int, hidden: tuple = (200, 100, 50)) -> Path:
-    """A randomly initialised (seeded) DDPG agent saved in the project's checkpoint format."""
-    import torch
-    from hev_ems_agent.checkpoint import save_checkpoint
-    from hev_ems_agent.config import DDPGConfig
-    from hev_ems_agent.ddpg import StackedDDPG
-    from hev_sim.envs.config import ObsNorm
-    from hev_sim.model.params import prius
-    ddpg = StackedDDPG(DDPGConfig(hidden_sizes=hidden), [torch.Generator().manual_seed(seed)],
-                       [False])
-    meta = {"architecture": {"hidden_sizes": list(hidden), "actor_layer_norm": False,
-                             "state_dim": 3, "action_dim": 1},
-            "obs_norm": ObsNorm.default().to_dict(),
-            "power_eng_max_w": float(prius().engine.power_max_w), "seed": seed}
-    return save_checkpoint(path, ddpg.agent_weights(0), meta)
-
-
-@functools.lru_cache(maxsize=16)
-def _actor(ckpt: str):
-    from hev_ems_agent.checkpoint import load_actor
-    from hev_sim.envs.config import ObsNorm
-    actor, meta = load_actor(ckpt)
-    return actor, meta, ObsNorm.from_dict(meta["obs_norm"])
-
-
-def actor_command_w(ckpt: Path, soc: float, speed_mps: float, accel_mps2: float) -> float:
-    """The engine power (W) the checkpoint's actor commands for one state."""
-    actor, meta, norm = _actor(str(ckpt))
-    obs = norm.normalise(soc, speed_mps, accel_mps2)
-    return float(actor(obs[None, :])[0]) * float(meta["power_eng_max_w"])
-
-
-def wait_graph_up(dom, probe, timeout_s: float = 60.0) -> None:
-    """Wait until the sim's and agent's topics are visible to ``probe`` (start the player next)."""
-    from hev_msgs_py import topics
-    dom.wait_for_publishers(probe, topics.VEHICLE_ENERGY, 1, timeout_s=timeout_s)
-    dom.wait_for_publishers(probe, topics.EMS_ENGINE_CMD, 1, timeout_s=timeout_s)
-    dom.spin_for(0.3)                 # let endpoint matching finish after graph discovery
-
-
-def launcher_cmd(*args: str) -> list[str]:
-    """argv running the launcher with this interpreter."""
-    return [sys.executable, str(LAUNCHER), *args]
+from helpers.graph import actor_command_w, write_checkpoint
 
 
 def test_checkpoints_differ_by_seed(tmp_path):

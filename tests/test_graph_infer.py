@@ -13,7 +13,7 @@ from std_msgs.msg import String
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from test_graph_helpers import SIM, actor_command_w, wait_graph_up, write_checkpoint
+from helpers.graph import SIM, actor_command_w, wait_graph_up, write_checkpoint
 
 pytestmark = pytest.mark.ros
 AGENT = "hev_ems_agent.nodes.ems_agent"

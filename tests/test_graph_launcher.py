@@ -9,7 +9,7 @@ import time
 import pytest
 
 from ros_helpers import RosDomain, ros_env
-from test_graph_helpers import launcher_cmd, write_checkpoint
+from helpers.graph import launcher_cmd, write_checkpoint
 
 pytestmark = pytest.mark.ros
 RUN_TIMEOUT_S = 150.0

@@ -15,7 +15,7 @@ from hev_msgs_py.step_record import record_step
 from hev_sim import configtools
 from hev_sim.nodes.core import STATE_TOPICS_EVERY_MAX, VehicleSimConfig, publishes_state_topics
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from test_graph_helpers import SIM, wait_graph_up, write_checkpoint
+from helpers.graph import SIM, wait_graph_up, write_checkpoint
 
 EVERY = 10
 """The lean setting under test: standard-typed topics every 10th step."""

@@ -11,7 +11,7 @@ from hev_msgs_py import conversions as cv
 from hev_msgs_py import topics
 from hev_msgs_py.step_record import record_step
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from test_graph_faults import GOOD_COMMAND_W, _deep, _fake_player, _play_episode, _raw_cmd
+from helpers.graph_faults import GOOD_COMMAND_W, deep_history, fake_player, play_episode, raw_cmd
 
 pytestmark = pytest.mark.ros
 RATE = 2.0
@@ -24,22 +24,22 @@ MAX_AGE = 2
 
 
 def test_dead_agent_in_realtime_falls_back_after_max_age_and_across_episodes(ros_domain):
-    probe, deep, pubs, energy = _fake_player(ros_domain)
+    probe, deep, pubs, energy = fake_player(ros_domain)
     events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, deep)
 
     def agent(msg):
         k = record_step(msg)
         if k <= LAST_ANSWERED and not ended():
-            pubs[3].publish(_raw_cmd(k, GOOD_COMMAND_W))
+            pubs[3].publish(raw_cmd(k, GOOD_COMMAND_W))
     probe.create_subscription(topics.topic(topics.VEHICLE_STEP).msg_type, topics.VEHICLE_STEP,
-                              agent, _deep(deep))
+                              agent, deep_history(deep))
     sim = ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim", "--mode", "realtime", "--rate",
                             str(RATE), "--cmd-max-age-steps", str(MAX_AGE)], name="vehicle_sim")
 
     def ended():
         return [e for e in map(cv.episode_event_from_msg, events.msgs)
                 if e.kind == "end" and e.info.get("source") == "vehicle_sim"]
-    _play_episode(ros_domain, pubs, N_STEPS, lambda k: 5.0, 0.0)
+    play_episode(ros_domain, pubs, N_STEPS, lambda k: 5.0, 0.0)
     ros_domain.spin_until(lambda: len(ended()) == 1, 120.0, "end of episode 0")
     reps = [cv.energy_from_msg(m) for m in energy.msgs]
     flags = {r.step: r.extras["cmd_fallback"] for r in reps}
@@ -74,11 +74,11 @@ def test_dead_agent_in_realtime_falls_back_after_max_age_and_across_episodes(ros
 
 def test_episode_whose_references_stop_is_aborted_not_stalled(ros_domain):
     """A start announcing more steps than references arrive (a forged, in-bounds n_steps)."""
-    probe, deep, pubs, energy = _fake_player(ros_domain)
+    probe, deep, pubs, energy = fake_player(ros_domain)
     events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, deep)
     probe.create_subscription(topics.topic(topics.VEHICLE_STEP).msg_type, topics.VEHICLE_STEP,
-                              lambda m: pubs[3].publish(_raw_cmd(record_step(m), GOOD_COMMAND_W)),
-                              _deep(deep))
+                              lambda m: pubs[3].publish(raw_cmd(record_step(m), GOOD_COMMAND_W)),
+                              deep_history(deep))
     sim = ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim", "--ref-timeout-s", "2",
                             "--cmd-timeout-s", "5"], name="vehicle_sim")
     announced, streamed = 1000, 6

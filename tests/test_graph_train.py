@@ -13,7 +13,7 @@ from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_sim.envs.reward import RewardConfig, paper_reward
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from test_graph_helpers import SIM, wait_graph_up
+from helpers.graph import SIM, wait_graph_up
 
 pytestmark = pytest.mark.ros
 EPISODES = 4

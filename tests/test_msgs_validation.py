@@ -1,48 +1,19 @@
 """The input boundary (hev_msgs_py.validation): every checker, the guard's counts and log limit."""
 from __future__ import annotations
 
-import json
 import math
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped
-from std_msgs.msg import String
 
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import validation as va
 from hev_msgs_py.bounds import Bounds, check_step_text, clip_state
 from hev_msgs_py.errors import ConversionError
 from hev_msgs_py.step_record import step_record_to_msg
+from helpers.bad_inputs import BAD_EVENTS, BAD_FRAME_IDS, event_msg
 from hev_sim.nodes.message_bounds import message_bounds
-
-BAD_FRAME_IDS = ["abc", "²", "", "-1", "1e3", " 1", "٣", "1" * 5000, "9" * 16, "1.0"]
-"""frame_id values that are not a step index (``"²"`` passes str.isdigit; 5000 digits exceed
-Python's int-conversion limit)."""
-
-
-def _event(**fields) -> String:
-    base = {"kind": "start", "episode": 0, "cycle": "X", "n_steps": 5, "t_s": 0.0,
-            "info": {"source": "cycle_player", "dt_s": 1.0}}
-    base.update(fields)
-    return String(data=json.dumps(base))
-
-
-BAD_EVENTS = {
-    "t_s string": _event(t_s="abc"), "info int": _event(info=5), "not json": String(data="{x"),
-    "json list": String(data="[1, 2]"), "kind": _event(kind="middle"),
-    "n_steps 0": _event(n_steps=0), "n_steps 1e12": _event(n_steps=10 ** 12),
-    "dt_s string": _event(info={"source": "cycle_player", "dt_s": "abc"}),
-    "dt_s 0": _event(info={"source": "cycle_player", "dt_s": 0}),
-    "episode -1": _event(episode=-1), "cycle int": _event(cycle=5),
-    "t_s NaN": String(data=_event().data.replace('"t_s": 0.0', '"t_s": NaN')),
-    "huge": String(data=json.dumps({"kind": "start", "pad": "x" * 100_000})),
-    "deep": String(data="[" * 50_000), "n_steps bool": _event(n_steps=True),
-    "source int": _event(info={"source": 7}), "5000-digit int": String(
-        data=_event().data.replace('"episode": 0', '"episode": ' + "1" * 5000)),
-    "missing kind": String(data=json.dumps({"episode": 0, "cycle": "X", "n_steps": 1})),
-}
-"""Malformed ``episode/events`` messages (every one killed all three nodes or was adopted)."""
 
 
 def _twist(frame_id: str, value: float) -> TwistStamped:
@@ -83,7 +54,7 @@ def test_every_malformed_event_is_rejected_never_raised(name):
 
 
 def test_a_good_event_passes():
-    event = va.episode_event_checked(_event(), Bounds())
+    event = va.episode_event_checked(event_msg(), Bounds())
     assert event.kind == "start" and event.n_steps == 5
     assert va.start_dt_s(event, Bounds()) == 1.0
 

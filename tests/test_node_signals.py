@@ -13,7 +13,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from hev_msgs_py import qos, topics
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from test_graph_helpers import wait_graph_up
+from helpers.graph import wait_graph_up
 
 pytestmark = pytest.mark.ros
 STEPS_BEFORE_STOP = 30

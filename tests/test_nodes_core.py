@@ -14,7 +14,7 @@ from hev_sim.envs.reward import RewardConfig, paper_reward
 from hev_sim.nodes.core import (CyclePlayerConfig, sanitize_command, sanitize_speed,
                                 SimCore, VehicleSimConfig)
 from hev_sim.nodes.reference import load_reference, ReferenceLoadError
-from test_graph_helpers import REPO, actor_command_w, write_checkpoint
+from helpers.graph import REPO, actor_command_w, write_checkpoint
 
 P_MAX_W = 56e3
 

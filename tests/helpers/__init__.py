@@ -1,0 +1,1 @@
+"""Shared test helpers (plain modules, not test modules): imported by tests as ``helpers.<name>``."""
