@@ -26,6 +26,17 @@ from pathlib import Path
 
 STARTUP_TIMEOUT_S = 60.0
 """Longest wait for the graph's first episode, s."""
+TESTS = Path(__file__).resolve().parents[1] / "tests"
+"""The test helpers this benchmark reuses (a private ROS domain, seeded checkpoints)."""
+
+
+def _test_helper(relpath: str):
+    """One test helper module, loaded by its path (tests/ stays off sys.path)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(Path(relpath).stem, TESTS / relpath)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def inprocess_rate(cycle: str, ckpt: str, mode: str, episodes: int, seed: int) -> dict:
@@ -57,9 +68,8 @@ def graph_rate(args: argparse.Namespace, mode: str, every: int = 1) -> dict:
     ``every`` is vehicle_sim's ``state_topics_every`` (1 = the default graph, every topic every
     step; N = the lean setting, standard-typed per-vehicle topics every N steps).
     """
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-    from ros_helpers import RosDomain
-    from test_graph_helpers import wait_graph_up
+    RosDomain = _test_helper("ros_helpers.py").RosDomain
+    wait_graph_up = _test_helper("helpers/graph.py").wait_graph_up
     from hev_msgs_py import conversions as cv, qos, topics
     from std_msgs.msg import String
     work = Path(tempfile.mkdtemp(prefix=f"hev_bench_{mode}_"))
@@ -106,8 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", default="", help="also write the figures to this file")
     args = p.parse_args(argv)
     if not args.checkpoint:
-        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-        from test_graph_helpers import write_checkpoint
+        write_checkpoint = _test_helper("helpers/graph.py").write_checkpoint
         args.checkpoint = str(write_checkpoint(Path(tempfile.mkdtemp()) / "bench.pt", seed=1))
     out = {"load_avg": os.getloadavg(), "cycle": args.cycle, "cpus": os.cpu_count()}
     for mode in args.modes.split(","):

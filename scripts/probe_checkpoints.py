@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Feed every corrupted checkpoint of ``tests/checkpoint_cases.py`` to every load path; print a table.
+"""Feed every corrupted checkpoint of ``tests/helpers/checkpoint_cases.py`` to every load path; print a table.
 
 Paths: ``hev-ems evaluate`` (``cli.main``, in process), the study's evaluator
 (``StackedActorPolicy``), and a ``policy_path`` swap into the agent node's core (``AgentCore``,
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib.util
 import io
 import json
 import math
@@ -23,8 +24,19 @@ import sys
 import tempfile
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-import checkpoint_cases  # noqa: E402
+
+
+def _load_cases():
+    """``tests/helpers/checkpoint_cases.py``, loaded by its path (tests/ stays off sys.path)."""
+    path = Path(__file__).resolve().parents[1] / "tests" / "helpers" / "checkpoint_cases.py"
+    spec = importlib.util.spec_from_file_location("checkpoint_cases", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("checkpoint_cases", module)
+    spec.loader.exec_module(module)
+    return module
+
+
+checkpoint_cases = _load_cases()
 
 ADVICE = "weights_only"
 """Torch's retry advice names this argument; the project's messages never do."""

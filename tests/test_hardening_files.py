@@ -15,11 +15,11 @@ from pathlib import Path
 import pytest
 import torch
 
-import checkpoint_cases
 from hev_ems_agent import runio
 from hev_ems_agent.checkpoint import (CheckpointError, clean_temp_files, load_checkpoint,
                                       save_checkpoint)
 from hev_ems_agent.runlock import RunLock, RunLockedError
+from helpers import checkpoint_cases
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 ROOT = Path(__file__).resolve().parents[1]
@@ -84,15 +84,13 @@ def test_rejected_swap_keeps_the_running_policy(cases):
 _KILLER = textwrap.dedent("""
     import os, signal, sys, torch
     from hev_ems_agent import checkpoint
-    sys.path.insert(0, {tests!r})
-    from checkpoint_cases import write_valid
     folder, kill_at = sys.argv[1], int(sys.argv[2])
-    a = torch.load(write_valid(folder + "/ref_a", seed=1), weights_only=True)
-    b = torch.load(write_valid(folder + "/ref_b", seed=2), weights_only=True)
-    meta = {{"architecture": {{"hidden_sizes": [16, 8], "actor_layer_norm": False}},
-            "obs_norm": {{"mean": [0.6, 10.0, 0.0], "scale": [0.2, 8.0, 0.6]}},
-            "power_eng_max_w": 56000.0}}
-    checkpoint.save_checkpoint(folder + "/latest", a, {{**meta, "episode": 1}})
+    a = torch.load(folder + "/ref_a.pt", weights_only=True)
+    b = torch.load(folder + "/ref_b.pt", weights_only=True)
+    meta = {"architecture": {"hidden_sizes": [16, 8], "actor_layer_norm": False},
+            "obs_norm": {"mean": [0.6, 10.0, 0.0], "scale": [0.2, 8.0, 0.6]},
+            "power_eng_max_w": 56000.0}
+    checkpoint.save_checkpoint(folder + "/latest", a, {**meta, "episode": 1})
     calls, real = [0], os.replace
     def replace(src, dst):
         calls[0] += 1
@@ -100,14 +98,15 @@ _KILLER = textwrap.dedent("""
             os.kill(os.getpid(), signal.SIGKILL)
         return real(src, dst)
     checkpoint.os.replace = replace
-    checkpoint.save_checkpoint(folder + "/latest", b, {{**meta, "episode": 2}})
+    checkpoint.save_checkpoint(folder + "/latest", b, {**meta, "episode": 2})
     print("REPLACES", calls[0], flush=True)
 """)
 
 
 def _run_killer(folder: Path, kill_at: int) -> subprocess.CompletedProcess:
-    code = _KILLER.format(tests=str(ROOT / "tests"))
-    return subprocess.run([sys.executable, "-c", code, str(folder), str(kill_at)],
+    checkpoint_cases.write_valid(folder / "ref_a", seed=1)     # the two states to save
+    checkpoint_cases.write_valid(folder / "ref_b", seed=2)
+    return subprocess.run([sys.executable, "-c", _KILLER, str(folder), str(kill_at)],
                           capture_output=True, text=True, timeout=WAIT_S)
 
 
