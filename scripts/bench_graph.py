@@ -9,7 +9,7 @@ domain, localhost discovery), times every episode from the sim's ``start`` to it
 steps, and the median per-episode in-process rate of the same work: the sim core stepped with the checkpoint's
 actor (infer), and the same core + :class:`hev_ems_agent.online.OnlineDDPG` act/observe
 (train). Each mode runs twice: the default graph (every topic every step) and the lean
-setting (``--lean-every N``: vehicle_sim's ``state_topics_every``). Goals (issue 5): graph infer ≥ 2000 steps/s; graph train ≥ 85 % of in-process train.
+setting (``--lean-every N``: vehicle_sim's ``state_topics_every``). Goals: graph infer ≥ 2000 steps/s; graph train ≥ 85 % of in-process train.
 Figures depend heavily on machine load; print them with the load average.
 """
 from __future__ import annotations

@@ -249,5 +249,5 @@ def test_fuzzed_graph_survives_counts_every_rejection_and_completes_the_episode(
     assert agent.alive() and sim.alive()
     assert agent.output().count("policy swap:") == 0, "no bad checkpoint may take effect"
     codes = {"vehicle_sim": sim.stop(), "ems_agent": agent.stop()}
-    assert codes["vehicle_sim"] == 0, (codes, sim.output()[-2000:])   # issue 14.7: exit 1 once
+    assert codes["vehicle_sim"] == 0, (codes, sim.output()[-2000:])   # exited 1 once (SIGINT inside a take)
     assert codes["ems_agent"] == 0, (codes, agent.output()[-2000:])

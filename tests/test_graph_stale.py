@@ -1,5 +1,5 @@
 """Stale inputs end in a counted fallback, never a hang: real-time commands older than
-cmd_max_age_steps (issue 14.6) and an episode whose references stop (a forged n_steps, 14.3)."""
+cmd_max_age_steps and an episode whose references stop (a forged n_steps)."""
 from __future__ import annotations
 
 import json

@@ -1,4 +1,4 @@
-"""Issue 14, files and processes: checkpoint fuzz on every load path, atomic checkpoint pairs
+"""Files and processes: checkpoint fuzz on every load path, atomic checkpoint pairs
 under SIGKILL, run locks, workers that die with their parent, resume-file checks."""
 from __future__ import annotations
 

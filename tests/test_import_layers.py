@@ -156,3 +156,16 @@ def test_one_error_base_per_package():
         assert issubclass(cls, HevSimError) and issubclass(cls, ValueError)
     for cls in (CheckpointError, PolicyLoadError):
         assert issubclass(cls, HevEmsAgentError) and issubclass(cls, ValueError)
+
+
+def test_config_layer_reaches_no_rclpy():
+    """hev_sim.configtools (the core's config module) stands on hev_msgs_py.config, the
+    config-to-parameters layer the nodes share: neither reaches rclpy, however indirectly."""
+    def reached(name: str, seen: set[str]) -> set[str]:
+        for dep in GRAPH[name] - {"rclpy"} - seen:
+            seen.add(dep)
+            reached(dep, seen)
+        return seen
+    assert "hev_msgs_py.config" in GRAPH["hev_sim.configtools"]
+    closure = reached("hev_sim.configtools", {"hev_sim.configtools"})
+    assert sorted(m for m in closure if "rclpy" in GRAPH[m]) == []

@@ -3,8 +3,8 @@
 The graph nodes' hot path uses three things rclpy does not promise to keep:
 
 * ``rclpy_implementation.WaitSet`` — one reusable rcl wait set for a node that only has
-  subscriptions (:class:`SubscriptionWaiter`, ~50 µs per wake-up against ~170 µs for
-  ``SingleThreadedExecutor.spin_once``, which rebuilds its wait set in Python every call);
+  subscriptions (:class:`SubscriptionWaiter`; ``SingleThreadedExecutor.spin_once`` rebuilds its
+  wait set in Python on every call, several times slower: docs/architecture.md);
 * ``Subscription.handle.take_message`` — taking a waiting message without an executor
   (:func:`take_one` / :func:`take_all`, for topics read once per step);
 * ``rclpy._rclpy_pybind11.RCLError`` — the error rclpy raises when a call races a shutdown
@@ -131,8 +131,7 @@ def take_one(subscription: Any) -> Any:
 def take_all(subscription: Any) -> list:
     """Messages waiting on a subscription that no executor spins, oldest first.
 
-    One executor wake-up per step instead of one per message: ~4× cheaper per message on these
-    machines (docs/architecture.md).
+    One executor wake-up per step instead of one per message (docs/architecture.md).
     """
     out = []
     while (msg := take_one(subscription)) is not None:

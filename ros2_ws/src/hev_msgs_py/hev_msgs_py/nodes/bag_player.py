@@ -125,7 +125,7 @@ class BagPlayer(Node):
         """Publish every message at ``t0 + (t_rec − t_rec0) / rate``; stops on shutdown.
 
         ``t0`` is taken after the first message is out: the first publish of a process pays a
-        one-off set-up (~4 ms here) that must not delay the rest of the schedule.
+        one-off set-up (a few ms) that must not delay the rest of the schedule.
         """
         messages = read_bag(self.cfg.bag_path, topics=self._pubs, recover=self.cfg.recover)
         first = next(messages, None)                 # opens the bag before the clock starts
