@@ -111,8 +111,8 @@ class ObsNorm:
     def normalise_scalar(self, soc: float, speed_mps: float, accel_mps2: float) -> np.ndarray:
         """Fast path of :meth:`normalise` for one state of Python floats: (3,) float32.
 
-        The same float64 arithmetic then one cast, so bit-identical to :meth:`normalise`, in
-        ~2 µs instead of ~30 µs (the ROS agent node calls it once per step).
+        The same float64 arithmetic then one cast, so bit-identical to :meth:`normalise`, without
+        numpy's per-call overhead (the ROS agent node calls it once per step).
         """
         m, inv = self.mean, self._inv
         return np.array(((soc - m[0]) * inv[0], (speed_mps - m[1]) * inv[1],

@@ -29,7 +29,7 @@ In the project basis,
   :data:`hev_sim.model.accounting.FUEL_TO_BATTERY_EFFICIENCY` = 0.33, justified there), LHV is
   :data:`hev_sim.units.FUEL_LHV_J_PER_G`; ``elec_equiv_efficiency=1.0`` values battery
   energy at the heating value itself (a 42 600 J/g divisor). The reward of the paper's DDPG
-  scripts has no electric term at all (issue 11's reading: there 42600 divides the engine's fuel
+  scripts has no electric term at all (there 42600 divides the engine's fuel
   power, the ``paper_code`` basis above);
 * ``SoC`` is the state of charge at the **end** of the step; ``|·|ⁿ`` keeps odd or fractional
   n well-defined (for the paper's n = 2 it is the plain square).

@@ -48,7 +48,7 @@ class EngineParams:
     bsfc_best_g_kwh: float = field(default=224.0, metadata={"range": (50.0, 2000.0)})
     """Calibration target: best BSFC of the map, g/kWh (Prius 1NZ-FXE ≈ 224 g/kWh, ≈ 37 %)."""
     speed_best_rad_s: float = field(default=3500 * _RPM, metadata={"range": (1.0, 1e4)})
-    """Peak indicated efficiency speed, rad/s (3500 rpm puts the best BSFC at ≈ 3000 rpm, issue 2)."""
+    """Peak indicated efficiency speed, rad/s (3500 rpm puts the best BSFC at ≈ 3000 rpm; docs/model.md)."""
     indicated_eff_speed_curv: float = field(default=0.25, metadata={"range": (0.0, 10.0)})
     """Curvature k_e of indicated efficiency vs relative speed, – (assumed, Willans model)."""
     indicated_eff_floor_rel: float = field(default=0.3, metadata={"range": (0.01, 1.0)})

@@ -100,13 +100,13 @@ class MG1Params(MotorGeneratorParams):
     """MG1, the sun-side generator/starter: same model, its own ratings."""
 
     power_max_w: float = field(default=37.8e3, metadata={"range": (1.0, 1e7)})
-    """Maximum mechanical power, W (≈ 37.8 kW, issue 2 / Prius THS-II MG1)."""
+    """Maximum mechanical power, W (≈ 37.8 kW, Prius THS-II MG1; docs/model.md)."""
     torque_max_nm: float = field(default=75.0, metadata={"range": (1.0, 1e5)})
-    """Peak torque, Nm (≈ 75 Nm, issue 2)."""
+    """Peak torque, Nm (≈ 75 Nm, Prius THS-II MG1)."""
     speed_max_rad_s: float = field(default=10000 * _RPM, metadata={"range": (1.0, 1e5)})
-    """Maximum speed, rad/s (10 000 rpm, issue 2)."""
+    """Maximum speed, rad/s (10 000 rpm, Prius THS-II MG1)."""
     eff_peak: float = field(default=0.90, metadata={"range": (0.05, 0.999)})
-    """Calibration target: peak map efficiency, – (MG1 ≈ 0.90, issue 2)."""
+    """Calibration target: peak map efficiency, – (MG1 ≈ 0.90; docs/model.md)."""
 
 
 class MotorGenerator:

@@ -39,13 +39,13 @@ class DPConfig:
     """Grid and cost of the dynamic-programming baseline."""
 
     soc_step: float = field(default=0.001, metadata={"range": (1e-5, 0.1)})
-    """SoC grid spacing ΔSoC (issue 3: ≤ 0.001 by default)."""
+    """SoC grid spacing ΔSoC (0.001 by default; docs/baselines.md)."""
     soc_min: Optional[float] = None
     """Lower end of the SoC grid; None = the battery's lower SoC limit."""
     soc_max: Optional[float] = None
     """Upper end of the SoC grid; None = the battery's upper SoC limit."""
     power_step_w: float = field(default=1000.0, metadata={"range": (1.0, 56e3)})
-    """Engine power grid spacing, W (issue 3: 1 kW)."""
+    """Engine power grid spacing, W (1 kW by default)."""
     power_max_w: Optional[float] = None
     """Top of the engine power grid, W; None = the engine's rated power (56 kW)."""
     terminal_tol: float = field(default=0.002, metadata={"range": (0.0, 0.5)})
