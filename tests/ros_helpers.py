@@ -87,6 +87,17 @@ def resolve_command(cmd: Sequence[str]) -> list[str]:
     return [str(script), *cmd[1:]] if script.exists() else cmd
 
 
+def _default_signals() -> None:
+    """In the child, before exec: SIGINT and SIGTERM back to their default dispositions.
+
+    A test run started in the background of a non-interactive shell (``pytest &``, CI runners)
+    inherits SIGINT *ignored*, and Python then installs no KeyboardInterrupt handler: a child
+    started from there would not stop on SIGINT as it does from a terminal.
+    """
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_DFL)
+
+
 class RosProcess:
     """A child process with its output captured to a file (no pipe can fill up)."""
 
@@ -95,7 +106,8 @@ class RosProcess:
         self.log_path = log_path
         self._log = open(log_path, "wb")
         self.popen = subprocess.Popen(self.cmd, env=env, stdout=self._log,
-                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                      preexec_fn=_default_signals)
 
     @property
     def pid(self) -> int:
