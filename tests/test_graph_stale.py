@@ -2,7 +2,6 @@
 cmd_max_age_steps and an episode whose references stop (a forged n_steps)."""
 from __future__ import annotations
 
-import json
 
 import pytest
 from std_msgs.msg import String
@@ -11,7 +10,8 @@ from hev_msgs_py import conversions as cv
 from hev_msgs_py import topics
 from hev_msgs_py.step_record import record_step
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from helpers.graph_faults import GOOD_COMMAND_W, deep_history, fake_player, play_episode, raw_cmd
+from helpers.graph_faults import (GOOD_COMMAND_W, announce_episode, deep_history, fake_player,
+                                  play_episode, raw_cmd, stream_references)
 
 pytestmark = pytest.mark.ros
 RATE = 2.0
@@ -53,18 +53,8 @@ def test_dead_agent_in_realtime_falls_back_after_max_age_and_across_episodes(ros
     assert "latest command" in sim.output() and "fallback" in sim.output()
     # the next episode: the dead agent's last command must not carry over the boundary
     n_before = len(energy)
-    pubs[2].publish(String(data=json.dumps({"kind": "start", "episode": 1, "cycle": "fake",
-                                            "n_steps": 5, "t_s": float(N_STEPS),
-                                            "info": {"source": "cycle_player", "dt_s": 1.0}})))
-    from geometry_msgs.msg import AccelStamped, TwistStamped
-    from hev_msgs_py.stamps import set_header
-    for k in range(5):
-        twist, accel = TwistStamped(), AccelStamped()
-        set_header(twist.header, k, float(N_STEPS + k))
-        set_header(accel.header, k, float(N_STEPS + k))
-        twist.twist.linear.x = 5.0
-        pubs[1].publish(accel)
-        pubs[0].publish(twist)
+    announce_episode(pubs[2], 1, "fake", 5, float(N_STEPS))
+    stream_references(pubs, 5, lambda k: 5.0, 0.0, t0_s=float(N_STEPS))
     ros_domain.spin_until(lambda: len(ended()) == 2, 120.0, "end of episode 1")
     second = [cv.energy_from_msg(m) for m in energy.msgs[n_before:]]
     assert [r.extras["cmd_fallback"] for r in second] == [1.0] * 5
@@ -84,18 +74,8 @@ def test_episode_whose_references_stop_is_aborted_not_stalled(ros_domain):
     announced, streamed = 1000, 6
     for pub in pubs:
         ros_domain.wait_for_match(pub, 1, timeout_s=60.0)
-    pubs[2].publish(String(data=json.dumps({"kind": "start", "episode": 0, "cycle": "forged",
-                                            "n_steps": announced, "t_s": 0.0,
-                                            "info": {"source": "cycle_player", "dt_s": 1.0}})))
-    from geometry_msgs.msg import AccelStamped, TwistStamped
-    from hev_msgs_py.stamps import set_header
-    for k in range(streamed):
-        twist, accel = TwistStamped(), AccelStamped()
-        set_header(twist.header, k, float(k))
-        set_header(accel.header, k, float(k))
-        twist.twist.linear.x = 5.0
-        pubs[1].publish(accel)
-        pubs[0].publish(twist)
+    announce_episode(pubs[2], 0, "forged", announced, 0.0)
+    stream_references(pubs, streamed, lambda k: 5.0, 0.0)
 
     def ended():
         return [e for e in map(cv.episode_event_from_msg, events.msgs)

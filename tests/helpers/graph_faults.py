@@ -40,18 +40,28 @@ def fake_player(ros_domain):
     return probe, deep, pubs, energy
 
 
-def play_episode(ros_domain, pubs, n_steps: int, speed_mps, accel_mps2: float) -> None:
-    """Once the sim matched every publisher: announce a 'fake' episode, stream its references."""
-    pub_speed, pub_accel, pub_events, _ = pubs
-    for pub in pubs:                                         # volatile topics: match first
-        ros_domain.wait_for_match(pub, 1, timeout_s=30.0)
-    pub_events.publish(String(data=json.dumps({"kind": "start", "episode": 0, "cycle": "fake",
-                                               "n_steps": n_steps, "t_s": 0.0,
+def announce_episode(pub_events, episode: int, cycle: str, n_steps: int, t_s: float) -> None:
+    """Publish the cycle_player's start event of an episode (1 s steps)."""
+    pub_events.publish(String(data=json.dumps({"kind": "start", "episode": episode, "cycle": cycle,
+                                               "n_steps": n_steps, "t_s": t_s,
                                                "info": {"source": "cycle_player", "dt_s": 1.0}})))
+
+
+def stream_references(pubs, n_steps: int, speed_mps, accel_mps2: float, t0_s: float = 0.0) -> None:
+    """Publish steps 0..n_steps−1 of speed ``speed_mps(k)`` and accel refs, stamped t0_s + k."""
+    pub_speed, pub_accel = pubs[0], pubs[1]
     for k in range(n_steps):
         twist, accel = TwistStamped(), AccelStamped()
-        set_header(twist.header, k, float(k))
-        set_header(accel.header, k, float(k))
+        set_header(twist.header, k, t0_s + k)
+        set_header(accel.header, k, t0_s + k)
         twist.twist.linear.x, accel.accel.linear.x = speed_mps(k), accel_mps2
         pub_accel.publish(accel)
         pub_speed.publish(twist)
+
+
+def play_episode(ros_domain, pubs, n_steps: int, speed_mps, accel_mps2: float) -> None:
+    """Once the sim matched every publisher: announce a 'fake' episode, stream its references."""
+    for pub in pubs:                                         # volatile topics: match first
+        ros_domain.wait_for_match(pub, 1, timeout_s=30.0)
+    announce_episode(pubs[2], 0, "fake", n_steps, 0.0)
+    stream_references(pubs, n_steps, speed_mps, accel_mps2)

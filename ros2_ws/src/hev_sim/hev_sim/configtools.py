@@ -1,14 +1,7 @@
 """One source of truth for configuration: dataclasses → CLI flags, YAML and ROS parameter specs.
 
-A config is a (frozen) dataclass whose every field is followed by a one-line docstring, the
-CleanRL ``Args`` style::
-
-    @dataclass(frozen=True)
-    class RewardConfig:
-        beta: float = 350.0
-        \"\"\"Weight of the SoC-deviation term (paper: 350).\"\"\"
-
-Optional bounds go in the field metadata: ``field(default=0.6, metadata={"range": (0.0, 1.0)})``.
+A config is a (frozen) dataclass whose every field is followed by a one-line docstring, with
+optional bounds in the field metadata (the declaration is described in :mod:`hev_msgs_py.config`).
 From that one declaration this module derives
 
 * :func:`field_docs`, :func:`parameter_specs`, :func:`add_arguments` — the docstrings, the flat
