@@ -84,7 +84,7 @@ class PowertrainBatchEnv:
         self.fuel_g = np.zeros(n)
         self.ret = np.zeros(n)
         from hev_sim.envs.reward import REWARD_BASES
-        self.basis_cfgs = {b: self.reward_cfg.with_basis(b) for b in REWARD_BASES}
+        self.basis_cfgs = {b: self.reward_cfg.reported(b) for b in REWARD_BASES}
         self.ret_by_basis = {b: np.zeros(n) for b in REWARD_BASES}
 
     def begin(self, k: int, cycle: Any, soc_init: float, mean: np.ndarray, scale: np.ndarray) -> None:
@@ -128,7 +128,7 @@ class PowertrainBatchEnv:
         self.fuel_g += np.where(act, r.fuel_g, 0.0)
         self.ret += np.where(act, reward, 0.0)
         for b, ret in self.ret_by_basis.items():
-            rb = reward if b == self.reward_cfg.basis else \
+            rb = reward if self.basis_cfgs[b] == self.reward_cfg else \
                 paper_reward(r.fuel_g, r.power_batt_w, r.soc_next, self.dt_s, self.basis_cfgs[b])[0]
             ret += np.where(act, rb, 0.0)
         self.t += act

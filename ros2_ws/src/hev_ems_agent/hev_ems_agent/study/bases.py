@@ -50,8 +50,8 @@ def cells_by_basis(cfg, run_dir: Path, tgt_runs, training_cells: Mapping,
     from hev_sim.envs.reward import REWARD_BASES
     out = {}
     for basis in REWARD_BASES:
-        if basis == cfg.reward_basis:
-            out[basis] = training_cells
+        if basis == cfg.reward_basis and not cfg.target_soc_reserve_share:
+            out[basis] = training_cells   # the training reward is this basis exactly
             continue
         curves = basis_curves(run_dir, [r.name for r in tgt_runs], basis)
         if curves is not None:

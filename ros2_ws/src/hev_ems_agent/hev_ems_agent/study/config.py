@@ -64,6 +64,11 @@ class StudyConfig(BackendConfig):
     """Training reward basis (hev_sim.envs.reward.RewardConfig.basis): project (fuel + electric
     term) or paper_code (engine fuel g/s, SoC term outside [0.6, 0.85]); Table III is reported
     in both bases either way."""
+    target_soc_reserve_share: float = field(default=0.0, metadata={"range": (0.0, 1.0)})
+    """Variant, not the paper's method (0 = off): the target phase's reward uses the
+    kinetic-energy SoC reference SoC_ref(v) = 0.6 − c·v² that leaves room for this share of the
+    kinetic energy ½mv² to come back by braking (hev_sim.envs.reward.kinetic_soc_drop_per_mps2).
+    Source runs keep the constant reference; Table III is reported in the standard bases."""
     gaussian_variances: tuple = (0.02, 0.03, 0.04, 0.05, 0.06)
     """Gaussian action-noise variances σ² of the source grid (paper Fig. 4a)."""
     ou_variances: tuple = (0.08, 0.09, 0.10, 0.11, 0.13)

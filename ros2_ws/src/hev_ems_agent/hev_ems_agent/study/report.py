@@ -125,7 +125,19 @@ def _bases_lines(cfg: StudyConfig) -> list[str]:
     return [f"- Reward basis of training: `{reward}` — {REWARD_BASIS_TEXT.get(reward, reward)}; "
             f"initial SoC {cfg.soc_init}. Table III is computed from the same runs in both "
             "bases (the paper's published values are in the paper-code basis).",
-            f"- Noise-scale basis: `{noise}` — {NOISE_BASIS_TEXT.get(noise, noise)}."]
+            f"- Noise-scale basis: `{noise}` — {NOISE_BASIS_TEXT.get(noise, noise)}."] + \
+        _variant_lines(cfg)
+
+
+def _variant_lines(cfg: StudyConfig) -> list[str]:
+    """A loud label when the run is a variant of the paper's method."""
+    share = cfg.target_soc_reserve_share
+    if not share:
+        return []
+    return [f"- **Variant, not the paper's method:** the target phase trained with the "
+            f"kinetic-energy SoC reference SoC_ref(v) = 0.6 − c·v² (room for {share:g} of the "
+            "kinetic energy ½mv² to come back by braking; `target_soc_reserve_share`). Source "
+            "runs used the constant reference; Table III is computed in the standard bases."]
 
 
 def _timing_lines(inp: ReportInputs) -> list[str]:

@@ -36,6 +36,14 @@ In the project basis,
 
 Defaults α = 1, β = 350, n = 2, SoC_ref = 0.6 are the paper's (Xu et al., Sec. III). The reward
 is per step: fuel and electric terms scale with ``dt_s``, the SoC term does not (paper's form).
+
+**Kinetic-energy SoC reference (a variant, not the paper's).** With
+``soc_ref_drop_per_mps2 = c > 0`` both bases use ``SoC_ref(v) = SoC_ref − c·v²`` with v the
+step's speed: the reference leaves room in the pack for the energy that braking from v will
+bring back, so a policy that holds its reference ends a cycle (v = 0) at SoC_ref instead of
+above it. :func:`kinetic_soc_drop_per_mps2` sets c from the vehicle: a share η_r of the kinetic
+energy ½·m·v² returned to a pack of nominal energy Q·V_nom. The default c = 0 is the paper's
+constant reference. Reported bases (:meth:`RewardConfig.reported`) always use the constant one.
 """
 from __future__ import annotations
 
@@ -77,6 +85,9 @@ class RewardConfig:
     """paper_code basis: below this SoC the SoC term applies (paper code: 0.6)."""
     soc_band_high: float = field(default=0.85, metadata={"range": (0.0, 1.0)})
     """paper_code basis: above this SoC the SoC term applies (paper code: 0.85)."""
+    soc_ref_drop_per_mps2: float = field(default=0.0, metadata={"range": (0.0, 1.0)})
+    """Variant: SoC_ref(v) = soc_ref − this·v², 1/(m/s)² (0 = the paper's constant SoC_ref; see
+    :func:`kinetic_soc_drop_per_mps2` and the module docstring)."""
 
     def __post_init__(self) -> None:
         check_ranges(self)
@@ -90,6 +101,26 @@ class RewardConfig:
     def with_basis(self, basis: str) -> "RewardConfig":
         """The same weights in another basis (e.g. to log both bases from one run)."""
         return replace(self, basis=basis)
+
+    def reported(self, basis: str) -> "RewardConfig":
+        """The reward reported as ``basis`` (Table III): these weights, constant SoC_ref."""
+        return replace(self, basis=basis, soc_ref_drop_per_mps2=0.0)
+
+
+def kinetic_soc_drop_per_mps2(mass_kg: float, battery_energy_j: float,
+                              recovery_share: float) -> float:
+    """c of ``SoC_ref(v) = SoC_ref − c·v²``: the SoC that braking from v returns, per (m/s)².
+
+    Args:
+        mass_kg: vehicle mass, kg.
+        battery_energy_j: nominal pack energy Q·V_nom, J.
+        recovery_share: share of the kinetic energy ½·m·v² that reaches the pack, 0–1.
+    """
+    if not (mass_kg > 0 and battery_energy_j > 0 and 0.0 <= recovery_share <= 1.0):
+        raise ConfigError(f"kinetic SoC reserve: need mass_kg > 0 ({mass_kg!r}), "
+                          f"battery_energy_j > 0 ({battery_energy_j!r}) and recovery_share in "
+                          f"[0, 1] ({recovery_share!r})")
+    return recovery_share * 0.5 * mass_kg / battery_energy_j
 
 
 def check_ranges(cfg) -> None:
@@ -109,7 +140,8 @@ def elec_equiv_g(power_batt_w, dt_s: float, efficiency: float = FUEL_TO_BATTERY_
 
 
 def paper_reward(fuel_g, power_batt_w, soc, dt_s: float = 1.0,
-                 cfg: RewardConfig | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 cfg: RewardConfig | None = None,
+                 speed_mps=None) -> tuple[np.ndarray, np.ndarray]:
     """The per-step reward in ``cfg.basis``, vectorised over any broadcast shape.
 
     Args:
@@ -118,6 +150,7 @@ def paper_reward(fuel_g, power_batt_w, soc, dt_s: float = 1.0,
         soc: state of charge (0–1) at the end of the step.
         dt_s: step length, s.
         cfg: reward weights (default :class:`RewardConfig`).
+        speed_mps: the step's speed, m/s; needed only when ``cfg.soc_ref_drop_per_mps2`` > 0.
 
     Returns:
         ``(reward, elec_equiv_g)``: the reward (≤ 0 unless charging credit outweighs the rest)
@@ -127,7 +160,7 @@ def paper_reward(fuel_g, power_batt_w, soc, dt_s: float = 1.0,
     cfg = cfg if cfg is not None else RewardConfig()
     elec = elec_equiv_g(power_batt_w, dt_s, cfg.elec_equiv_efficiency)
     soc = np.asarray(soc, dtype=np.float64)
-    dev = np.abs(cfg.soc_ref - soc)
+    dev = np.abs(_soc_ref(cfg, speed_mps) - soc)
     soc_term = dev * dev if cfg.n == 2.0 else dev ** cfg.n
     fuel = np.asarray(fuel_g, dtype=np.float64)
     if cfg.basis == "paper_code":
@@ -136,3 +169,14 @@ def paper_reward(fuel_g, power_batt_w, soc, dt_s: float = 1.0,
         return reward, elec
     reward = -(cfg.alpha * (fuel + elec) + cfg.beta * soc_term)
     return reward, elec
+
+
+def _soc_ref(cfg: RewardConfig, speed_mps):
+    """SoC_ref, or SoC_ref(v) = SoC_ref − c·v² with the kinetic-energy reference."""
+    if cfg.soc_ref_drop_per_mps2 == 0.0:
+        return cfg.soc_ref
+    if speed_mps is None:
+        raise ConfigError("RewardConfig.soc_ref_drop_per_mps2 > 0 needs the step's speed, and "
+                          "this caller passes none; set soc_ref_drop_per_mps2 = 0 here")
+    v = np.asarray(speed_mps, dtype=np.float64)
+    return cfg.soc_ref - cfg.soc_ref_drop_per_mps2 * v * v

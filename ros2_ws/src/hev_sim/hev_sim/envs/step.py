@@ -37,5 +37,6 @@ def drive_step(powertrain: Any, speed_mps, accel_mps2, power_eng_cmd_w, soc, dt_
     r = powertrain.step(speed_mps, accel_mps2, power_eng_cmd_w, soc, dt_s=dt_s)
     reward, elec = paper_reward(np.asarray(r.fuel_g), np.asarray(r.power_batt_w),
                                 np.asarray(r.soc_next), dt_s,
-                                _DEFAULT_REWARD if reward_cfg is None else reward_cfg)
+                                _DEFAULT_REWARD if reward_cfg is None else reward_cfg,
+                                speed_mps=speed_mps)
     return r, reward, elec
