@@ -55,7 +55,7 @@ def test_vectorised_broadcast():
 def test_config_through_configtools():
     specs = {s.name: s for s in parameter_specs(RewardConfig)}
     assert set(specs) == {"alpha", "beta", "n", "soc_ref", "elec_equiv_efficiency", "basis",
-                          "soc_band_low", "soc_band_high"}
+                          "soc_band_low", "soc_band_high", "soc_ref_drop_per_mps2"}
     assert all(s.doc for s in specs.values()) and specs["soc_ref"].range == (0.0, 1.0)
     parser = argparse.ArgumentParser()
     add_arguments(parser, RewardConfig)
@@ -154,3 +154,71 @@ def test_paper_code_basis_config_errors():
         RewardConfig(soc_band_low=0.9, soc_band_high=0.8)
     cfg = from_dict(RewardConfig, {"basis": "paper_code", "soc_band_high": 0.8})
     assert cfg.basis == "paper_code" and cfg.soc_band_high == 0.8
+
+
+# --- the kinetic-energy SoC reference (a labelled variant; off by default) ---------------------
+
+def test_kinetic_reference_coefficient_from_the_vehicle():
+    from hev_sim.envs.reward import kinetic_soc_drop_per_mps2
+    from hev_sim.model.params import prius
+    p = prius()
+    energy_j = 6.5 * 3600.0 * 168 * 1.2           # Q·V_nom of the Table I pack, by hand
+    c = kinetic_soc_drop_per_mps2(p.body.mass_kg, p.battery.capacity_c * p.battery.voltage_nom_v,
+                                  0.5)
+    assert c == pytest.approx(0.5 * 0.5 * 1449.0 / energy_j, rel=1e-12)
+    v = 120.0 / 3.6                                # braking from 120 km/h returns ≈ 0.085 SoC
+    assert c * v * v == pytest.approx(0.0854, abs=5e-4)
+    for bad in ((0.0, energy_j, 0.5), (1449.0, -1.0, 0.5), (1449.0, energy_j, 1.5)):
+        with pytest.raises(ConfigError, match="kinetic SoC reserve"):
+            kinetic_soc_drop_per_mps2(*bad)
+
+
+def test_kinetic_reference_moves_the_soc_term_with_speed():
+    c = 1e-4
+    kin = RewardConfig(soc_ref_drop_per_mps2=c)
+    # at standstill it is the paper's reward
+    assert paper_reward(0.5, 2e3, 0.55, 1.0, kin, speed_mps=0.0)[0] == pytest.approx(
+        paper_reward(0.5, 2e3, 0.55, 1.0)[0])
+    # at 20 m/s the reference is 0.6 − 0.04 = 0.56: SoC 0.56 has no SoC term, 0.6 pays 350·0.04²
+    fuel_only = -(0.5 + elec_equiv_g(0.0, 1.0))
+    assert paper_reward(0.5, 0.0, 0.56, 1.0, kin, speed_mps=20.0)[0] == pytest.approx(fuel_only)
+    assert paper_reward(0.0, 0.0, 0.6, 1.0, kin, speed_mps=20.0)[0] == pytest.approx(
+        -350.0 * 0.04 ** 2)
+    # vectorised over speeds; the paper-code basis moves its reference the same way
+    r = paper_reward(0.0, 0.0, 0.5, 1.0, kin.with_basis("paper_code"),
+                     speed_mps=np.array([0.0, 10.0]))[0]
+    assert r == pytest.approx([-350.0 * 0.1 ** 2, -350.0 * 0.09 ** 2])
+    with pytest.raises(ConfigError, match="needs the step's speed"):
+        paper_reward(0.5, 0.0, 0.6, 1.0, kin)
+    assert kin.reported("project") == RewardConfig()   # Table III: the constant reference
+
+
+def test_study_variant_changes_only_the_target_reward():
+    from hev_ems_agent.study.config import profile
+    from hev_ems_agent.study.runner import trainer_configs
+    src, tgt = trainer_configs(profile("tiny"))
+    assert src.reward == tgt.reward == RewardConfig()   # default: old runs keep their fingerprint
+    src, tgt = trainer_configs(profile("tiny", target_soc_reserve_share=0.5))
+    assert src.reward == RewardConfig()
+    assert tgt.reward.soc_ref_drop_per_mps2 == pytest.approx(7.679e-5, rel=1e-3)
+    assert tgt.reward.reported("project") == RewardConfig()
+
+
+def test_batch_env_logs_the_standard_bases_under_the_variant():
+    """The trainer's env trains on the variant but logs the two reported bases unchanged."""
+    from hev_ems_agent.envs import PowertrainBatchEnv
+    from hev_sim.cycles.library import get_cycle
+    cyc = get_cycle("ECE15")
+    envs = {name: PowertrainBatchEnv(1, cfg) for name, cfg in
+            (("paper", RewardConfig()), ("kin", RewardConfig(soc_ref_drop_per_mps2=1e-4)))}
+    rng = np.random.default_rng(3)
+    for env in envs.values():
+        env.begin(0, cyc, 0.6, np.zeros(3), np.ones(3))
+    for _ in range(cyc.n_steps):
+        a = rng.uniform(0.0, 0.6, size=1)
+        outs = {n: e.step(a, np.ones(1, dtype=bool)) for n, e in envs.items()}
+    kin, paper = envs["kin"], envs["paper"]
+    for b in ("project", "paper_code"):
+        assert kin.ret_by_basis[b][0] == pytest.approx(paper.ret_by_basis[b][0], rel=1e-12)
+    assert kin.ret[0] != pytest.approx(paper.ret[0], rel=1e-6)   # it did train on the variant
+    assert outs["kin"].next_obs.shape == (1, 3)

@@ -120,6 +120,8 @@ class AgentCore:
         self.bounds = message_bounds()         # the actor's inputs are clipped to this box
         self.clipped = 0                       # states clipped so far
         self.pending: dict[int, _Pending] = {}
+        self.speed_mps = 0.0
+        """Speed of the latest state, m/s (the kinetic-energy SoC reference needs it)."""
         self.ready: list[tuple] = []           # complete transitions awaiting learn()
         self.last_obs: np.ndarray | None = None
         self.episode_return, self.steps, self.returns = 0.0, 0, []
@@ -214,6 +216,8 @@ class AgentCore:
         if step == 0 and (self.steps or self.pending):
             self.end_episode()
         obs = self.observe_state(soc, speed_mps, accel_mps2)
+        if math.isfinite(speed_mps):
+            self.speed_mps = float(speed_mps)    # the step's speed, for on_energy's reward
         if self.learner is None:
             frac = float(self.actor_fn(obs))
         else:
@@ -229,7 +233,8 @@ class AgentCore:
     def on_energy(self, step: int, fuel_g: float, power_batt_w: float, soc_next: float,
                   power_eng_w: float, done: bool) -> float:
         """Record step ``step``'s outcome; returns the reward computed agent-side."""
-        reward, _ = paper_reward(fuel_g, power_batt_w, soc_next, self.cfg.dt_s, self.cfg.reward)
+        reward, _ = paper_reward(fuel_g, power_batt_w, soc_next, self.cfg.dt_s, self.cfg.reward,
+                                 speed_mps=self.speed_mps)
         reward = float(reward)
         self.episode_return += reward
         self.steps += 1
