@@ -222,3 +222,19 @@ def test_batch_env_logs_the_standard_bases_under_the_variant():
         assert kin.ret_by_basis[b][0] == pytest.approx(paper.ret_by_basis[b][0], rel=1e-12)
     assert kin.ret[0] != pytest.approx(paper.ret[0], rel=1e-6)   # it did train on the variant
     assert outs["kin"].next_obs.shape == (1, 3)
+
+
+def test_agent_node_core_scores_with_the_step_speed(tmp_path):
+    """The ems_agent core's reward sees the speed of the step it acted on (variant reference)."""
+    from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig
+    from hev_ems_agent.config import DDPGConfig
+    from helpers.bad_inputs import HIDDEN
+    from helpers.graph import write_checkpoint
+    path = write_checkpoint(tmp_path / "p.pt", seed=2, hidden=HIDDEN)
+    kin = RewardConfig(soc_ref_drop_per_mps2=1e-4)
+    core = AgentCore(EmsAgentConfig(policy_path=str(path), ddpg=DDPGConfig(hidden_sizes=HIDDEN),
+                                    reward=kin))
+    core.act(0, 0.6, 20.0, 0.0)
+    got = core.on_energy(0, 0.2, 1e3, 0.59, 5e3, False)
+    assert got == pytest.approx(float(paper_reward(0.2, 1e3, 0.59, 1.0, kin, speed_mps=20.0)[0]))
+    assert got != pytest.approx(float(paper_reward(0.2, 1e3, 0.59, 1.0, kin, speed_mps=0.0)[0]))
