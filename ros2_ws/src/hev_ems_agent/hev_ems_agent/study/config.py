@@ -69,6 +69,11 @@ class StudyConfig(BackendConfig):
     kinetic-energy SoC reference SoC_ref(v) = 0.6 − c·v² that leaves room for this share of the
     kinetic energy ½mv² to come back by braking (hev_sim.envs.reward.kinetic_soc_drop_per_mps2).
     Source runs keep the constant reference; Table III is reported in the standard bases."""
+    target_checkpoint: Literal["final", "best"] = "final"
+    """Which checkpoint of each target run is evaluated: final = the last one (the paper);
+    best = a labelled variant: of the checkpoints kept every checkpoint_every episodes, the one
+    whose greedy policy scores the highest mean training reward on the target cycle (selected
+    on the cycle it is then reported on; the extra_cycles stay out of sample)."""
     gaussian_variances: tuple = (0.02, 0.03, 0.04, 0.05, 0.06)
     """Gaussian action-noise variances σ² of the source grid (paper Fig. 4a)."""
     ou_variances: tuple = (0.08, 0.09, 0.10, 0.11, 0.13)

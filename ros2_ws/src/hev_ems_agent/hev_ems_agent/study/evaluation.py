@@ -53,12 +53,30 @@ class StackedActorPolicy:
 
 
 def evaluate_checkpoints(checkpoints: Sequence[str | Path], cycle, soc0: float,
-                         vehicle=None) -> list:
-    """Evaluate every checkpoint's final actor on ``cycle`` at once; one EvalResult each."""
+                         vehicle=None, reward_config=None) -> list:
+    """Evaluate every checkpoint's actor greedily on ``cycle`` at once; one EvalResult each
+    (its reward columns in ``reward_config``, default the paper's)."""
     from hev_sim.control.evaluate import evaluate
     policy = StackedActorPolicy(checkpoints)
-    res = evaluate(policy, cycle, vehicle, soc0=np.full(policy.n, float(soc0)), name="ddpg")
+    res = evaluate(policy, cycle, vehicle, soc0=np.full(policy.n, float(soc0)), name="ddpg",
+                   reward_config=reward_config)
     return list(res)
+
+
+def best_checkpoints(candidates: Sequence[Sequence[Path]], cycle, soc0: float,
+                     reward_config) -> list[tuple[Path, float]]:
+    """Per run, the candidate checkpoint whose greedy policy has the highest mean reward per
+    step on ``cycle`` (the earliest on ties), with that reward; all runs' candidates in one
+    vectorised evaluation."""
+    flat = [p for run in candidates for p in run]
+    res = evaluate_checkpoints(flat, cycle, soc0, reward_config=reward_config)
+    out, i = [], 0
+    for run in candidates:
+        scores = [float(r.reward_mean) for r in res[i: i + len(run)]]
+        best = int(np.argmax(scores))
+        out.append((run[best], scores[best]))
+        i += len(run)
+    return out
 
 
 def dp_reference(cycle, soc0: float, soc_step: float, power_step_w: float,

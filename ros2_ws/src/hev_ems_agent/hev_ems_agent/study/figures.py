@@ -122,19 +122,21 @@ def target_curves(path: Path, curves: Mapping[tuple[str, str], Sequence[Sequence
 
 
 def trajectories(path: Path, cycle_name: str, t_s, speed_mps,
-                 series: Mapping[str, Mapping[str, Sequence[float]]]) -> Path:
+                 series: Mapping[str, Mapping[str, Sequence[float]]],
+                 which: str = "final policies") -> Path:
     """Speed, SoC and engine power over the cycle for DP and the given policies.
 
     Args:
         series: label → {"soc": (n,), "power_eng_w": (n,)}; a label starting with "DP" is
             drawn black and thick.
+        which: what the policies are, for the title.
     """
     fig, axes = plt.subplots(3, 1, figsize=(11, 7.5), sharex=True,
                              gridspec_kw={"height_ratios": [1, 1.4, 1.4]})
     t = np.asarray(t_s, dtype=float)
     axes[0].plot(t, np.asarray(speed_mps) * 3.6, color="black", lw=1)
     axes[0].set_ylabel("speed (km/h)")
-    axes[0].set_title(f"{cycle_name}: final policies against the DP optimum")
+    axes[0].set_title(f"{cycle_name}: {which} against the DP optimum")
     for label, s in series.items():
         is_dp = label.startswith("DP")
         kw = {"color": "black", "lw": 2.0, "zorder": 5} if is_dp else {"lw": 1.2, "alpha": 0.85}

@@ -36,6 +36,31 @@ def _cell_keys(run) -> dict:
             "target exploration": EXPLORATION_LABELS[run.exploration], "initialisation": run.init}
 
 
+def target_checkpoints(cfg: StudyConfig, paths, tgt, cycle, facts: dict) -> list[Path]:
+    """The checkpoint evaluated for each target run: the final one, or with
+    ``target_checkpoint = best`` the kept one with the best greedy training reward on ``cycle``
+    (recorded in ``eval/best_checkpoints.json`` and ``facts["best_checkpoints"]``)."""
+    if cfg.target_checkpoint == "final":
+        return [phases.final_checkpoint(paths.target, r.name) for r in tgt]
+    from .runner import target_reward
+    picks = evaluation.best_checkpoints([phases.kept_checkpoints(paths.target, r.name)
+                                         for r in tgt], cycle, cfg.soc_init, target_reward(cfg))
+    chosen = {r.name: {"checkpoint": p.name, "episode": phases.episode_of(p),
+                       "final_episode": len(facts["tgt_curves"][r.name]), "reward_mean": score}
+              for r, (p, score) in zip(tgt, picks)}
+    atomic_write_text(paths.root / "eval" / "best_checkpoints.json", json.dumps(chosen, indent=1))
+    facts["best_checkpoints"] = chosen
+    return [p for p, _ in picks]
+
+
+def _which_policies(cfg: StudyConfig) -> str:
+    """How the fuel tables name the target policies they evaluate."""
+    if cfg.target_checkpoint == "best":
+        return ("best-checkpoint target policies (variant: the kept checkpoint with the best "
+                f"greedy training reward on {cfg.target_cycle})")
+    return "final target policies"
+
+
 def evaluate_all(cfg: StudyConfig, paths, facts: dict, log=print) -> dict:
     """Run every fuel evaluation; returns {"target", "source", "general": entries, "traj": …}."""
     cycles = {c: evaluation.resolve_cycle(c) for c in
@@ -45,7 +70,7 @@ def evaluate_all(cfg: StudyConfig, paths, facts: dict, log=print) -> dict:
         dp[name] = evaluation.dp_reference(cycles[name], cfg.soc_init, cfg.dp_soc_step,
                                            cfg.dp_power_step_w, paths.dp_cache)
     tgt = facts["tgt_runs"]
-    tgt_ckpts = [phases.final_checkpoint(paths.target, r.name) for r in tgt]
+    tgt_ckpts = target_checkpoints(cfg, paths, tgt, cycles[cfg.target_cycle], facts)
     target_res = evaluation.evaluate_checkpoints(tgt_ckpts, cycles[cfg.target_cycle], cfg.soc_init)
     out = {"target": [evaluation.fuel_entry(res, dp[cfg.target_cycle][1],
                                             dp[cfg.target_cycle][0].feasible, **_cell_keys(r))
@@ -103,10 +128,11 @@ def write_tables(cfg: StudyConfig, paths, facts: dict, ev: dict, paper_file: Pat
         f"{cfg.selection_converged_tol} · learning range; source window {cfg.selection_window}, "
         f"target window {cfg.ap_episodes} episodes) holds: by construction for runs stopped early "
         "(early_stop), on the whole curve for runs that reached their maximum.")
+    which = _which_policies(cfg)
     rows, md = tables.fuel_rows(ev["target"], ["target exploration", "initialisation", "cycle"],
                                 ev["yardsticks"])
     out["Fuel, target"] = tables.write_table(
-        paths.tables, "fuel_target", rows, md, f"Fuel on {cfg.target_cycle}: final target policies",
+        paths.tables, "fuel_target", rows, md, f"Fuel on {cfg.target_cycle}: {which}",
         "SoC-corrected L/100 km, final SoC and DP fuel economy as % of the policy's "
         "(100 · DP / policy; 100 % = optimal), mean ± 95 % CI over seeds; beside them the "
         "training-free rule-based strategy and ECMS on the same cycle from the same SoC₀ "
@@ -120,7 +146,7 @@ def write_tables(cfg: StudyConfig, paths, facts: dict, ev: dict, paper_file: Pat
                                     ev["yardsticks"])
         out["Generalisation"] = tables.write_table(
             paths.tables, "generalisation", rows, md,
-            "Generalisation: final target policies on cycles no agent trained on",
+            f"Generalisation: {which} on cycles no agent trained on",
             "As the target fuel table, on each cycle no agent trained on; the rule-based and "
             "ECMS columns are those strategies on the row's cycle (no training).")
     return out, available
@@ -196,7 +222,9 @@ def write_figures(cfg: StudyConfig, paths, facts: dict, ev: dict) -> dict:
     cyc = ev["target_cycle"]
     out[f"SoC and engine power on {cfg.target_cycle}: DP vs the best run of each initialisation"] = \
         figures.trajectories(paths.figures / "target_trajectories.png", cfg.target_cycle,
-                             cyc.time_s, cyc.speed_mps, series)
+                             cyc.time_s, cyc.speed_mps, series,
+                             "best-checkpoint policies" if cfg.target_checkpoint == "best"
+                             else "final policies")
     ap = {k: float(v["AP"].mean()) for k, v in facts["cells"].items()}
     pct: dict = {}
     for e in ev["target"]:

@@ -187,6 +187,26 @@ def final_checkpoint(run_dir: Path, name: str) -> Path:
     return path
 
 
+def kept_checkpoints(run_dir: Path, name: str) -> list[Path]:
+    """Every kept checkpoint (``checkpoints/epNNNNNN.pt``) of agent ``name``, oldest first, and
+    the final one when it is not among them.
+
+    Raises:
+        FileNotFoundError: naming the agent when it has no checkpoint at all.
+    """
+    from hev_ems_agent import runio
+    kept = sorted((runio.agent_dir(run_dir, name) / "checkpoints").glob("ep[0-9]*.pt"))
+    final = final_checkpoint(run_dir, name)
+    if not kept or episode_of(final) != episode_of(kept[-1]):
+        kept.append(final)
+    return kept
+
+
+def episode_of(checkpoint: Path) -> int:
+    """The episode a checkpoint was written after (its metadata's ``episode``)."""
+    return int(json.loads(checkpoint.with_suffix(".json").read_text())["episode"])
+
+
 def learning_curve(run_dir: Path, name: str, column: str = "mean_reward") -> list[float]:
     """Per-episode ``column`` of agent ``name`` (default: mean reward per step)."""
     from hev_ems_agent import runio

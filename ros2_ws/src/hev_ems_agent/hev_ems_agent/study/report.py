@@ -130,14 +130,24 @@ def _bases_lines(cfg: StudyConfig) -> list[str]:
 
 
 def _variant_lines(cfg: StudyConfig) -> list[str]:
-    """A loud label when the run is a variant of the paper's method."""
-    share = cfg.target_soc_reserve_share
-    if not share:
-        return []
-    return [f"- **Variant, not the paper's method:** the target phase trained with the "
+    """A loud label for each way the run is a variant of the paper's method."""
+    lines, share = [], cfg.target_soc_reserve_share
+    if share:
+        lines.append(
+            f"- **Variant, not the paper's method:** the target phase trained with the "
             f"kinetic-energy SoC reference SoC_ref(v) = 0.6 − c·v² (room for {share:g} of the "
             "kinetic energy ½mv² to come back by braking; `target_soc_reserve_share`). Source "
-            "runs used the constant reference; Table III is computed in the standard bases."]
+            "runs used the constant reference; Table III is computed in the standard bases.")
+    if cfg.target_checkpoint == "best":
+        lines.append(
+            "- **Variant, not the paper's method:** the fuel tables evaluate each target run's "
+            f"best kept checkpoint (every {cfg.checkpoint_every} episodes; the highest greedy "
+            f"mean training reward on {cfg.target_cycle}, `target_checkpoint: best`, chosen "
+            "episodes in `eval/best_checkpoints.json`), not its final one. The selection uses "
+            f"{cfg.target_cycle} itself, so its {cfg.target_cycle} figures are optimistic; the "
+            "cycles no agent trained on stay out of sample. Table III uses the learning curves "
+            "and is unchanged by this choice.")
+    return lines
 
 
 def _timing_lines(inp: ReportInputs) -> list[str]:

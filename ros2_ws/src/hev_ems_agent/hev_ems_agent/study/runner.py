@@ -18,7 +18,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -91,6 +91,8 @@ def trainer_configs(cfg: StudyConfig):
     tgt = TrainerConfig(ddpg=target_domain_ddpg(ddpg), episodes=cfg.target_episodes,
                         stop=tgt_stop, cycles=(cfg.target_cycle,),
                         **{**common, "reward": target_reward(cfg)})
+    if cfg.target_checkpoint == "best":         # keep every checkpoint the selection may pick
+        tgt = replace(tgt, keep_checkpoint_every=cfg.checkpoint_every)
     return src, tgt
 
 
