@@ -1,20 +1,15 @@
 """scripts/study_acceptance.py: the acceptance figures read from a study's evaluations."""
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "study_acceptance.py"
+from helpers.scripts import load_script
 
 
 def _load():
-    spec = importlib.util.spec_from_file_location("study_acceptance", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("study_acceptance")
 
 
 def _entry(cycle, init, seed, pct, soc):
