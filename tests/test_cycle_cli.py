@@ -61,3 +61,15 @@ def test_study_checks_extra_cycles_before_the_first_episode(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "extra_cycles" in err and "looks like km/h" in err
     assert not any(runs.rglob("metrics.csv"))              # nothing was trained
+
+
+def test_cycles_into_a_closed_pipe_is_quiet():
+    """`hev-ems cycles | head -0`: the reader has gone; no BrokenPipe traceback, rc 141."""
+    import subprocess
+    import sys
+    proc = subprocess.Popen([sys.executable, "-m", "hev_ems_agent.cli", "cycles"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()                       # the reader goes before the first line
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141, err
+    assert "Traceback" not in err and "BrokenPipe" not in err

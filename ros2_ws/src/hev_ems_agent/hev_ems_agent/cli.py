@@ -21,6 +21,7 @@ import argparse
 import importlib
 import importlib.util
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -193,6 +194,10 @@ def main(argv: list[str] | None = None) -> int:
     except (configtools.ConfigError, ValueError, RunLockedError) as exc:  # CheckpointError too
         print(f"hev-ems: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:            # e.g. `hev-ems cycles | head`: the reader has gone
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())   # so the interpreter's final flush stays quiet
+        return 141                     # 128 + SIGPIPE, as a shell tool killed by the pipe
 
 
 if __name__ == "__main__":
