@@ -202,6 +202,9 @@ def test_study_variant_changes_only_the_target_reward():
     assert src.reward == RewardConfig()
     assert tgt.reward.soc_ref_drop_per_mps2 == pytest.approx(7.679e-5, rel=1e-3)
     assert tgt.reward.reported("project") == RewardConfig()
+    src, tgt = trainer_configs(profile("tiny", source_soc_reserve_share=0.5))
+    assert src.reward.soc_ref_drop_per_mps2 == pytest.approx(7.679e-5, rel=1e-3)
+    assert tgt.reward == RewardConfig()
 
 
 def test_batch_env_logs_the_standard_bases_under_the_variant():

@@ -68,7 +68,10 @@ class StudyConfig(BackendConfig):
     """Variant, not the paper's method (0 = off): the target phase's reward uses the
     kinetic-energy SoC reference SoC_ref(v) = 0.6 − c·v² that leaves room for this share of the
     kinetic energy ½mv² to come back by braking (hev_sim.envs.reward.kinetic_soc_drop_per_mps2).
-    Source runs keep the constant reference; Table III is reported in the standard bases."""
+    Table III is reported in the standard bases either way."""
+    source_soc_reserve_share: float = field(default=0.0, metadata={"range": (0.0, 1.0)})
+    """Variant, not the paper's method (0 = off): the same kinetic-energy SoC reference in the
+    source phase's reward (see target_soc_reserve_share)."""
     target_checkpoint: Literal["final", "best"] = "final"
     """Which checkpoint of each target run is evaluated: final = the last one (the paper);
     best = a labelled variant: of the checkpoints kept every checkpoint_every episodes, the one

@@ -131,13 +131,15 @@ def _bases_lines(cfg: StudyConfig) -> list[str]:
 
 def _variant_lines(cfg: StudyConfig) -> list[str]:
     """A loud label for each way the run is a variant of the paper's method."""
-    lines, share = [], cfg.target_soc_reserve_share
-    if share:
-        lines.append(
-            f"- **Variant, not the paper's method:** the target phase trained with the "
-            f"kinetic-energy SoC reference SoC_ref(v) = 0.6 − c·v² (room for {share:g} of the "
-            "kinetic energy ½mv² to come back by braking; `target_soc_reserve_share`). Source "
-            "runs used the constant reference; Table III is computed in the standard bases.")
+    lines = []
+    for phase, share in (("source", cfg.source_soc_reserve_share),
+                         ("target", cfg.target_soc_reserve_share)):
+        if share:
+            lines.append(
+                f"- **Variant, not the paper's method:** the {phase} phase trained with the "
+                f"kinetic-energy SoC reference SoC_ref(v) = 0.6 − c·v² (room for {share:g} of "
+                f"the kinetic energy ½mv² to come back by braking; `{phase}_soc_reserve_share`); "
+                "Table III is computed in the standard bases.")
     if cfg.target_checkpoint == "best":
         lines.append(
             "- **Variant, not the paper's method:** the fuel tables evaluate each target run's "
