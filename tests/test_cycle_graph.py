@@ -9,7 +9,7 @@ from std_msgs.msg import String
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from helpers.graph import SIM, wait_graph_up, write_checkpoint
+from helpers.graph import EXACT_REL, SIM, wait_graph_up, write_checkpoint
 
 DATA = Path(__file__).parent / "data" / "cycles"
 MAT = DATA / "ece15_cyc_mph.mat"
@@ -40,7 +40,7 @@ def test_player_plays_a_mat_file_like_the_in_process_evaluate(ros_domain, tmp_pa
     (end,) = ends()
     assert end.n_steps == 195 and end.cycle == "ece15_cyc_mph"
     ref = evaluate(ActorPolicy.from_checkpoint(ckpt), get_cycle(str(MAT)), soc0=0.6)
-    assert end.info["fuel_g"] == pytest.approx(ref.fuel_g, rel=5e-3)
+    assert end.info["fuel_g"] == pytest.approx(ref.fuel_g, rel=EXACT_REL)
     assert player.wait(30.0) == 0
 
 

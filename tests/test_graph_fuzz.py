@@ -30,7 +30,7 @@ from hev_msgs_py.step_record import step_record_to_msg
 from hev_msgs_py import validation as va
 from hev_msgs_py.validation import inputs_from_msg
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from helpers.graph import SIM, write_checkpoint
+from helpers.graph import EXACT_REL, SIM, write_checkpoint
 from helpers.bad_inputs import BAD_CHECKPOINTS, BAD_EVENTS, BAD_FRAME_IDS, corrupt_checkpoint
 
 pytestmark = pytest.mark.ros
@@ -244,8 +244,8 @@ def test_fuzzed_graph_survives_counts_every_rejection_and_completes_the_episode(
     assert end.info["commands"] == {"ok": N_STEPS, "clamped": 0, "rejected": 0, "fallback": 0}
     assert "aborted" not in end.info
     ref = evaluate(ActorPolicy.from_checkpoint(ckpt), get_cycle(CYCLE), soc0=0.6)
-    assert end.info["fuel_g"] == pytest.approx(ref.fuel_g, rel=1e-8, abs=1e-9)   # float32 actor rounding
-    assert end.info["soc_final"] == pytest.approx(ref.soc_final, rel=1e-8)
+    assert end.info["fuel_g"] == pytest.approx(ref.fuel_g, rel=EXACT_REL)
+    assert end.info["soc_final"] == pytest.approx(ref.soc_final, rel=EXACT_REL)
     assert agent.alive() and sim.alive()
     assert agent.output().count("policy swap:") == 0, "no bad checkpoint may take effect"
     codes = {"vehicle_sim": sim.stop(), "ems_agent": agent.stop()}

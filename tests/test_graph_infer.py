@@ -13,14 +13,11 @@ from std_msgs.msg import String
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from helpers.graph import SIM, actor_command_w, wait_graph_up, write_checkpoint
+from helpers.graph import EXACT_REL, SIM, actor_command_w, wait_graph_up, write_checkpoint
 
 pytestmark = pytest.mark.ros
 AGENT = "hev_ems_agent.nodes.ems_agent"
 PLAYER = "hev_sim.nodes.cycle_player"
-EXACT_REL = 1e-8
-"""Graph vs in-process agreement: the node's numpy actor and evaluate's torch actor round float32
-differently; measured 2.5e-9 relative on NEDC fuel, so 1e-8 still catches any real divergence."""
 EPISODE_TIMEOUT_S = 120.0
 """Generous bound for one NEDC episode on a loaded 2-core machine (typ. 2-10 s)."""
 

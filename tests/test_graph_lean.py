@@ -15,7 +15,7 @@ from hev_msgs_py.step_record import record_step
 from hev_sim import configtools
 from hev_sim.nodes.core import STATE_TOPICS_EVERY_MAX, VehicleSimConfig, publishes_state_topics
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from helpers.graph import SIM, wait_graph_up, write_checkpoint
+from helpers.graph import EXACT_REL, SIM, wait_graph_up, write_checkpoint
 
 EVERY = 10
 """The lean setting under test: standard-typed topics every 10th step."""
@@ -75,6 +75,6 @@ def test_lean_sim_serves_every_step_and_thins_only_the_secondary_topics(ros_doma
     assert [cv.step_of(m.header) for m in speed.msgs] == want
     assert [record_step(m) for m in step.msgs] == list(range(N_STEPS))
     ref = evaluate(ActorPolicy.from_checkpoint(ckpt), get_cycle(CYCLE), soc0=0.6)
-    assert end.info["fuel_g"] == pytest.approx(ref.fuel_g, rel=5e-3)
-    assert end.info["soc_final"] == pytest.approx(ref.soc_final, rel=5e-3)
+    assert end.info["fuel_g"] == pytest.approx(ref.fuel_g, rel=EXACT_REL)
+    assert end.info["soc_final"] == pytest.approx(ref.soc_final, rel=EXACT_REL)
     assert sim.alive()

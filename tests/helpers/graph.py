@@ -25,6 +25,12 @@ SIM = ["-m", "hev_sim.nodes.vehicle_sim", "--cmd-timeout-s", str(CMD_TIMEOUT_S)]
 """vehicle_sim command line of the graph tests."""
 
 
+EXACT_REL = 1e-8
+"""Graph (infer) vs in-process ``evaluate``: the same cores, so they agree to rounding (the node's
+numpy actor and evaluate's torch actor round float32 differently: 2.5e-9 relative measured on
+NEDC fuel); anything looser would hide a real divergence."""
+
+
 def write_checkpoint(path: Path, seed: int, hidden: tuple = (200, 100, 50)) -> Path:
     """A randomly initialised (seeded) DDPG agent saved in the project's checkpoint format."""
     import torch
