@@ -31,7 +31,8 @@ from hev_msgs_py import validation as va
 from hev_msgs_py.validation import inputs_from_msg
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
 from helpers.graph import EXACT_REL, SIM, write_checkpoint
-from helpers.bad_inputs import BAD_CHECKPOINTS, BAD_EVENTS, BAD_FRAME_IDS, corrupt_checkpoint
+from helpers.bad_inputs import (BAD_CHECKPOINTS, BAD_EVENTS, BAD_FRAME_IDS, HIDDEN,
+                                corrupt_checkpoint)
 
 pytestmark = pytest.mark.ros
 CYCLE, N_STEPS = "ECE15", 195
@@ -251,3 +252,44 @@ def test_fuzzed_graph_survives_counts_every_rejection_and_completes_the_episode(
     codes = {"vehicle_sim": sim.stop(), "ems_agent": agent.stop()}
     assert codes["vehicle_sim"] == 0, (codes, sim.output()[-2000:])   # exited 1 once (SIGINT inside a take)
     assert codes["ems_agent"] == 0, (codes, agent.output()[-2000:])
+
+
+def test_train_mode_agent_refuses_bad_swaps_and_keeps_its_weights(ros_domain, tmp_path):
+    """Item 5 in train mode, on the node: each corrupt checkpoint (same architecture as the
+    learner, so only the validation can refuse it) is refused, the learner keeps acting with its
+    own weights (same commands as before the swaps), and a good swap still takes effect."""
+    probe = ros_domain.node("fuzz_train")
+    pub = probe.create_publisher(topics.topic(topics.VEHICLE_STEP).msg_type, topics.VEHICLE_STEP,
+                                 _deep(qos.STATE_QOS))
+    cmds = ros_domain.collect(probe, DiagnosticArray, topics.EMS_ENGINE_CMD, _deep(qos.COMMAND_QOS))
+    agent = ros_domain.start(["-m", "hev_ems_agent.nodes.ems_agent", "--mode", "train",
+                              "--explore", "false", "--ddpg.hidden-sizes",
+                              ",".join(map(str, HIDDEN))], name="ems_agent")
+    ros_domain.wait_for_match(pub, 1, timeout_s=TIMEOUT_S)
+
+    def command_w(step: int) -> float:        # one state (same SoC, v, a every time) → its command
+        n = len(cmds)
+        pub.publish(_record(step=step))
+        ros_domain.spin_until(lambda: len(cmds) > n, TIMEOUT_S, f"the command for step {step}")
+        return cv.engine_command_from_msg(cmds.msgs[-1]).power_eng_w
+    before = command_w(0)
+    from rclpy.parameter_client import AsyncParameterClient
+    client = AsyncParameterClient(probe, "ems_agent")
+    assert client.wait_for_services(timeout_sec=TIMEOUT_S)
+
+    def swap(path) -> object:
+        fut = client.set_parameters([Parameter("policy_path", value=str(path)),
+                                     Parameter("transfer_mode", value="all-but-output")])
+        ros_domain.spin_until(fut.done, 30.0, "set_parameters reply")
+        return fut.result().results[0]
+    for i, case in enumerate(sorted(BAD_CHECKPOINTS)):
+        bad = corrupt_checkpoint(tmp_path, f"bad{i}", **BAD_CHECKPOINTS[case])
+        res = swap(bad)
+        assert not res.successful and "rejected" in res.reason, (case, res.reason)
+        assert command_w(i + 1) == before, f"{case}: the learner's weights changed"
+    assert agent.alive() and "policy swap:" not in agent.output()
+    good = write_checkpoint(tmp_path / "good_other.pt", seed=11, hidden=HIDDEN)
+    assert swap(good).successful
+    assert command_w(len(BAD_CHECKPOINTS) + 1) != before
+    agent.wait_for_output("policy swap: .* in effect from step", timeout_s=30.0)
+    assert "Traceback" not in agent.output() and agent.stop() == 0

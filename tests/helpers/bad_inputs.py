@@ -67,7 +67,10 @@ BAD_CHECKPOINTS = {
     "power_eng_max_w 0": dict(meta_fn=lambda m: m.__setitem__("power_eng_max_w", 0.0)),
     "power_eng_max_w string": dict(meta_fn=lambda m: m.__setitem__("power_eng_max_w", "56k")),
     "state_dim 4": dict(meta_fn=lambda m: m["architecture"].__setitem__("state_dim", 4)),
+    "huge finite actor weights": dict(weights_fn=lambda w: [
+        w[k].mul_(1e30) for k in w if k.startswith("actor") and k.endswith("weight")]),
 }
 """Checkpoint corruptions a swap must refuse (NaN weights were adopted and killed the agent;
 obs_norm.scale 0 crashed the parameter callback after the learner had replaced its weights;
-a negative power limit kept the engine off silently)."""
+a negative power limit kept the engine off silently; finite weights whose forward pass overflows
+pass every schema check and only the probe pass refuses them)."""
