@@ -22,10 +22,14 @@ TIMING_MEDIAN_S = 0.025
 """Bound on the median replay timing error. The design goal is ±5 ms per message (docs/architecture.md,
 "Measurements behind the code"); a test on shared cores cannot hold a scheduler to that, so it
 asserts what a correct player always achieves."""
-TIMING_MAX_S = 0.25
-"""Bound on any single message's timing error: a scheduler stall on a loaded machine reaches tens
-of ms, while a rate or ordering bug shows as the recorded gaps themselves (20-60 ms per message,
-accumulating to ~0.6 s over the bag at rate 2.5)."""
+TIMING_EARLY_S = 0.05
+"""Bound on how early any message may arrive against the median offset. Load only ever delays a
+message (a stalled player or reader), so lateness has no hard bound here; arriving early is a
+player bug and shows whatever the load."""
+RATE_RTOL = 0.2
+"""Bound on the replayed time scale against 1/rate, estimated robustly (Theil-Sen: the median of
+the pairwise slopes ignores a minority of stalled messages); a player ignoring the rate is off by
+150 % at rate 2.5."""
 ACK_TIMEOUT_S = 30.0
 """Bound for the recorder's reader to acknowledge every message (reliable QoS)."""
 
@@ -68,7 +72,9 @@ def test_recorder_closes_readable_bag_on_signal(ros_domain, tmp_path, sig):
     from rclpy.duration import Duration
     for pub in (chatter, events):                   # the event: every message acknowledged
         assert pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
-    ros_domain.spin_for(0.5)                        # ... then taken by the recorder's executor
+    from hev_msgs_py.bag_scan import scan_mcap      # ... then written: its chunks are flushed
+    ros_domain.spin_until(lambda: len(scan_mcap(path / "run.mcap").messages) >= 31,
+                          ACK_TIMEOUT_S, "31 messages in the recorder's flushed chunks")
     rec.send(sig)
     assert rec.wait(timeout_s=10) == 0, rec.output()
     assert "bag closed: 31 messages" in rec.output()
@@ -131,9 +137,13 @@ def test_player_replays_sequence_timing_clock_in_namespace(ros_domain, tmp_path,
     assert clock_ns == sorted(clock_ns) and len(clock_ns) >= len(times) // 2
     # timing: DDS receive times against the recorded times / rate, up to one constant latency
     offset_s = (np.array(speeds.received_ns) - np.array(times[1:]) / rate) / 1e9
-    err = np.abs(offset_s - np.median(offset_s))
-    assert np.median(err) <= TIMING_MEDIAN_S, f"median replay timing error {err}"
-    assert err.max() <= TIMING_MAX_S, f"replay timing error max {err.max() * 1e3:.2f} ms"
+    err = offset_s - np.median(offset_s)
+    assert np.median(np.abs(err)) <= TIMING_MEDIAN_S, f"median replay timing error {err}"
+    assert err.min() >= -TIMING_EARLY_S, f"a message arrived {-err.min() * 1e3:.1f} ms early"
+    rec_s, got_s = np.array(times[1:]) / 1e9, np.array(speeds.received_ns) / 1e9
+    i, j = np.triu_indices(len(rec_s), k=1)
+    scale = float(np.median((got_s[j] - got_s[i]) / (rec_s[j] - rec_s[i])))
+    assert scale == pytest.approx(1.0 / rate, rel=RATE_RTOL), f"replay time scale {scale}"
 
 
 @pytest.mark.ros
