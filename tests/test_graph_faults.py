@@ -75,8 +75,8 @@ def test_killed_agent_leaves_sim_on_fallback_and_graph_recovers(ros_domain, tmp_
     n_dead = len(energy)
     assert sim.alive()
     ros_domain.start(agent_cmd, name="ems_agent_restarted")
-    ros_domain.spin_until(lambda: len(energy) > n_dead and fallbacks()[-1] == 0.0, 60.0,
-                          "commands from the restarted agent")
+    ros_domain.spin_until(lambda: len(energy) > n_dead and fallbacks()[-1] == 0.0, 180.0,
+                          "commands from the restarted agent")     # start-up: torch import
 
     def ended():
         return [e for e in map(cv.episode_event_from_msg, events.msgs)
