@@ -45,9 +45,17 @@ def test_player_plays_a_mat_file_like_the_in_process_evaluate(ros_domain, tmp_pa
 
 
 @pytest.mark.ros
-def test_player_refuses_a_bad_file_with_the_reason(ros_domain):
-    player = ros_domain.start(["-m", "hev_sim.nodes.cycle_player", "--cycle",
-                               str(DATA / "bad_ftp75_kmh_as_mps.csv")], name="player")
-    assert player.wait(60.0) != 0
+@pytest.mark.parametrize("name, reason", [("bad_ftp75_kmh_as_mps.csv", "looks like km/h"),
+                                          ("constant_1e9_mps.csv", "implausible")])
+def test_player_refuses_a_bad_file_with_the_reason(ros_domain, tmp_path, name, reason):
+    """A cycle the loader refuses never reaches the graph (a constant 1e9 m/s cycle was played
+    and its speeds killed the agent: issue 14, case 4)."""
+    path = DATA / name
+    if name.startswith("constant"):
+        path = tmp_path / name
+        path.write_text("t_s,speed_mps\n" + "".join(f"{k},1e9\n" for k in range(10)))
+    player = ros_domain.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", str(path)],
+                              name="player")
+    assert player.wait(60.0) == 2
     out = player.output()
-    assert "looks like km/h" in out and "Traceback" not in out
+    assert reason in out and "Traceback" not in out
