@@ -267,7 +267,7 @@ def test_train_mode_agent_refuses_bad_swaps_and_keeps_its_weights(ros_domain, tm
                               ",".join(map(str, HIDDEN))], name="ems_agent")
     ros_domain.wait_for_match(pub, 1, timeout_s=TIMEOUT_S)
 
-    def command_w(step: int) -> float:        # one state (same SoC, v, a every time) → its command
+    def command_w(step: int) -> float:        # the same state every time → its command
         n = len(cmds)
         pub.publish(_record(step=step))
         ros_domain.spin_until(lambda: len(cmds) > n, TIMEOUT_S, f"the command for step {step}")
