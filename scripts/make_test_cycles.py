@@ -63,6 +63,7 @@ def good_text(ece, us06) -> dict[str, bytes]:
         "ece15_bom_crlf.csv": codecs.BOM_UTF8 + _table("time_s,v_mph", t, mph).replace(b"\n",
                                                                                       b"\r\n"),
         "ece15_utf16_excel.txt": utf16,
+        "ece15_utf16_no_bom.csv": _table("time_s,speed_kmh", t, kmh).decode().encode("utf-16-le"),
         "ece15_whitespace_noheader.txt": ws.encode(),
         "ece15_speed_only_mph.csv": ("speed_mph\n" + _col(mph)).encode(),
         "ece15_speed_only_noheader.txt": _col(v).encode(),
@@ -130,13 +131,18 @@ def _bad(name, content, match, **opts):
     BAD[name] = (content.encode() if isinstance(content, str) else content, match, opts)
 
 
-def bad_files(ftp, ece) -> None:
+def bad_files(ftp, ece, us06) -> None:
     """One file per mistake."""
     ftp_kmh = _rows(ftp.trace_time_s, ftp.trace_speed_mps * KMH_PER_MPS, "{:.4f}")
+    us06_mps = _rows(us06.trace_time_s, us06.trace_speed_mps, "{:.4f}")
+    ece_mph = _rows(ece.trace_time_s, ece.trace_speed_mps * MPH_PER_MPS, "{:.4f}")
     ece_mps = _rows(ece.trace_time_s, ece.trace_speed_mps, "{:.4f}")
     ece_kmh = _rows(ece.trace_time_s, ece.trace_speed_mps * KMH_PER_MPS, "{:.4f}")
     _bad("bad_ftp75_kmh_as_mps.csv", MPS + ftp_kmh, "looks like km/h")
     _bad("bad_ece15_mps_as_kmh.csv", "time_s,speed_kmh\n" + ece_mps, "looks like m/s declared as km/h")
+    _bad("bad_us06_mps_as_kmh.csv", "time_s,speed_kmh\n" + us06_mps,
+         "declared as km/h: pass speed_unit='m/s'")        # |a| ≥ 0.5 m/s², caught by a·v
+    _bad("bad_ece15_mph_as_kmh.csv", "time_s,speed_kmh\n" + ece_mph, "or mph declared as km/h")
     _bad("bad_constant_1e9.csv", MPS + "0,1e9\n1,1e9\n2,1e9\n", "top speed")
     _bad("bad_nan.csv", MPS + "0,0\n1,nan\n2,0\n", "nan at sample 1")
     _bad("bad_inf.csv", MPS + "0,0\n1,inf\n2,0\n", "inf at sample 1")
@@ -159,6 +165,10 @@ def bad_files(ftp, ece) -> None:
     _bad("bad_binary.csv", bytes(range(256)) * 4, "binary")
     _bad("bad_latin1.csv", "time_s,Geschwindigkeit (km/h) \xb0\n0,0\n1,1\n".encode("latin-1"),
          "not UTF-8")
+    _bad("bad_html.csv", "<!DOCTYPE html>\n<html lang=\"en\">\n<head><title>cycles/us06.csv at "
+         "main</title></head>\n</html>\n", "is an HTML page")
+    _bad("bad_thousands_separator.csv", "time_s,speed_kmh\n998,0\n999,0\n1,000,0\n",
+         "3 fields but the header has 2")
     _bad("bad_xlsx.xlsx", b"PK\x03\x04" + b"\x14\x00" * 40, "spreadsheet")
     _bad("bad_harsh_braking.csv", "time_s,speed_kmh\n0,100\n1,50\n2,0\n", "friction limit")
     _bad("bad_10hz_unasked.csv", MPS + _rows(np.arange(31) * 0.1, np.linspace(0, 3, 31), "{:.3f}"),
@@ -179,7 +189,7 @@ def build(out: Path) -> None:
         (out / name).write_bytes(data)
     write_mat(out, ece)
     write_bag(out, ece)
-    bad_files(ftp, ece)
+    bad_files(ftp, ece, us06)
     shutil.copytree(out / "ece15_bag", out / "bad_bag_wrong_topic")
     for name, (data, _, _) in BAD.items():
         if data is not None:

@@ -30,6 +30,7 @@ GOOD = {  # file → (built-in it holds, options needed)
     "ece15_semicolon_decimal_comma.csv": ("ECE15", {}),
     "ece15_bom_crlf.csv": ("ECE15", {}),
     "ece15_utf16_excel.txt": ("ECE15", {}),
+    "ece15_utf16_no_bom.csv": ("ECE15", {}),
     "ece15_whitespace_noheader.txt": ("ECE15", {"speed_unit": "m/s"}),
     "ece15_speed_only_mph.csv": ("ECE15", {"sample_dt_s": 1}),
     "ece15_speed_only_noheader.txt": ("ECE15", {"speed_unit": "mps", "dt_s": 1.0}),
@@ -214,5 +215,33 @@ def test_infeasible_share_is_reported_loudly(tmp_path):
 
 def test_decimal_comma_seen_only_after_integer_rows(tmp_path):
     p = tmp_path / "de.csv"
-    p.write_text("Zeit (s);Geschwindigkeit (km/h)\n0;0\n1;3,6\n2;7,2\n3;0\n")
-    np.testing.assert_allclose(load_cycle(p).trace_speed_mps, [0, 1, 2, 0])
+    p.write_text("Zeit (s);Geschwindigkeit (km/h)\n0;0\n1;9,0\n2;18\n3;27,0\n4;18\n5;9\n6;0\n")
+    np.testing.assert_allclose(load_cycle(p).trace_speed_mps, [0, 2.5, 5, 7.5, 5, 2.5, 0])
+
+
+def test_every_builtin_loads_in_its_unit_and_is_refused_mislabelled(tmp_path):
+    """Each built-in written in m/s, km/h and mph loads when labelled right; km/h labelled m/s
+    and m/s labelled km/h are refused for every one (top speed / the a·v 'too gentle' test)."""
+    from hev_sim.cycles.library import available_cycles
+    from hev_sim.units import KMH_PER_MPS
+    for name in available_cycles():
+        c = get_cycle(name)
+        for unit, factor, wrong in (("m/s", 1.0, "km/h"), ("km/h", KMH_PER_MPS, "m/s")):
+            p = tmp_path / f"{name}.csv"
+            p.write_text("time_s,speed\n" + "".join(
+                f"{t:g},{v * factor:.6f}\n" for t, v in zip(c.trace_time_s, c.trace_speed_mps)))
+            got = load_cycle(p, speed_unit=unit)
+            np.testing.assert_allclose(got.trace_speed_mps, c.trace_speed_mps, atol=1e-6)
+            with pytest.raises(CycleError, match=f"declared as {wrong}: pass speed_unit='{unit}'"):
+                load_cycle(p, speed_unit=wrong)
+
+
+def test_spec_mistakes_name_the_fix():
+    with pytest.raises(CycleError, match="empty cycle name"):
+        get_cycle(" ")
+    with pytest.raises(CycleError, match="empty cycle name"):
+        load_cycle("")
+    with pytest.raises(CycleError, match=r"'NEDC' is a built-in cycle; the options \['speed_unit'\]"):
+        load_cycle("NEDC?speed_unit=mph")
+    with pytest.raises(CycleError, match="is a built-in cycle"):
+        cycle_set("UDDS,us06?dt_s=2")

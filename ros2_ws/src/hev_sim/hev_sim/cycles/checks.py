@@ -46,6 +46,9 @@ class CycleLimits:
     """A trace this slow at the top …, km/h."""
     gentle_accel_mps2: float = 0.5
     """… whose |acceleration| never reaches this, m/s², looks like m/s declared as km/h."""
+    gentle_specific_power_w_kg: float = 4.0
+    """… or whose max(a·v) stays below this, W/kg (every built-in and reference cycle reaches
+    ≥ 6.3; declared in km/h, each of them as m/s stays ≤ 3.6)."""
     max_duration_s: float = 86400.0
     """Longest accepted trace (24 h), s; checked before any array is allocated."""
     max_samples: int = 2_000_000
@@ -196,8 +199,21 @@ def _problems(stats: dict[str, float], limits: CycleLimits) -> list[str]:
 
 
 def _gentle(stats: dict[str, float], limits: CycleLimits) -> bool:
+    """Slow at the top and either barely accelerating or never needing power: m/s as km/h?"""
     return (0 < stats["top_kmh"] < limits.gentle_top_speed_kmh
-            and max(stats["max_accel_mps2"], stats["max_decel_mps2"]) < limits.gentle_accel_mps2)
+            and (max(stats["max_accel_mps2"], stats["max_decel_mps2"]) < limits.gentle_accel_mps2
+                 or stats["max_specific_power_w_kg"] < limits.gentle_specific_power_w_kg))
+
+
+def _gentle_text(stats: dict[str, float], limits: CycleLimits) -> str:
+    a_max = max(stats["max_accel_mps2"], stats["max_decel_mps2"])
+    if a_max < limits.gentle_accel_mps2:
+        what = (f"|acceleration| never above {limits.gentle_accel_mps2:g} m/s² (road cycles "
+                f"reach ≥ 1 m/s²)")
+    else:
+        what = (f"a·v never above {stats['max_specific_power_w_kg']:.2g} W/kg (road cycles reach "
+                f"≥ 6 W/kg)")
+    return f"top speed {stats['top_kmh']:.3g} km/h and {what}"
 
 
 def plausible_units(raw_speed: np.ndarray, dt_s: float,
@@ -233,8 +249,7 @@ def check_plausible(name: str, trace_mps: np.ndarray, dt_s: float, declared_unit
     if gentle:
         if not alts:
             return
-        problems = [f"top speed {s['top_kmh']:.3g} km/h and |acceleration| never above "
-                    f"{limits.gentle_accel_mps2:g} m/s² (road cycles reach ≥ 1 m/s²)"]
+        problems = [_gentle_text(s, limits)]
     summary = "; ".join(problems) + f"; mean speed {s['mean_kmh']:.4g} km/h"
     if alts:
         fix = (f"looks like {' or '.join(alts)} declared as {declared}: pass "

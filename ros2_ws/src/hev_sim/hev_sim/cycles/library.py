@@ -179,6 +179,9 @@ def get_cycle(name: str | os.PathLike, dt_s: float = 1.0) -> Cycle:
     Raises:
         CycleError: for an unknown name (the message lists the known ones) or a bad file.
     """
+    if not str(name).strip():
+        raise CycleError(f"empty cycle name {str(name)!r}; known cycles: "
+                         f"{list(available_cycles())}, or a cycle file path")
     if isinstance(name, os.PathLike) or spec.looks_like_path(str(name)):
         return spec.resolve_file(str(name), float(dt_s), available_cycles())
     names = {n.lower().replace("-", "").replace("_", ""): n for n in available_cycles()}
@@ -204,6 +207,8 @@ def load_cycle(path_or_name: str | os.PathLike, **overrides) -> Cycle:
         CycleError: unknown name, unreadable or implausible file; the message names the file,
             the problem and the fix.
     """
+    if not isinstance(path_or_name, os.PathLike) and not str(path_or_name).strip():
+        return get_cycle(str(path_or_name))             # the "empty cycle name" error
     if isinstance(path_or_name, os.PathLike) or spec.looks_like_path(str(path_or_name)):
         return spec.load_file(path_or_name, available_cycles(), **overrides)
     extra = sorted(set(overrides) - {"dt_s"})

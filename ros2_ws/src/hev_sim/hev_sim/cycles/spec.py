@@ -118,6 +118,11 @@ def load_file(spec: str | Path, reserved: tuple[str, ...] = (), **overrides) -> 
             the fix.
     """
     base, query = split_spec(str(spec))
+    if not base:
+        raise CycleError(f"empty cycle file spec {str(spec)!r}; give a cycle name or a file path")
+    if query and _key(base) in {_key(r) for r in reserved} and not Path(base).exists():
+        raise CycleError(f"{base!r} is a built-in cycle; the options {sorted(query)} after '?' "
+                         f"apply to cycle files")
     opts = _typed({**query, **overrides})
     name = opts.pop("name", None) or file_cycle_name(base, reserved)
     opts, limits = _split_limits(opts)

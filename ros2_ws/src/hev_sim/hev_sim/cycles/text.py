@@ -1,12 +1,13 @@
 """Streamed reading of delimited text cycle files (CSV, TSV, semicolon, whitespace).
 
-What is accepted: a UTF-8 file (with or without BOM) or UTF-16 with BOM (Excel's "Unicode text"),
-LF or CRLF line ends, comment lines starting with ``#``, ``%`` or ``//``, a delimiter sniffed from
-the first rows (``,`` ``;`` tab ``|`` or runs of blanks), a decimal comma in ``;`` or tab files,
-an optional header row. Rows are parsed one by one into two float arrays (never a list of rows),
-so memory is ≈ 16 bytes per sample; the file-size and sample caps are checked as it reads.
-Binary content (NUL bytes without a UTF-16 BOM, an Excel workbook) is refused up front, naming
-the file. :func:`read_text_columns` returns the raw columns and their header cells; choosing the
+What is accepted: a UTF-8 file (with or without BOM) or UTF-16 (with a BOM, as Excel's "Unicode
+text" writes it, or ASCII text without one), LF or CRLF line ends, comment lines starting with
+``#``, ``%`` or ``//``, a delimiter sniffed from the first rows (``,`` ``;`` tab ``|`` or runs of
+blanks), a decimal comma in ``;`` or tab files, an optional header row; a data row with more
+non-blank fields than the header is refused (a thousands separator). Rows are parsed one by one
+into two float arrays (never a list of rows), so memory is ≈ 16 bytes per sample; the file-size
+and sample caps are checked as it reads. Binary content (other NUL bytes, an Excel workbook) and
+HTML pages are refused up front, naming the file. :func:`read_text_columns` returns the raw columns and their header cells; choosing the
 columns and units is :mod:`hev_sim.cycles.files`' job.
 """
 from __future__ import annotations
@@ -40,9 +41,15 @@ def detect_encoding(path: Path) -> str:
     if head.startswith(b"PK\x03\x04") or head.startswith(b"\xd0\xcf\x11\xe0"):
         raise CycleError(f"cycle file {path} is a spreadsheet workbook (zip/OLE binary), not "
                          f"text; save it as CSV (UTF-8) and load that")
+    bom_less = _utf16_without_bom(head)
+    if bom_less:
+        return bom_less
+    if head.lstrip().lower().startswith((b"<!doctype html", b"<html")):
+        raise CycleError(f"cycle file {path} is an HTML page, not a cycle file (a web page saved "
+                         f"instead of the raw file?); download the raw CSV/.mat and load that")
     if b"\x00" in head:
         raise CycleError(f"cycle file {path} is binary (NUL byte at offset {head.index(0)}); a "
-                         f"cycle file is CSV/TSV text (UTF-8, or UTF-16 with BOM), .mat or .mcap")
+                         f"cycle file is CSV/TSV text (UTF-8 or UTF-16), .mat or .mcap")
     try:
         head.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -50,6 +57,18 @@ def detect_encoding(path: Path) -> str:
             raise CycleError(f"cycle file {path} is not UTF-8 text (byte 0x{head[exc.start]:02x} "
                              f"at offset {exc.start}); save it as UTF-8 CSV") from None
     return "utf-8"
+
+
+def _utf16_without_bom(head: bytes) -> str | None:
+    """'utf-16-le'/'utf-16-be' if ``head`` is ASCII text in UTF-16 without a BOM, else None."""
+    n = len(head) - len(head) % 2
+    if n < 8:
+        return None
+    even, odd = head[0:n:2], head[1:n:2]
+    for text, zeros, enc in ((even, odd, "utf-16-le"), (odd, even, "utf-16-be")):
+        if not zeros.strip(b"\x00") and b"\x00" not in text and text.isascii():
+            return enc
+    return None
 
 
 def _content_lines(fh, path: Path) -> Iterator[tuple[int, str]]:
@@ -134,8 +153,14 @@ class TextColumns:
             rows = csv.reader(lines(), delimiter=self.delimiter)
         else:
             rows = (self.split(line) for line in lines())
+        width = len(self.header) if self.header is not None else None
         for cells in rows:
             lineno = where[0]
+            if width is not None and len(cells) > width and any(c.strip() for c in cells[width:]):
+                raise CycleError(f"cycle file {self.path}, line {lineno}: {len(cells)} fields but "
+                                 f"the header has {width} ({cells!r}); a thousands separator or "
+                                 f"a decimal comma in a ',' file? use '.' decimals and no "
+                                 f"thousands separator")
             for arr, c in zip(out, cols):
                 if c >= len(cells):
                     raise CycleError(f"cycle file {self.path}, line {lineno}: {len(cells)} "
@@ -172,5 +197,6 @@ def read_text_columns(path: Path, choose, max_samples: int) -> tuple[list[array]
         cols, info = choose(tc)
         arrays = tc.read(cols, max_samples)
     if len(arrays[0]) < 2:
-        raise CycleError(f"cycle file {path}: needs ≥ 2 data rows, found {len(arrays[0])}")
+        head = (f" after the header line {tc.header!r}" if tc.header is not None else "")
+        raise CycleError(f"cycle file {path}: needs ≥ 2 data rows, found {len(arrays[0])}{head}")
     return arrays, info
