@@ -41,6 +41,29 @@ def test_train_and_evaluate_take_cycle_files(tmp_path, capsys):
     capsys.readouterr()
     assert cli.main(["evaluate", str(ckpt), "--cycles", str(DATA / "bad_nul_filled.csv")]) == 2
     assert "bad_nul_filled.csv is binary" in capsys.readouterr().err
+    assert cli.main(["evaluate", str(ckpt), "--cycles", f"{_drag(tmp_path)}?force=1"]) == 0
+    out, err = capsys.readouterr()
+    assert json.loads(out.splitlines()[0])["infeasible_share"] > 0
+    assert "WARNING: drag:" in err and "% of steps could not deliver" in err
+
+
+def _drag(tmp_path: Path) -> Path:
+    """0–180 km/h at 4.5 m/s² (beyond a Prius: loads only with force=1, demand unmet)."""
+    p = tmp_path / "drag.csv"
+    rows = "".join(f"{t},{min(4.5 * t * 3.6, 180.0):.3f}\n" for t in range(41))
+    p.write_text("time_s,speed_kmh\n" + rows)
+    return p
+
+
+def test_train_progress_is_plain_lines_when_not_a_terminal(tmp_path, capsys):
+    argv = ["train", "--name", "p", "--runs-dir", str(tmp_path), "--cycles", "ECE15"] + TINY
+    argv[argv.index("--progress") + 1] = "true"
+    argv[argv.index("--episodes") + 1] = "3"
+    assert cli.main(argv) == 0
+    err = capsys.readouterr().err
+    assert "\r" not in err
+    assert [ln for ln in err.splitlines() if ln.startswith("episodes:")][-1].startswith(
+        "episodes: 3/3 ep (100%)")
 
 
 def test_baselines_take_a_cycle_file(tmp_path, capsys):
@@ -51,6 +74,15 @@ def test_baselines_take_a_cycle_file(tmp_path, capsys):
             "--same-soc-dp", "false", "--dp.soc-step", "0.01", "--dp.power-step-w", "8000"]
     assert bcli.main(argv) == 0
     assert "ece15_cyc_mph" in (out / "baselines.md").read_text()
+    assert "demand unmet" not in (out / "baselines.md").read_text()
+    argv[1] = f"{_drag(tmp_path)}?force=1"
+    assert bcli.main(argv) == 0
+    md = (out / "baselines.md").read_text()
+    assert md.count("(**demand unmet on") == 3                     # DP, ECMS and rule rows
+    import csv
+    with open(out / "baselines.csv", newline="") as fh:
+        assert all(0 < float(r["infeasible_share"]) < 1 for r in csv.DictReader(fh))
+    assert "WARNING: drag (DP)" in capsys.readouterr().out           # its log (stdout)
 
 
 def test_study_checks_extra_cycles_before_the_first_episode(tmp_path, capsys):

@@ -7,8 +7,8 @@ blanks), a decimal comma in ``;`` or tab files, an optional header row; a data r
 non-blank fields than the header is refused (a thousands separator). Rows are parsed one by one
 into two float arrays (never a list of rows), so memory is ≈ 16 bytes per sample; the file-size
 and sample caps are checked as it reads. Binary content (other NUL bytes, an Excel workbook) and
-HTML pages are refused up front, naming the file. :func:`read_text_columns` returns the raw columns and their header cells; choosing the
-columns and units is :mod:`hev_sim.cycles.files`' job.
+HTML pages are refused up front, naming the file. :func:`read_text_columns` returns the raw
+columns and their header cells; choosing the columns and units is :mod:`hev_sim.cycles.files`' job.
 """
 from __future__ import annotations
 

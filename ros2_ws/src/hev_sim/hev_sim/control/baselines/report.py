@@ -1,7 +1,9 @@
 """The baselines table (CSV + markdown) and one figure per cycle.
 
 Table rows: cycle × policy (DP, ECMS, rule) → L/100 km raw and SoC-corrected, final SoC, ΔSoC,
-and the fuel economy as a percentage of DP's,
+the share of steps whose traction demand was not met (flagged in the markdown when above 0: the
+fuel figure is then for a slower drive than the cycle's), and the fuel economy as a percentage
+of DP's,
 
     economy_pct_of_dp = 100 · FC_DP,corrected / FC_policy,corrected
 
@@ -29,7 +31,7 @@ from hev_sim.configtools import atomic_write_text
 
 COLUMNS = ("cycle", "policy", "l_per_100km", "l_per_100km_corrected", "soc_final", "delta_soc",
            "economy_pct_of_dp", "economy_pct_of_dp_same_soc", "fuel_g", "engine_starts",
-           "unmet_traction_j")
+           "unmet_traction_j", "infeasible_share")
 """Columns of the baselines table, in order."""
 POLICY_STYLE = {"DP": ("black", "-"), "ECMS": ("tab:blue", "--"), "rule": ("tab:orange", ":")}
 """Line colour and style per policy in the figures."""
@@ -55,7 +57,8 @@ def table_rows(results: Mapping[str, Mapping[str, object]],
                          "soc_final": r.soc_final, "delta_soc": r.delta_soc,
                          "economy_pct_of_dp": pct, "economy_pct_of_dp_same_soc": pct_same,
                          "fuel_g": r.fuel_g,
-                         "engine_starts": r.engine_starts, "unmet_traction_j": r.unmet_traction_j})
+                         "engine_starts": r.engine_starts, "unmet_traction_j": r.unmet_traction_j,
+                         "infeasible_share": r.infeasible_share})
     return rows
 
 
@@ -74,7 +77,9 @@ def to_markdown(rows: list[dict], extra: Mapping[str, str] | None = None) -> str
             "% of DP economy | % of DP, same final SoC | engine starts |")
     lines = [head, "|" + "---|" * 9]
     for r in rows:
-        lines.append(f"| {r['cycle']} | {r['policy']} | {r['l_per_100km']:.3f} | "
+        unmet = r.get("infeasible_share", 0.0)     # a slower drive than the cycle: say so loudly
+        flag = f" (**demand unmet on {100 * unmet:.1f} % of steps!**)" if unmet > 0 else ""
+        lines.append(f"| {r['cycle']} | {r['policy']} | {r['l_per_100km']:.3f}{flag} | "
                      f"{r['l_per_100km_corrected']:.3f} | {r['soc_final']:.3f} | "
                      f"{r['delta_soc']:+.3f} | {r['economy_pct_of_dp']:.1f} | "
                      f"{r['economy_pct_of_dp_same_soc']:.1f} | {r['engine_starts']} |")
