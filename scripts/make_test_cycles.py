@@ -51,6 +51,11 @@ def good_text(ece, us06) -> dict[str, bytes]:
         f"{i},{a / 60:.8f},0.6,{b:.6f}\n" for i, (a, b) in enumerate(zip(t, kmh)))
     t2 = np.arange(2 * (us06.trace_speed_mps.size - 1) + 1) * 0.5
     v2 = np.interp(t2, us06.trace_time_s, us06.trace_speed_mps)
+    fastsim = "cycSecs,cycMps,cycGrade,cycRoadType\n" + "".join(
+        f"{a:.0f},{b:.6f},0,0\n" for a, b in zip(t, v))
+    stamps = [f"2007-04-09 08:{35 + int(a) // 60:02d}:{int(a) % 60:02d}" for a in t]
+    gps = "timestamp,cycle_sec,timestep,speed_mph,accel_meters_ps\n" + "".join(
+        f"{d},{a:.0f},1,{b:.6f},0.0\n" for d, a, b in zip(stamps, t, mph))
     keep = np.ones(t.size, bool)
     keep[[20, 21, 22, 90, 150]] = False                       # gaps of 2–4 s: needs resampling
     return {
@@ -69,6 +74,8 @@ def good_text(ece, us06) -> dict[str, bytes]:
         "ece15_speed_only_noheader.txt": _col(v).encode(),
         "ece15_time_speed_nounit.csv": _table("time,speed", t, kmh),
         "ece15_extra_columns.csv": extra.encode(),
+        "ece15_fastsim_camel.csv": codecs.BOM_UTF8 + fastsim.encode(),    # FASTSim's own form
+        "ece15_gps_log_dates.csv": gps.encode(),              # a date column before cycle_sec
         "ece15_comments_pipe.txt": ("# exported by a logger\n// v in mph\n").encode()
                                    + _table("t_s|speed_mph", t, mph, sep="|"),
         "ece15_gaps.csv": _table("time_s,speed_mps", t[keep], v[keep]),

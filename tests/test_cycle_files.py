@@ -36,6 +36,8 @@ GOOD = {  # file → (built-in it holds, options needed)
     "ece15_speed_only_noheader.txt": ("ECE15", {"speed_unit": "mps", "dt_s": 1.0}),
     "ece15_time_speed_nounit.csv": ("ECE15", {"speed_unit": "kph"}),
     "ece15_extra_columns.csv": ("ECE15", {}),
+    "ece15_fastsim_camel.csv": ("ECE15", {}),
+    "ece15_gps_log_dates.csv": ("ECE15", {}),
     "ece15_comments_pipe.txt": ("ECE15", {}),
     "ece15_gaps.csv": ("ECE15", {"resample": "linear", "dt_s": 1.0}),
     "us06_2hz.csv": ("US06", {"resample": "linear", "dt_s": 1.0}),
@@ -90,6 +92,9 @@ def test_bad_file_raises_a_named_error(fname):
     ("mph", ("speed", "mph")), ("Time (s)", ("time", "s")), ("time_s", ("time", "s")),
     ("t_min", ("time", "min")), ("time [h]", ("time", "h")), ("time", ("time", None)),
     ("speed", ("speed", None)), ("soc", (None, None)), ("speed_furlongs", ("speed", None)),
+    ("cycMps", ("speed", "m/s")), ("cycSecs", ("time", "s")), ("cycGrade", (None, None)),
+    ("vehicleSpeedMph", ("speed", "mph")), ("SpeedKPH", ("speed", "km/h")),
+    ("SpeedMS", ("speed", None)), ("timestamp", ("time", None)), ("cycle_sec", ("time", "s")),
 ])
 def test_header_spellings(cell, want):
     assert parse_header(cell) == want

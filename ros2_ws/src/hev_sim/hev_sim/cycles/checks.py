@@ -164,7 +164,8 @@ def to_grid(name: str, time_s, speed_mps, *, dt_s: float | None = None,
         k = int(np.argmax(steps))
         raise CycleError(f"{name}: a gap of {steps[k]:g} s at t = {t[k]:g} s is longer than "
                          f"max_gap_s = {limits.max_gap_s:g} s; resampling would invent that "
-                         f"stretch — fill the gap in the file, or raise max_gap_s")
+                         f"stretch — fill the gap in the file, split it into trips, or raise "
+                         f"max_gap_s")
     grid = np.arange(n + 1) * want
     if resample == "linear":
         return want, np.interp(grid, t, v)

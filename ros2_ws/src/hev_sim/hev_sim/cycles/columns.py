@@ -1,7 +1,7 @@
 """Units of cycle-file columns: every common spelling of a time or speed unit, and header parsing.
 
 A header cell names a column and, usually, its unit: ``speed_kmh``, ``speed_km/h``,
-``Speed (km/h)``, ``speed [m/s]``, ``v_mph``, ``Time (s)``, ``t_min``, ``time``. :func:`parse_header`
+``Speed (km/h)``, ``speed [m/s]``, ``v_mph``, ``cycMps``, ``Time (s)``, ``t_min``, ``time``. :func:`parse_header`
 splits a cell into (role, unit): role ``"time"``, ``"speed"`` or ``None`` (another column), unit a
 canonical name from :data:`SPEED_UNITS` / :data:`TIME_UNITS` or ``None`` (not declared). Unit
 names given by flag go through :func:`speed_factor` / :func:`time_factor`, which accept the same
@@ -45,6 +45,8 @@ SPEED_NAMES = ("speed", "v", "vel", "velocity", "vehiclespeed", "vehicle_speed",
                "velocidad", "velocita", "u")
 """Column names (lower case, unit stripped) taken as the speed column."""
 
+_CAMEL = re.compile(r"^(?P<base>[A-Za-z].*?)(?P<unit>[A-Z][a-z0-9]*|[A-Z]{2,})$")
+"""camelCase with the unit as the last word: FASTSim's ``cycMps``, ``cycSecs``, ``speedKmh``."""
 _BRACKETED = re.compile(r"^(?P<base>.*?)[\s_]*[(\[{](?P<unit>[^)\]}]*)[)\]}]\s*$")
 _IN_UNIT = re.compile(r"^(?P<base>.+?)\s+in\s+(?P<unit>\S+)\s*$", re.IGNORECASE)
 
@@ -76,8 +78,8 @@ def parse_header(cell: str) -> tuple[str | None, str | None]:
     """(role, canonical unit) of a header cell; either may be None.
 
     ``"Speed (km/h)"`` → ``("speed", "km/h")``; ``"speed_km/h"`` → ``("speed", "km/h")``;
-    ``"v_mph"`` → ``("speed", "mph")``; ``"time"`` → ``("time", None)``; ``"mph"`` →
-    ``("speed", "mph")``; ``"soc"`` → ``(None, None)``.
+    ``"v_mph"`` → ``("speed", "mph")``; ``"cycMps"`` → ``("speed", "m/s")``; ``"time"`` →
+    ``("time", None)``; ``"mph"`` → ``("speed", "mph")``; ``"soc"`` → ``(None, None)``.
     """
     text = cell.strip().strip('"').strip()
     for pattern in (_BRACKETED, _IN_UNIT):
@@ -100,6 +102,13 @@ def parse_header(cell: str) -> tuple[str | None, str | None]:
             if unit is not None and base_role in (None, role):
                 return role, unit
             fallback = fallback or base_role
+    m = _CAMEL.match(text)
+    if m:
+        role, unit = _lookup(m.group("unit"))
+        base_role = _role_of(m.group("base"))
+        if unit is not None and base_role in (None, role):
+            return role, unit
+        fallback = fallback or base_role
     return fallback, None
 
 

@@ -47,8 +47,9 @@ def _col_index(header: list[str] | None, wanted, kind: str, path: Path) -> int:
 def _choose_columns(tc, path: Path, time_column, speed_column):
     """(time col or None, speed col, time unit or None, speed unit or None) of a text file.
 
-    With a header: the first speed-like and time-like cells (:func:`parse_header`); a header
-    without a speed-like cell is taken positionally (time, speed). Without a header: one column
+    With a header: the first speed-like cell and the first time-like cell, one that declares a
+    unit preferred (``cycle_sec`` over a ``timestamp`` of dates); a header without a speed-like
+    cell is taken positionally (time, speed). Without a header: one column
     is a speed-only trace, two or more are (time, speed, …).
     """
     header = tc.header
@@ -57,8 +58,9 @@ def _choose_columns(tc, path: Path, time_column, speed_column):
     roles = [parse_header(h) for h in header] if header is not None else []
     if s_col is None:
         s_col = next((i for i, (r, _) in enumerate(roles) if r == "speed" and i != t_col), None)
-    if t_col is None and time_column is None and roles:
-        t_col = next((i for i, (r, _) in enumerate(roles) if r == "time" and i != s_col), None)
+    if t_col is None and time_column is None and roles:   # one with a unit first (not a date)
+        times = [i for i, (r, _) in enumerate(roles) if r == "time" and i != s_col]
+        t_col = next((i for i in times if roles[i][1] is not None), times[0] if times else None)
     ncols = len(header) if header is not None else (1 if tc.delimiter == "" else 2)
     if s_col is None:
         if ncols == 1:
