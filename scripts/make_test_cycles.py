@@ -184,6 +184,9 @@ def bad_files(ftp, ece, us06) -> None:
     _bad("bad_mat_no_speed_key.mat", None, "no speed variable")
     _bad("bad_mat_matrix.mat", None, "shape (5, 5)")
     _bad("bad_mat_kmh_as_mps.mat", None, "implausible", sample_dt_s=1.0)
+    v73 = (b"MATLAB 7.3 MAT-file, Platform: GLNXA64, Created on: Thu Dec 17 2026 HDF5 schema "
+           b"1.00 .").ljust(116, b" ") + b"\x00" * 8 + b"\x00\x02IM" + b"\x89HDF\r\n\x1a\n"
+    _bad("bad_mat_v73_hdf5.mat", v73 + b"\x00" * 64, "MATLAB v7.3 (HDF5) files are not read")
     _bad("bad_mat_not_mat.mat", MPS + "0,0\n1,1\n", "not a readable MATLAB")
     _bad("bad_bag_wrong_topic", None, "topic 'vehicle/speed' has 0 samples", topic="vehicle/speed")
 

@@ -93,3 +93,10 @@ def test_study_checks_extra_cycles_before_the_first_episode(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "extra_cycles" in err and "looks like km/h" in err
     assert not any(runs.rglob("metrics.csv"))              # nothing was trained
+    for bad, words in (("bad_nul_filled.csv", "is binary"), ("bad_utf16_gone.csv", "not exist"),
+                       ("bad_mat_v73_hdf5.mat", "v7.3")):
+        rc = cli.main(["study", "--profile", "tiny", "--runs-dir", str(runs), "--name", "s",
+                       "--extra-cycles", str(DATA / bad)])
+        err = capsys.readouterr().err
+        assert rc == 2 and bad in err and words in err and "Traceback" not in err, err
+    assert not any(runs.rglob("metrics.csv"))
