@@ -123,6 +123,10 @@ def test_caps_are_overridable_and_named():
         load_cycle(DATA / "ece15_kmh.csv", max_file_bytes=100)
     with pytest.raises(CycleError, match="max_samples = 50"):
         load_cycle(DATA / "ece15_kmh.csv", max_samples=50)
+    with pytest.raises(CycleError, match="ece15_bag.*more than max_samples = 50 messages"):
+        load_cycle(DATA / "ece15_bag", max_samples=50)
+    with pytest.raises(CycleError, match="over the cap max_samples = 50"):
+        load_cycle(DATA / "ece15_cyc_mph.mat", max_samples=50)
     assert load_cycle(DATA / "ece15_kmh.csv", max_speed_kmh=40, force=True).n_steps == 195
     with pytest.raises(CycleError, match="top speed 50 km/h"):
         load_cycle(DATA / "ece15_kmh.csv", max_speed_kmh=40)
@@ -250,3 +254,30 @@ def test_spec_mistakes_name_the_fix():
         load_cycle("NEDC?speed_unit=mph")
     with pytest.raises(CycleError, match="is a built-in cycle"):
         cycle_set("UDDS,us06?dt_s=2")
+
+
+def test_mat_files_are_sized_before_scipy_inflates_them(tmp_path):
+    """A 60 kB compressed .mat of zeros would take 24 MB; a forged size or shape is caught too."""
+    import scipy.io
+    from hev_sim.cycles.files import mat_data_bytes
+    bomb = tmp_path / "bomb.mat"
+    scipy.io.savemat(bomb, {"speed_vector": np.zeros((1, 3_000_000))}, do_compression=True)
+    assert bomb.stat().st_size < 100_000 and mat_data_bytes(bomb) > 24_000_000
+    with pytest.raises(CycleError, match=r"bomb\.mat: its variables take 23 MiB once read .*"
+                                         r"max_samples = 1000000"):
+        load_cycle(bomb, speed_unit="m/s", sample_dt_s=1.0, max_samples=1_000_000)
+    with pytest.raises(CycleError, match="max_duration_s"):       # the default cap lets it by
+        load_cycle(bomb, speed_unit="m/s", sample_dt_s=1.0)
+    forged = tmp_path / "forged.mat"
+    scipy.io.savemat(forged, {"speed_vector": np.arange(4.0).reshape(1, 4)}, do_compression=False)
+    raw = bytearray(forged.read_bytes())
+    at = raw.index(np.array([1, 4], "<i4").tobytes())           # the dims subelement's data
+    raw[at:at + 8] = np.array([100_000, 100_000], "<i4").tobytes()
+    forged.write_bytes(bytes(raw))
+    assert mat_data_bytes(forged) == 8 * 10**10
+    with pytest.raises(CycleError, match="76294 MiB once read"):
+        load_cycle(forged, speed_unit="m/s", sample_dt_s=1.0)
+    for name in ("ece15_cyc_mph.mat", "ece15_speed_vector.mat"):   # real files: about their size
+        arrays = scipy.io.loadmat(DATA / name)
+        real = sum(v.nbytes for k, v in arrays.items() if not k.startswith("__"))
+        assert real <= mat_data_bytes(DATA / name) <= real + 200

@@ -137,8 +137,71 @@ def read_text(path: Path, name: str, *, time_column=None, speed_column=None, tim
                    force=force, limits=limits, source=f"file {path}", column=col)
 
 
-def _mat_arrays(path: Path) -> dict[str, np.ndarray]:
+MAT_BYTES_PER_SAMPLE = 16
+"""Bytes a .mat file's variables may decompress to per allowed sample (an N×2 float64 array)."""
+_MI_MATRIX, _MI_COMPRESSED, _MI_INT32 = 14, 15, 5
+
+
+def _matrix_bytes(elem: bytes, endian: str) -> int:
+    """Bytes a miMATRIX element (from its tag on) makes: its stated size, or its dimensions × 8
+    (× 16 if complex) if larger (a forged size), read from its first bytes."""
+    import struct
+    if len(elem) < 8:
+        return 0
+    kind, nbytes = struct.unpack(endian + "II", elem[:8])
+    if kind != _MI_MATRIX:
+        return 0
+    dims_at = 8 + 16                              # the array-flags subelement comes first
+    if len(elem) < dims_at + 8:
+        return 8 + nbytes
+    complex_ = bool(struct.unpack(endian + "I", elem[16:20])[0] & 0x800)
+    dkind, dbytes = struct.unpack(endian + "II", elem[dims_at:dims_at + 8])
+    dims = elem[dims_at + 8:dims_at + 8 + dbytes]
+    if dkind != _MI_INT32 or len(dims) != dbytes or dbytes % 4:
+        return 8 + nbytes
+    n = 1
+    for d in struct.unpack(endian + f"{dbytes // 4}i", dims):
+        n *= max(d, 0)
+    return max(8 + nbytes, (16 if complex_ else 8) * n)
+
+
+def mat_data_bytes(path: Path) -> int:
+    """Bytes the variables of a MATLAB v5/v7 file take once read, from the element headers alone
+    (each compressed element's first bytes are inflated, never the whole); 0 for a file without a
+    v5 header (v4, v7.3, not a .mat: scipy's own errors apply).
+    """
+    import struct
+    import zlib
+    with path.open("rb") as fh:
+        head = fh.read(128)
+        if len(head) < 128 or head[126:128] not in (b"IM", b"MI"):
+            return 0
+        endian, total = ("<" if head[126:128] == b"IM" else ">"), 0
+        while len(tag := fh.read(8)) == 8:
+            kind, nbytes = struct.unpack(endian + "II", tag)
+            if kind >> 16:                        # a small data element: 4 bytes in the tag
+                continue
+            first = fh.read(min(nbytes, 512))
+            if kind == _MI_COMPRESSED:
+                try:
+                    total += _matrix_bytes(zlib.decompressobj().decompress(first, 128), endian)
+                except zlib.error:
+                    return total                  # corrupt: scipy names the error
+            else:
+                total += _matrix_bytes(tag + first, endian)
+            fh.seek(nbytes - len(first) + (0 if kind == _MI_COMPRESSED else (-nbytes) % 8), 1)
+    return total
+
+
+def _mat_arrays(path: Path, limits: CycleLimits) -> dict[str, np.ndarray]:
     import scipy.io
+    cap = MAT_BYTES_PER_SAMPLE * limits.max_samples + 2**20     # + 1 MiB for headers, scalars
+    need = mat_data_bytes(path)
+    if need > cap:
+        raise CycleError(f"cycle file {path}: its variables take {need / 2**20:.0f} MiB once read "
+                         f"(decompressed), over the cap of {cap / 2**20:.0f} MiB "
+                         f"({MAT_BYTES_PER_SAMPLE} B × max_samples = {limits.max_samples}); save "
+                         f"only the speed (and time) variables, or raise max_samples")
     try:
         raw = scipy.io.loadmat(str(path), squeeze_me=False)
     except NotImplementedError:
@@ -154,7 +217,7 @@ def read_mat(path: Path, name: str, *, key=None, speed_unit=None, sample_dt_s=No
              resample=None, force=False, limits: CycleLimits, **unused) -> Cycle:
     """A cycle from a MATLAB .mat file: a speed vector, or an (N, 2) [time s, speed] array."""
     label = f"cycle file {path}"
-    arrays = _mat_arrays(path)
+    arrays = _mat_arrays(path, limits)
     if key is None:
         key = next((k for k in MAT_SPEED_KEYS if k in arrays), None)
         if key is None and len(arrays) == 1:
@@ -184,10 +247,12 @@ def read_mat(path: Path, name: str, *, key=None, speed_unit=None, sample_dt_s=No
                    resample=resample, force=force, limits=limits, source=f"file {path} [{key}]")
 
 
-def read_bag_speed(path: Path, topic: str = BAG_SPEED_TOPIC) -> tuple[np.ndarray, np.ndarray, list]:
+def read_bag_speed(path: Path, topic: str = BAG_SPEED_TOPIC, max_samples: int | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, list]:
     """(header stamps s, twist.linear.x m/s, topics in the bag) of a TwistStamped bag topic.
 
-    The topic is matched by suffix, so a namespaced ``/car1/cycle/speed_ref`` is found.
+    The topic is matched by suffix, so a namespaced ``/car1/cycle/speed_ref`` is found; the read
+    stops with a :class:`CycleError` past ``max_samples`` messages.
     """
     from rosbags.typesys import Stores, get_typestore
     from hev_msgs_py.bag import bag_info, read_bag
@@ -202,6 +267,9 @@ def read_bag_speed(path: Path, topic: str = BAG_SPEED_TOPIC) -> tuple[np.ndarray
             msg = store.deserialize_cdr(m.data, m.msgtype)
             stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
             values.append(float(msg.twist.linear.x))
+            if max_samples is not None and len(values) > max_samples:
+                raise CycleError(f"bag {path}: topic {match[0]!r} has more than max_samples = "
+                                 f"{max_samples} messages; raise the cap (max_samples=…)")
     except BagError as exc:
         raise CycleError(f"{exc}; give an MCAP file or a rosbag2 folder with metadata.yaml") from None
     except (AttributeError, KeyError, TypeError, ValueError) as exc:
@@ -213,7 +281,7 @@ def read_mcap(path: Path, name: str, *, topic=None, dt_s=None, resample=None, fo
               limits: CycleLimits, **unused) -> Cycle:
     """A cycle from the speed topic (TwistStamped, m/s) of an MCAP bag or rosbag2 folder."""
     topic = topic or BAG_SPEED_TOPIC
-    stamps, speeds, topics = read_bag_speed(path, topic)
+    stamps, speeds, topics = read_bag_speed(path, topic, limits.max_samples)
     if speeds.size < 2:
         raise CycleError(f"bag {path}: topic {topic!r} has {speeds.size} samples (need ≥ 2); "
                          f"topics in the bag: {topics}; pass topic=")
