@@ -83,6 +83,11 @@ def test_baselines_take_a_cycle_file(tmp_path, capsys):
     with open(out / "baselines.csv", newline="") as fh:
         assert all(0 < float(r["infeasible_share"]) < 1 for r in csv.DictReader(fh))
     assert "WARNING: drag (DP)" in capsys.readouterr().out           # its log (stdout)
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "drag.csv").write_bytes((DATA / "ece15_kmh.csv").read_bytes())
+    argv[1] = f"{_drag(tmp_path)}?force=1,{tmp_path / 'other' / 'drag.csv'}"
+    assert bcli.main(argv) == 2                 # its results would overwrite the first's
+    assert "different cycles both named 'drag'" in capsys.readouterr().err
 
 
 def test_study_checks_extra_cycles_before_the_first_episode(tmp_path, capsys):
@@ -99,4 +104,10 @@ def test_study_checks_extra_cycles_before_the_first_episode(tmp_path, capsys):
                        "--extra-cycles", str(DATA / bad)])
         err = capsys.readouterr().err
         assert rc == 2 and bad in err and words in err and "Traceback" not in err, err
+    (tmp_path / "b").mkdir()
+    twin = tmp_path / "b" / "ece15_kmh.csv"
+    twin.write_bytes((DATA / "ece15_kmh.csv").read_bytes())
+    rc = cli.main(["study", "--profile", "tiny", "--runs-dir", str(runs), "--name", "s",
+                   "--extra-cycles", f"{ECE_FILE},{twin}"])
+    assert rc == 2 and "both named 'ece15_kmh'" in capsys.readouterr().err
     assert not any(runs.rglob("metrics.csv"))

@@ -254,6 +254,10 @@ def test_spec_mistakes_name_the_fix():
         load_cycle("NEDC?speed_unit=mph")
     with pytest.raises(CycleError, match="is a built-in cycle"):
         cycle_set("UDDS,us06?dt_s=2")
+    kmh = str(DATA / "ece15_kmh.csv")
+    assert [c.name for c in cycle_set(f"UDDS,udds,{kmh},{kmh}")] == ["UDDS"] * 2 + ["ece15_kmh"] * 2
+    with pytest.raises(CycleError, match="different cycles both named 'ece15_kmh'.*name="):
+        cycle_set(f"{kmh},{DATA / 'ece15_speed_only_mph.csv'}?sample_dt_s=1&name=ece15_kmh")
 
 
 def test_mat_files_are_sized_before_scipy_inflates_them(tmp_path):

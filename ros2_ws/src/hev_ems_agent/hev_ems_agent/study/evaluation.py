@@ -101,6 +101,7 @@ def check_cycles(cfg) -> dict:
     """
     from hev_sim.configtools import ConfigError
     from hev_sim.cycles.cycle import CycleError
+    from hev_sim.cycles.library import check_unique_names
     out = {}
     for field_name, specs in (("target_cycle", (cfg.target_cycle,)),
                               ("source_cycles", cfg.source_cycles),
@@ -108,6 +109,7 @@ def check_cycles(cfg) -> dict:
         for spec in specs:
             try:
                 out[spec] = resolve_cycle(spec)
+                check_unique_names(out.items(), strict=True)   # tables key rows by name
             except CycleError as exc:
                 raise ConfigError(f"config field '{field_name}': {exc}") from None
     return out

@@ -241,9 +241,26 @@ def cycle_set(name: str, dt_s: float = 1.0) -> tuple[Cycle, ...]:
     else:
         raise CycleError(f"unknown cycle set {name!r}; known sets: {sorted(CYCLE_SETS)} "
                          f"or a comma-separated list of {list(available_cycles())} or file paths")
-    return tuple(get_cycle(m, dt_s) for m in members)
+    out = tuple(get_cycle(m, dt_s) for m in members)
+    check_unique_names(zip(members, out))
+    return out
+
+
+def check_unique_names(pairs, strict: bool = False) -> None:
+    """Raise :class:`CycleError` if two specs of ``(spec, Cycle)`` pairs give different traces of
+    one name (results and tables are keyed by cycle name: they would merge or overwrite);
+    ``strict``: any two different specs of one name (a study's rows would count twice)."""
+    seen: dict[str, tuple[str, Cycle]] = {}
+    for spec_, cyc in pairs:
+        other = seen.setdefault(cyc.name, (str(spec_), cyc))
+        same = other[1].dt_s == cyc.dt_s and np.array_equal(other[1].trace_speed_mps,
+                                                              cyc.trace_speed_mps)
+        if other[0] != str(spec_) and (strict or not same):
+            raise CycleError(f"{str(spec_)!r} and {other[0]!r} are {'' if same else 'different '}"
+                             f"cycles both named {cyc.name!r}; give one another name "
+                             f"(FILE?name=…)")
 
 
 __all__ = ["BUILDERS", "ECE15_TABLE", "EUDC_TABLE", "ece15", "eudc", "nedc", "udds", "hwfet",
            "us06", "wltc3b", "ftp75", "trace_from_table",
-           "available_cycles", "get_cycle", "CYCLE_SETS", "cycle_set"]
+           "available_cycles", "get_cycle", "CYCLE_SETS", "cycle_set", "check_unique_names"]

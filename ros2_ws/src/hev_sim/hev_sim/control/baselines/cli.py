@@ -24,7 +24,7 @@ from hev_sim.control.baselines.ecms import EcmsConfig, EcmsPolicy
 from hev_sim.control.baselines.report import to_markdown
 from hev_sim.control.baselines.rule import RuleBasedPolicy, RuleConfig
 from hev_sim.control.evaluate import evaluate, infeasible_warning
-from hev_sim.cycles.library import get_cycle
+from hev_sim.cycles.library import check_unique_names, get_cycle
 from hev_sim.model import accounting
 from hev_sim.model.powertrain import Powertrain
 
@@ -137,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
         base = configtools.load_yaml(BaselinesConfig, args.config) if args.config else None
         cfg = configtools.from_namespace(BaselinesConfig, args, base=base)
         _check_cycles(cfg.cycles)
+        check_unique_names((n, get_cycle(n)) for n in cfg.cycles)   # results keyed by name
     except (configtools.ConfigError, ValueError) as exc:     # CycleError is a ValueError
         print(f"hev-baselines: error: {exc}", file=sys.stderr)
         return 2
