@@ -1,11 +1,11 @@
 """Units of cycle-file columns: every common spelling of a time or speed unit, and header parsing.
 
 A header cell names a column and, usually, its unit: ``speed_kmh``, ``speed_km/h``,
-``Speed (km/h)``, ``speed [m/s]``, ``v_mph``, ``cycMps``, ``Time (s)``, ``t_min``, ``time``. :func:`parse_header`
-splits a cell into (role, unit): role ``"time"``, ``"speed"`` or ``None`` (another column), unit a
-canonical name from :data:`SPEED_UNITS` / :data:`TIME_UNITS` or ``None`` (not declared). Unit
-names given by flag go through :func:`speed_factor` / :func:`time_factor`, which accept the same
-spellings and raise :class:`CycleError` naming the accepted ones.
+``Speed (km/h)``, ``speed [m/s]``, ``v_mph``, ``cycMps``, ``Time (s)``, ``t_min``, ``time``.
+:func:`parse_header` splits a cell into (role, unit): role ``"time"``, ``"speed"`` or ``None``
+(another column), unit a canonical name from :data:`SPEED_UNITS` / :data:`TIME_UNITS` or ``None``
+(not declared). Unit names given by flag go through :func:`speed_factor` / :func:`time_factor`,
+which accept the same spellings and raise :class:`CycleError` naming the accepted ones.
 """
 from __future__ import annotations
 

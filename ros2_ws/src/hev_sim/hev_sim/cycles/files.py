@@ -49,8 +49,8 @@ def _choose_columns(tc, path: Path, time_column, speed_column):
 
     With a header: the first speed-like cell and the first time-like cell, one that declares a
     unit preferred (``cycle_sec`` over a ``timestamp`` of dates); a header without a speed-like
-    cell is taken positionally (time, speed). Without a header: one column
-    is a speed-only trace, two or more are (time, speed, …).
+    cell is taken positionally (time, speed). Without a header: one column is a speed-only
+    trace, two or more are (time, speed, …).
     """
     header = tc.header
     s_col = None if speed_column is None else _col_index(header, speed_column, "speed", path)
