@@ -51,9 +51,25 @@ def test_help_shows_percent_signs(capsys):
     assert "% column" in " ".join(capsys.readouterr().out.split())
 
 
-@pytest.mark.parametrize("cycles", ["NOPE", "x.csv", "NEDC,,UDDS"])
-def test_unknown_cycles_are_a_clear_error_before_any_work(tmp_path, capsys, cycles):
+@pytest.mark.parametrize("cycles, says", [("NOPE", "unknown cycle 'NOPE'; known cycles"),
+                                          ("x.csv", "cycle file x.csv does not exist"),
+                                          ("NEDC,,UDDS", "empty entry (item 2)"),
+                                          ("NEDC,", "empty entry (item 2)")])
+def test_unknown_cycles_are_a_clear_error_before_any_work(tmp_path, capsys, cycles, says):
     assert cli.main(["--cycles", cycles, "--out-dir", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert "hev-baselines: error:" in err and "Traceback" not in err
+    assert says in err, err
     assert not (tmp_path / "out").exists()                  # refused before the first solve
+
+
+@pytest.mark.parametrize("content, says", [(b"a,b\nfoo,bar\n", "'foo' is not a number"),
+                                           (b"\x00" * 300, "is binary"),
+                                           (b"", "x.csv")])
+def test_a_bad_cycle_file_is_a_clear_error_naming_it(tmp_path, capsys, content, says):
+    bad = tmp_path / "x.csv"
+    bad.write_bytes(content)
+    assert cli.main(["--cycles", f"NEDC,{bad}", "--out-dir", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("hev-baselines: error:") and str(bad) in err and says in err, err
+    assert not (tmp_path / "out").exists()

@@ -58,8 +58,9 @@ def test_every_corrupt_checkpoint_is_refused_on_every_load_path(cases, path):
 
 def test_schema_errors_name_the_field(cases):
     _, made = cases
-    expect = {"json_list": "metadata", "no_architecture": "architecture",
-              "no_obs_norm": "obs_norm", "no_power": "power_eng_max_w",
+    expect = {"json_list": "metadata is a JSON list", "no_architecture": "architecture is missing",
+              "no_obs_norm": "obs_norm is missing", "no_power": "power_eng_max_w is missing",
+              "no_format_version": "format_version is missing",
               "power_negative": "power_eng_max_w", "scale_zero": "obs_norm.scale",
               "weight_string": "actor.fc1.weight", "weight_nan": "NaN",
               "pt_pickle_code": "other than plain tensors", "pair_mismatch": "weights_sha256"}
@@ -131,6 +132,27 @@ def test_checkpoint_pair_is_consistent_whenever_the_writer_is_killed(tmp_path):
         assert load_checkpoint(folder / "latest.pt")[1]["episode"] == meta["episode"]
 
 
+def test_a_training_start_settles_what_a_killed_writer_left(tmp_path):
+    """Temp files and a pending manifest naming no .pt on disk, left in a run folder by a
+    killed writer, are gone once `hev-ems train` starts there; the new pair loads."""
+    from hev_ems_agent import cli
+    run_dir = tmp_path / "runs" / "x"
+    adir = run_dir / "seed0" / "checkpoints"
+    adir.mkdir(parents=True)
+    stale = [adir / ".latest.pt.99999.tmp", adir / ".latest.json.pending.99999.tmp",
+             run_dir / ".metrics.csv.x1y2.tmp"]
+    for p in stale:
+        p.write_bytes(b"half a file")
+    pending = adir / ".latest.json.pending"
+    pending.write_text(json.dumps({"weights_sha256": "0" * 64}))
+    rc = cli.main(["train", "--name", "x", "--runs-dir", str(tmp_path / "runs"),
+                   "--episodes", "1", "--cycles", "ECE15"])
+    assert rc == 0
+    assert not [p for p in [*stale, pending] if p.exists()]
+    assert not list(run_dir.rglob("*.tmp")) and not list(run_dir.rglob("*.pending"))
+    assert load_checkpoint(adir / "latest.pt")[1]["episode"] >= 1
+
+
 def test_resume_point_is_checked_and_named(tmp_path):
     adir = tmp_path / "agent"
     runio.save_resume(adir, 3, {"w/x": torch.ones(4)}, {"n_rows": 3})
@@ -145,7 +167,7 @@ def test_resume_point_is_checked_and_named(tmp_path):
 
 
 # --------------------------------------------------------------------- locks and workers
-def test_run_lock_refuses_a_live_holder_and_takes_over_a_stale_one(tmp_path):
+def test_run_lock_refuses_a_live_holder_and_takes_over_a_stale_one(tmp_path, capfd):
     with RunLock(tmp_path, "training") as lock:
         with pytest.raises(RunLockedError, match=rf"already running, PID {os.getpid()}"):
             RunLock(tmp_path).acquire()
@@ -156,8 +178,12 @@ def test_run_lock_refuses_a_live_holder_and_takes_over_a_stale_one(tmp_path):
     proc = subprocess.run([sys.executable, "-c", code, str(tmp_path)], timeout=WAIT_S)
     assert proc.returncode == -signal.SIGKILL
     dead_pid = (tmp_path / ".lock").read_text().split()[0]
+    capfd.readouterr()
     with RunLock(tmp_path) as lock:
         assert lock.stale_pid == dead_pid
+    assert f"taking over the stale lock of PID {dead_pid}" in capfd.readouterr().err
+    with RunLock(tmp_path) as lock:                  # released cleanly: nothing stale
+        assert lock.stale_pid is None
 
 
 def test_a_second_run_on_a_locked_folder_is_refused(tmp_path, capsys):
@@ -169,6 +195,16 @@ def test_a_second_run_on_a_locked_folder_is_refused(tmp_path, capsys):
                        "--workers", "2"])
     assert rc == 2
     assert f"already running, PID {os.getpid()}" in capsys.readouterr().err
+
+
+def test_a_second_study_on_a_running_study_folder_is_refused_before_writing(tmp_path, capsys):
+    from hev_ems_agent.study import cli as study_cli
+    root = tmp_path / "tiny"
+    with RunLock(root, "study"):
+        rc = study_cli.main(["--profile", "tiny", "--runs-dir", str(tmp_path)])
+    assert rc == 2
+    assert f"study already running, PID {os.getpid()}" in capsys.readouterr().err
+    assert [p.name for p in root.iterdir()] == [".lock"]             # nothing else written
 
 
 def _alive(pid: int) -> bool:

@@ -68,6 +68,16 @@ def _finite_list(where: str, field: str, value: Any, n: int, positive: bool = Fa
     return value
 
 
+class _Missing:
+    """Stands for an absent key, so a message says "is missing" rather than "is None"."""
+
+    def __repr__(self) -> str:
+        return "missing"
+
+
+MISSING = _Missing()
+
+
 def _show(value: Any, limit: int = 60) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[:limit] + "…"
@@ -78,33 +88,36 @@ def validate_metadata(meta: Any, where: str) -> dict[str, Any]:
     if not isinstance(meta, dict):
         raise _fail(where, "metadata", f"is a JSON {type(meta).__name__}",
                     "it must be a JSON object written by hev-ems")
-    version = meta.get("format_version")
+    version = meta.get("format_version", MISSING)
     if version != FORMAT_VERSION:
-        raise _fail(where, "format_version", f"is {_show(version)}, not {FORMAT_VERSION}",
+        raise _fail(where, "format_version", f"is {_show(version)} (this version reads "
+                    f"{FORMAT_VERSION})",
                     "re-export the checkpoint with this version of hev-ems")
-    arch = meta.get("architecture")
+    arch = meta.get("architecture", MISSING)
     if not isinstance(arch, dict):
         raise _fail(where, "architecture", f"is {_show(arch)}",
                     "it must be an object with hidden_sizes and actor_layer_norm")
-    hidden = arch.get("hidden_sizes")
+    hidden = arch.get("hidden_sizes", MISSING)
     if (not isinstance(hidden, list) or not 1 <= len(hidden) <= MAX_HIDDEN_LAYERS
             or not all(isinstance(h, int) and not isinstance(h, bool)
                        and 1 <= h <= MAX_HIDDEN_WIDTH for h in hidden)):
         raise _fail(where, "architecture.hidden_sizes", f"is {_show(hidden)}",
                     f"it must list 1…{MAX_HIDDEN_LAYERS} layer widths, each 1…{MAX_HIDDEN_WIDTH}")
-    if not isinstance(arch.get("actor_layer_norm"), bool):
-        raise _fail(where, "architecture.actor_layer_norm", f"is {_show(arch.get('actor_layer_norm'))}",
+    layer_norm = arch.get("actor_layer_norm", MISSING)
+    if not isinstance(layer_norm, bool):
+        raise _fail(where, "architecture.actor_layer_norm", f"is {_show(layer_norm)}",
                     "it must be true or false")
     dims = (arch.get("state_dim", STATE_DIM), arch.get("action_dim", ACTION_DIM))
     if dims != (STATE_DIM, ACTION_DIM):
         raise _fail(where, "architecture.state_dim/action_dim", f"are {dims}",
                     f"hev-ems actors map {STATE_DIM} inputs (SoC, v, a) to {ACTION_DIM} output")
-    norm = meta.get("obs_norm")
+    norm = meta.get("obs_norm", MISSING)
     if not isinstance(norm, dict):
         raise _fail(where, "obs_norm", f"is {_show(norm)}", "it must be {\"mean\": [3], \"scale\": [3]}")
-    _finite_list(where, "obs_norm.mean", norm.get("mean"), STATE_DIM)
-    _finite_list(where, "obs_norm.scale", norm.get("scale"), STATE_DIM, positive=True)
-    p = meta.get("power_eng_max_w")
+    _finite_list(where, "obs_norm.mean", norm.get("mean", MISSING), STATE_DIM)
+    _finite_list(where, "obs_norm.scale", norm.get("scale", MISSING), STATE_DIM,
+                 positive=True)
+    p = meta.get("power_eng_max_w", MISSING)
     if not _is_number(p) or not math.isfinite(p) or not 0 < p <= MAX_POWER_ENG_W:
         raise _fail(where, "power_eng_max_w", f"is {_show(p)}",
                     f"it must be the engine's power limit in W, 0 < p ≤ {MAX_POWER_ENG_W:g}")

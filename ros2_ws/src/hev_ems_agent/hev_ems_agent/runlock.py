@@ -77,6 +77,9 @@ class RunLock:
             raise
         pid, _ = _holder(self.path)
         self.stale_pid = pid if pid not in ("", "?") else None
+        if self.stale_pid is not None:           # a clean release empties the file
+            print(f"note: run folder {self.folder}: taking over the stale lock of PID {pid} "
+                  "(that process ended without releasing it)", file=sys.stderr, flush=True)
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n{self.what}: {' '.join(sys.argv)[:500]}\n".encode())
         os.fsync(fd)

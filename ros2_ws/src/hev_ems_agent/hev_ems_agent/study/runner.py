@@ -148,10 +148,21 @@ def cell_metrics(cfg: StudyConfig, tgt_runs, tgt_curves) -> dict:
 
 
 def run_study(cfg: StudyConfig, log=print) -> Path:
-    """Run (or resume) the whole study; returns the path of REPORT.md."""
+    """Run (or resume) the whole study; returns the path of REPORT.md.
+
+    The study folder is locked for the whole run (:class:`hev_ems_agent.runlock.RunLock`):
+    a second invocation on it, while this one runs, fails at once with RunLockedError
+    ("… already running, PID n"), before it writes anything.
+    """
+    from hev_ems_agent.runlock import RunLock
     check_cycles(cfg)  # every cycle file is read and checked before the first episode
     configure_runtime(import_torch=False)   # torch threads per phase: parallel.train_agents
     paths = StudyPaths(Path(cfg.runs_dir) / cfg.name)
+    with RunLock(paths.root, "study"):
+        return _run_study_locked(cfg, paths, log)
+
+
+def _run_study_locked(cfg: StudyConfig, paths: StudyPaths, log) -> Path:
     _write_config(cfg, paths)
     t0 = time.perf_counter()
     facts = run_training(cfg, paths, log)

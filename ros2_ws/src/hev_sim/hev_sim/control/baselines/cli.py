@@ -126,6 +126,11 @@ def _check_cycles(names) -> None:
     """Resolve every cycle name before the first DP solve (raises CycleError naming the bad one)."""
     if not names:
         raise configtools.ConfigError("--cycles is empty; give comma-separated cycle names")
+    blank = [i + 1 for i, name in enumerate(names) if not str(name).strip()]
+    if blank:
+        raise configtools.ConfigError(f"--cycles {','.join(map(str, names))!r} has an empty "
+                                      f"entry (item {blank[0]}); give comma-separated cycle "
+                                      "names or files without empty items")
     for name in names:
         get_cycle(name)
 
