@@ -81,6 +81,21 @@ def test_rejected_swap_keeps_the_running_policy(cases):
         assert core.power_max_w == 56e3
 
 
+@pytest.mark.parametrize("mode", ["infer", "train"])
+def test_the_agent_node_refuses_to_start_on_any_corrupt_checkpoint(cases, mode):
+    """The node's start-up path (AgentCore built with policy_path; the node exits 2 on
+    PolicyLoadError), in both modes, for every case."""
+    from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig, PolicyLoadError
+    from hev_ems_agent.config import DDPGConfig
+    _, made = cases
+    for name, pt in made.items():
+        cfg = EmsAgentConfig(mode=mode, policy_path=str(pt),
+                             ddpg=DDPGConfig(hidden_sizes=checkpoint_cases.HIDDEN, buffer_size=100))
+        with pytest.raises(PolicyLoadError, match="rejected|does not exist") as err:
+            AgentCore(cfg)
+        assert "weights_only" not in str(err.value), name
+
+
 # --------------------------------------------------------------------- atomic pair under kill
 _KILLER = textwrap.dedent("""
     import os, signal, sys, torch

@@ -1,4 +1,9 @@
-"""Whole-cycle energy balance of the Prius model: the books close within 0.5 %."""
+"""Whole-cycle energy balance of the Prius model: the books close to float precision.
+
+The model's loss fields are defined as differences, so summing them is a bookkeeping
+identity (:func:`test_model_books_close_over_udds`); the physics is checked by
+:func:`test_chemical_to_mechanical_chain_with_independent_terms`, which recomputes each link
+from primary quantities."""
 from __future__ import annotations
 
 import numpy as np
@@ -42,14 +47,19 @@ def udds_run():
     return pt, c, run_cycle(pt, c.speed_mps, c.accel_mps2, c.dt_s)
 
 
-def test_energy_balance_closes_over_udds(udds_run):
+BOOKS_REL_TOL = 1e-9
+"""Relative closure of the model's own books over a cycle (float rounding; measured ~3e-16)."""
+
+
+def test_model_books_close_over_udds(udds_run):
+    """Bookkeeping, not physics: supplied = reported losses + brake + road load + inertia."""
     _, _, (e, _) = udds_run
     supplied = e["power_fuel_w"] + e["power_batt_chem_w"]
     used = (e["power_loss_eng_w"] + e["power_loss_mg1_w"] + e["power_loss_mg2_w"]
             + e["power_loss_batt_w"] + e["power_brake_w"] + e["power_road_load_w"]
             + e["power_inertia_w"] - e["power_unmet_w"])
     assert e["power_fuel_w"] > 1e6                     # the engine really ran
-    assert abs(supplied - used) <= 0.005 * e["power_fuel_w"]
+    assert abs(supplied - used) <= BOOKS_REL_TOL * e["power_fuel_w"]
 
 
 def test_road_load_and_kinetic_energy_match_independent_formulas(udds_run):
