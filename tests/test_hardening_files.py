@@ -222,6 +222,22 @@ def test_a_second_study_on_a_running_study_folder_is_refused_before_writing(tmp_
     assert [p.name for p in root.iterdir()] == [".lock"]             # nothing else written
 
 
+def test_a_study_start_removes_what_a_killed_study_left(tmp_path, monkeypatch):
+    from hev_ems_agent.study import runner
+    from hev_ems_agent.study.config import profile
+    root = tmp_path / "tiny"
+    stale = [root / "tables" / ".table3.csv.ab12.tmp", root / ".REPORT.md.cd34.tmp",
+             root / "source" / "seed0" / "checkpoints" / ".latest.pt.4242.tmp"]
+    for p in stale:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text("half")
+    seen = []
+    monkeypatch.setattr(runner, "_run_study_locked",            # the study itself is not run
+                        lambda cfg, paths, log: seen.append([p.exists() for p in stale]))
+    runner.run_study(profile("tiny", runs_dir=str(tmp_path)))
+    assert seen == [[False, False, False]]
+
+
 def _alive(pid: int) -> bool:
     try:
         state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]

@@ -23,12 +23,19 @@ def _script():
     return mod
 
 
-def test_single_steps_agree_within_one_percent_in_efficiency_map_mode(tmp_path):
-    """The paper code's formulation (P/η, P·η from efficiency maps): every comparable row ≤ 1 %."""
+EXACT_REL = 1e-9
+"""Relative agreement held in the efficiency-map mode: float rounding (measured worst 1.1e-15,
+MG2 electrical power); the script's own 1 % tolerance is what it reports for any map."""
+
+
+def test_single_steps_match_to_float_precision_in_efficiency_map_mode(tmp_path):
+    """The paper code's formulation (P/η, P·η from efficiency maps): every comparable row within
+    the script's 1 %, and in fact equal to float rounding."""
     result = _script().compare_steps(REFERENCE, tmp_path, map_mode="efficiency")
     for name, (ok, n, worst) in result.items():
         assert n >= 100, f"{name}: only {n} comparable rows"
         assert ok == n, f"{name}: {n - ok} of {n} rows beyond 1 % (worst {worst:.3g})"
+        assert worst <= EXACT_REL, f"{name}: worst relative error {worst:.3g}"
 
 
 MG2_SHARE_LOSS_MODE = 0.95

@@ -152,13 +152,16 @@ def run_study(cfg: StudyConfig, log=print) -> Path:
 
     The study folder is locked for the whole run (:class:`hev_ems_agent.runlock.RunLock`):
     a second invocation on it, while this one runs, fails at once with RunLockedError
-    ("… already running, PID n"), before it writes anything.
+    ("… already running, PID n"), before it writes anything. Once locked, what a killed
+    earlier invocation left half-written (temp files, pending checkpoint manifests) is settled.
     """
+    from hev_ems_agent.checkpoint import clean_temp_files
     from hev_ems_agent.runlock import RunLock
     check_cycles(cfg)  # every cycle file is read and checked before the first episode
     configure_runtime(import_torch=False)   # torch threads per phase: parallel.train_agents
     paths = StudyPaths(Path(cfg.runs_dir) / cfg.name)
     with RunLock(paths.root, "study"):
+        clean_temp_files(paths.root)
         return _run_study_locked(cfg, paths, log)
 
 
