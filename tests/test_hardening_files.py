@@ -176,6 +176,12 @@ def test_resume_point_is_checked_and_named(tmp_path):
     (adir / "resume" / "state_ep000003.pt").write_bytes(b"garbage")
     with pytest.raises(CheckpointError, match=r"SHA-256.*delete .*resume"):
         runio.load_resume(adir)
+    state_js = json.loads((adir / "resume" / "state.json").read_text())
+    torch.save({"w/x": "not a tensor"}, adir / "resume" / state_js["tensors"])
+    state_js.pop("tensors_sha256", None)                  # an older resume point: no hash
+    (adir / "resume" / "state.json").write_text(json.dumps(state_js))
+    with pytest.raises(CheckpointError, match="not a dict of tensors"):
+        runio.load_resume(adir)
     (adir / "resume" / "state.json").write_text("[1, 2")
     with pytest.raises(CheckpointError, match="unreadable"):
         runio.load_resume(adir)

@@ -127,7 +127,8 @@ def load_resume(adir: Path) -> tuple[dict[str, torch.Tensor], dict[str, Any]] | 
     except Exception as exc:  # noqa: BLE001 - any decode error means a bad file
         raise CheckpointError(f"resume point {tpath} could not be read "
                               f"({type(exc).__name__}); {fix}") from None
-    if not isinstance(tensors, dict):
+    if not isinstance(tensors, dict) or not all(isinstance(v, torch.Tensor)
+                                                for v in tensors.values()):
         raise CheckpointError(f"resume point {tpath} is not a dict of tensors; {fix}")
     return tensors, state
 
