@@ -15,7 +15,7 @@ from hev_sim.configtools import ConfigError
 pytestmark = pytest.mark.timeout(900)  # a guard for a loaded machine, not a speed goal
 
 TABLES = ("table3", "table3_vs_paper", "table3_winners", "fuel_target", "fuel_source",
-          "generalisation")
+          "generalisation", "training", "tt_vs_tfs")
 FIGURES = ("source_curves", "target_curves", "target_trajectories", "cell_heatmaps")
 
 
@@ -88,6 +88,8 @@ def test_report_ties_it_together(tiny_study):
     assert "**Against the paper, JP**" in text and "Cell by cell" in text
     assert "target_cycle 'ECE15' (paper 'NEDC')" in text     # the setting caveat
     assert "parameter-noise" in text and "agent-steps/s" in text
+    assert "**Convergence** (stop rule vs stuck runs" in text and "of which stuck" in text
+    assert "**TT, transferred vs TFS**" in text and "Time to threshold: transferred" in text
     for stem in FIGURES:
         assert f"figures/{stem}.png" in text
     sel = json.loads((tiny_study / "selection.json").read_text())

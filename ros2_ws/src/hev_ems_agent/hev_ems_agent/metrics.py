@@ -9,10 +9,18 @@ Exact definitions (``x[e]`` is the curve at episode e = 1…E, e.g. the mean rew
 * **TT, time to threshold**: with the trailing moving average ``m[e] = mean(x[e − w + 1 … e])``
   (``w`` = 10, defined for e ≥ w) and the band ``b = band_rel · |AP|`` (5 %), TT is the first
   episode e ≥ w such that ``|m[e'] − AP| ≤ b`` for every e' ≥ e; None when no such e exists.
-* **AUC ratio** (Taylor & Stone 2009, "transfer ratio"): with areas measured above a common floor
-  ``f`` (default: the minimum of both curves, so both areas are ≥ 0 for negative rewards),
-  ``A(x) = Σ_e (x[e] − f)`` and ratio ``= (A(transfer) − A(baseline)) / A(baseline)``; both curves
-  are cut to the shorter length. > 0 means transfer helped over the whole run.
+* **AUC ratio** (Taylor & Stone 2009, "transfer ratio"): with areas measured above a floor
+  ``f``, ``A(x) = Σ_e (x[e] − f)`` and ratio ``= (A(transfer) − A(baseline)) / A(baseline)``;
+  both curves are cut to the shorter length. > 0 means transfer helped over the whole run.
+  :func:`auc_ratio` alone takes the floor of the pair (the minimum of both curves) unless one is
+  given; that floor moves with the pair, and a baseline that sits at its own minimum (a run stuck
+  at a bad value) has an area ≈ 0 and a ratio of 10³–10⁴ that means nothing.
+  :func:`scaled_auc_ratio` is the form to compare runs with: one :class:`AucScale` per group of
+  curves (e.g. every run of one target exploration) fixes the floor (the group's lowest value),
+  the ceiling (its highest) and the episodes (the first N every curve of the group has), and the
+  ratio is ``None`` (not available) when the baseline's area is below ``min_share`` of the full
+  area ``(ceiling − f) · N`` (:data:`AUC_MIN_BASELINE_SHARE`, 10 %): such a baseline barely left
+  the floor, and the ratio, bounded by ``1 / min_share − 1`` otherwise, says only that.
 """
 from __future__ import annotations
 
@@ -103,6 +111,50 @@ def auc_ratio(transfer, baseline, floor: float | None = None) -> float:
     if area_b <= 0.0:
         raise ConfigError(f"auc_ratio: baseline area above floor {f} is {area_b}; give a lower floor")
     return (area_t - area_b) / area_b
+
+
+AUC_MIN_BASELINE_SHARE = 0.10
+"""Least share of the full area (ceiling − floor) · N a baseline needs for a stated AUC ratio."""
+
+
+@dataclass(frozen=True)
+class AucScale:
+    """The fixed floor, ceiling and length of every AUC ratio within one group of curves."""
+
+    floor: float
+    """Lowest value of any curve of the group over the first ``episodes`` episodes."""
+    ceiling: float
+    """Highest value of any curve of the group over the same episodes."""
+    episodes: int
+    """Episodes the areas cover: the first N, N = the shortest curve of the group."""
+
+
+def auc_scale(curves) -> AucScale:
+    """The :class:`AucScale` of a group of curves (at least one)."""
+    arrays = [_curve(c) for c in curves]
+    if not arrays:
+        raise ConfigError("auc_scale: needs at least one curve")
+    n = min(a.size for a in arrays)
+    return AucScale(float(min(a[:n].min() for a in arrays)),
+                    float(max(a[:n].max() for a in arrays)), n)
+
+
+def area_share(x, scale: AucScale) -> float:
+    """Area of ``x`` above the scale's floor as a share of the full area (0 … 1)."""
+    a = _curve(x)[:scale.episodes]
+    full = (scale.ceiling - scale.floor) * a.size
+    return float(np.sum(a - scale.floor) / full) if full > 0.0 else 0.0
+
+
+def scaled_auc_ratio(transfer, baseline, scale: AucScale,
+                     min_share: float = AUC_MIN_BASELINE_SHARE) -> float | None:
+    """AUC ratio above ``scale.floor`` over ``scale.episodes``; None when the baseline's area is
+    below ``min_share`` of the full area (module docstring)."""
+    if area_share(baseline, scale) < min_share:
+        return None
+    n = scale.episodes
+    return auc_ratio(_curve(transfer, "transfer")[:n], _curve(baseline, "baseline")[:n],
+                     floor=scale.floor)
 
 
 def transfer_summary(x, cfg: TransferMetricsConfig = TransferMetricsConfig(),

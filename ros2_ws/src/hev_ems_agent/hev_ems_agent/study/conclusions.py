@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from typing import Mapping, Sequence
 
+import numpy as np
+
 from .config import EXPLORATIONS, INITIALISATIONS
 from .grid import EXPLORATION_LABELS
 from .stats import SeedStat, seed_stat
@@ -112,8 +114,13 @@ def conclusions(cells: Mapping[tuple[str, str], Mapping[str, Sequence[float]]],
             lines.append(f"- Transfer vs training from scratch ({metric}): " + "; ".join(gains) + ".")
     auc = _auc_lines(cells)
     if auc:
-        lines.append("- Area-under-curve ratio vs TFS (Taylor & Stone; > 0 = transfer helped over "
-                     "the whole run), mean over explorations: " + "; ".join(auc) + ".")
+        from hev_ems_agent.metrics import AUC_MIN_BASELINE_SHARE
+        lines.append("- Area-under-curve ratio vs TFS (Taylor & Stone; areas above one fixed "
+                     "floor per exploration over the episodes every run has; > 0 = transfer "
+                     "helped over the whole run), mean over explorations: " + "; ".join(auc)
+                     + f". n/a = the seed's TFS run has less than {100 * AUC_MIN_BASELINE_SHARE:g} % "
+                     "of the full area above the floor (it barely left the floor), so no ratio "
+                     "is stated.")
     lines.append(_param_claim(winners))
     if fuel_pct:
         stats = {k: seed_stat(v) for k, v in fuel_pct.items()}
@@ -131,12 +138,108 @@ def conclusions(cells: Mapping[tuple[str, str], Mapping[str, Sequence[float]]],
 def _auc_lines(cells) -> list[str]:
     out = []
     for init in INITIALISATIONS[1:]:
-        means = [seed_stat(cells[(e, init)]["AUC"]).mean for e in EXPLORATIONS
+        stats = [seed_stat(cells[(e, init)]["AUC"]) for e in EXPLORATIONS
                  if (e, init) in cells and "AUC" in cells[(e, init)]]
-        means = [m for m in means if math.isfinite(m)]
-        if means:
-            out.append(f"{init} {sum(means) / len(means):+.3g}")
+        means = [st.mean for st in stats if math.isfinite(st.mean)]
+        missing = sum(st.n_missing for st in stats)
+        total = sum(st.n + st.n_missing for st in stats)
+        if not stats:
+            continue
+        text = f"{init} {sum(means) / len(means):+.3g}" if means else f"{init} n/a"
+        out.append(text + (f" ({missing} of {total} seeds n/a)" if missing else ""))
     return out
+
+
+def _kept(values, drop) -> np.ndarray:
+    arr = np.asarray(values, dtype=float).ravel()
+    return np.delete(arr, sorted(i for i in drop if i < arr.size))
+
+
+def tt_text(st: SeedStat) -> str:
+    """A TT cell: mean ± CI, or 'never reached (k n/r)' when no seed reached the threshold."""
+    if st.n == 0 and st.n_missing:
+        return f"never reached ({st.n_missing} n/r)"
+    return st.format(3)
+
+
+def tt_verdict(transfer: SeedStat, tfs: SeedStat) -> str:
+    """Is the transferred cell's TT below TFS's, and clearly (non-overlapping 95 % CIs)?"""
+    if transfer.n == 0 and tfs.n == 0:
+        return "n/a (neither reached the threshold)"
+    if tfs.n == 0:
+        return "below (TFS never reached the threshold)"
+    if transfer.n == 0:
+        return "not below (never reached the threshold)"
+    if transfer.mean < tfs.mean:
+        clear = _clearly_better(transfer, tfs, "TT")
+        return "below, clear at 95 %" if clear else "below, not clear at 95 %"
+    return "not below, clearly above" if _clearly_better(tfs, transfer, "TT") else "not below"
+
+
+def tt_vs_tfs(cells: Mapping[tuple[str, str], Mapping[str, Sequence[float]]],
+              excluded: Mapping[tuple[str, str], set] | None = None) -> list[dict]:
+    """Per exploration × transferred initialisation: its TT against TFS's, with the verdict.
+
+    Args:
+        cells: (exploration, init) → {"TT": per-seed values (NaN = never reached)}.
+        excluded: (exploration, init) → seed indices left out (stuck runs, whose TT is the time
+            to settle at their stuck value, not a time to learn).
+
+    Returns:
+        Rows {exploration, initialisation, tfs, transfer (SeedStat), verdict, tfs_excluded,
+        excluded}.
+    """
+    excluded = excluded or {}
+    rows = []
+    for expl in EXPLORATIONS:
+        if (expl, "TFS") not in cells:
+            continue
+        drop_tfs = excluded.get((expl, "TFS"), set())
+        tfs = seed_stat(_kept(cells[(expl, "TFS")]["TT"], drop_tfs))
+        for init in INITIALISATIONS[1:]:
+            if (expl, init) not in cells:
+                continue
+            drop = excluded.get((expl, init), set())
+            st = seed_stat(_kept(cells[(expl, init)]["TT"], drop))
+            rows.append({"exploration": expl, "initialisation": init, "tfs": tfs,
+                         "transfer": st, "verdict": tt_verdict(st, tfs),
+                         "tfs_excluded": len(drop_tfs), "excluded": len(drop)})
+    return rows
+
+
+def tt_lines(rows: Sequence[Mapping], basis_label: str,
+             paper: Mapping[tuple[str, str], Mapping[str, float | None]] | None = None
+             ) -> list[str]:
+    """The conclusions' bullet on TT of the transferred cells against TFS, per exploration
+    (with the paper's count when its published TT values are given)."""
+    if not rows:
+        return []
+    parts, below, clear = [], 0, 0
+    for expl in EXPLORATIONS:
+        mine = [r for r in rows if r["exploration"] == expl]
+        if not mine:
+            continue
+        cells = [f"{r['initialisation']} {tt_text(r['transfer'])}: {r['verdict']}" for r in mine]
+        left = f", {mine[0]['tfs_excluded']} stuck seed(s) left out" if mine[0]["tfs_excluded"] else ""
+        parts.append(f"{EXPLORATION_LABELS[expl]}: TFS {tt_text(mine[0]['tfs'])}{left}; "
+                     + ", ".join(cells))
+        below += sum(r["verdict"].startswith("below") for r in mine)
+        clear += sum(r["verdict"] == "below, clear at 95 %" for r in mine)
+    return [f"- **TT, transferred vs TFS** ({basis_label}, episodes, mean ± 95 % CI; stuck runs "
+            f"and runs that never reached the threshold (n/r) left out, so a cell with n/r runs "
+            f"is judged on those that reached it): transferred TT is below "
+            f"TFS's in {below} of {len(rows)} cells, {clear} of them clear at 95 %. "
+            + "; ".join(parts) + "." + _paper_tt_count(rows, paper or {})]
+
+
+def _paper_tt_count(rows: Sequence[Mapping], paper: Mapping) -> str:
+    pairs = [(paper.get((r["exploration"], "TFS"), {}).get("TT"),
+              paper.get((r["exploration"], r["initialisation"]), {}).get("TT")) for r in rows]
+    pairs = [(a, b) for a, b in pairs if a is not None and b is not None]
+    if not pairs:
+        return ""
+    below = sum(b < a for a, b in pairs)
+    return f" The paper (one run per cell): below TFS's in {below} of {len(pairs)} cells."
 
 
 def _param_claim(winners: Mapping[str, Mapping[str, tuple[str, bool]]]) -> str:

@@ -16,13 +16,15 @@ import json
 import time
 from pathlib import Path
 
+from hev_ems_agent.metrics import AUC_MIN_BASELINE_SHARE
 from hev_sim.configtools import atomic_write_text
 
 from . import evaluation, figures, paper_compare, phases, tables
-from .conclusions import conclusions
+from .conclusions import conclusions, tt_lines, tt_vs_tfs
 from .config import StudyConfig
 from .grid import EXPLORATION_LABELS
 from .report import ReportInputs, write_report
+from .training_table import convergence_line, phase_stuck
 from .yardsticks import yardstick_entries
 
 
@@ -75,6 +77,15 @@ def evaluate_all(cfg: StudyConfig, paths, facts: dict, log=print) -> dict:
     return out
 
 
+AUC_NOTE = ("AUC ratio vs TFS (Taylor & Stone's transfer ratio, training basis): each seed's area "
+            "above one fixed floor per exploration — the lowest value of any of its runs over "
+            "the first N episodes every run has — against the TFS run of the same seed index; "
+            f"'(k n/a)' = seeds whose TFS run has less than {100 * AUC_MIN_BASELINE_SHARE:g} % of the "
+            "full area (ceiling − "
+            "floor) · N, i.e. barely left the floor, where no ratio is stated "
+            "(hev_ems_agent.metrics.scaled_auc_ratio).")
+
+
 def write_tables(cfg: StudyConfig, paths, facts: dict, ev: dict, paper_file: Path) -> tuple:
     """Write every table; returns ({title: md path}, paper values available?)."""
     paper = tables.load_paper_values(paper_file)
@@ -90,19 +101,17 @@ def write_tables(cfg: StudyConfig, paths, facts: dict, ev: dict, paper_file: Pat
             "fuel g/s, SoC term only outside [0.6, 0.85] (the paper's code). The agents trained "
             f"on the {tables.BASIS_LABELS[cfg.reward_basis]}. 'paper (published)' = Xu et al.'s "
             f"Table III from `{Path(paper_file).name}` (in their code's basis: compare it with "
-            "the paper-code column; n/a = not available).")
+            "the paper-code column; n/a = not available). " + AUC_NOTE)
     out["Table III"] = tables.write_table(paths.tables, "table3", rows, md,
                                           "Table III — transfer metrics per cell", note)
     if available:
         out.update(_paper_tables(cfg, paths, by_basis, paper))
-    from .training_table import training_rows
+    out["TT vs TFS"] = _tt_table(cfg, paths, facts, by_basis, paper)
+    from .training_table import table_note, training_rows
     rows, md = training_rows(cfg, facts)
+    facts["training_rows"] = rows
     out["Training length"] = tables.write_table(
-        paths.tables, "training", rows, md, "Training length and convergence",
-        "Converged = the stability criterion (drift between the last two windows ≤ "
-        f"{cfg.selection_converged_tol} · learning range; source window {cfg.selection_window}, "
-        f"target window {cfg.ap_episodes} episodes) holds: by construction for runs stopped early "
-        "(early_stop), on the whole curve for runs that reached their maximum.")
+        paths.tables, "training", rows, md, "Training length and convergence", table_note(cfg))
     rows, md = tables.fuel_rows(ev["target"], ["target exploration", "initialisation", "cycle"],
                                 ev["yardsticks"])
     out["Fuel, target"] = tables.write_table(
@@ -124,6 +133,29 @@ def write_tables(cfg: StudyConfig, paths, facts: dict, ev: dict, paper_file: Pat
             "As the target fuel table, on each cycle no agent trained on; the rule-based and "
             "ECMS columns are those strategies on the row's cycle (no training).")
     return out, available
+
+
+def stuck_seeds(facts: dict) -> dict:
+    """(exploration, init) → seed indices of the stuck target runs (``facts["stuck"]``)."""
+    stuck = (facts.get("stuck") or {}).get("target", {})
+    out: dict = {}
+    for r in facts["tgt_runs"]:
+        if r.name in stuck:
+            out.setdefault(r.cell, set()).add(r.seed_index)
+    return out
+
+
+def _tt_table(cfg: StudyConfig, paths, facts: dict, by_basis: dict, paper: dict) -> Path:
+    """tables/tt_vs_tfs: TT of the transferred cells against TFS's (stuck runs left out)."""
+    rows_by_basis = {b: tt_vs_tfs(c, stuck_seeds(facts)) for b, c in by_basis.items()}
+    facts["tt_vs_tfs"] = rows_by_basis
+    rows, md = tables.tt_vs_tfs_table(rows_by_basis, paper)
+    return tables.write_table(
+        paths.tables, "tt_vs_tfs", rows, md, "Time to threshold: transferred cells against TFS",
+        f"TT (episodes) mean ± 95 % CI over seeds per exploration; stuck runs (see the training "
+        "table) are left out — their TT is the time to settle at the stuck value, not a time to "
+        "learn — as are runs that never reached the threshold ('n/r'). 'clear at 95 %' = the "
+        "two intervals do not overlap; the paper's pair is one run each.")
 
 
 def _cells_by_basis(cfg: StudyConfig, facts: dict) -> dict:
@@ -214,6 +246,11 @@ def _conclusions(cfg: StudyConfig, facts: dict, pct: dict, paper_file: Path) -> 
     by_basis = _cells_by_basis(cfg, facts)
     basis = comparison_basis(cfg, by_basis)
     lines = conclusions(facts["cells"], pct, cfg.target_seeds)
+    if facts.get("training_rows"):
+        lines.append(convergence_line(facts["training_rows"]))
+    tt = (facts.get("tt_vs_tfs") or {}).get(cfg.reward_basis)
+    lines += tt_lines(tt or [], tables.BASIS_LABELS.get(cfg.reward_basis, cfg.reward_basis),
+                      tables.load_paper_values(paper_file))
     lines += paper_compare.comparison_lines(by_basis[basis], tables.load_paper_values(
         paper_file), tables.BASIS_LABELS[basis])
     return lines + paper_compare.setting_caveat(cfg)
@@ -222,6 +259,7 @@ def _conclusions(cfg: StudyConfig, facts: dict, pct: dict, paper_file: Path) -> 
 def write_outputs(cfg: StudyConfig, paths, facts: dict, paper_file: Path, log=print) -> Path:
     """Evaluate, then write tables, figures, bags and REPORT.md; returns the report path."""
     t0 = time.perf_counter()
+    facts["stuck"] = phase_stuck(cfg, facts)
     ev = evaluate_all(cfg, paths, facts, log)
     table_files, available = write_tables(cfg, paths, facts, ev, paper_file)
     figure_files, pct = write_figures(cfg, paths, facts, ev)

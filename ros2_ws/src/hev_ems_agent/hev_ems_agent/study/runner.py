@@ -16,7 +16,6 @@ are cheap and deterministic and are simply recomputed.
 from __future__ import annotations
 
 import json
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -129,21 +128,17 @@ def cell_metrics(cfg: StudyConfig, tgt_runs, tgt_curves) -> dict:
     """(exploration, init) → {"JP", "AP", "TT", "AUC": per-seed arrays} from the target curves.
 
     AUC is Taylor & Stone's area ratio of a run against the TFS run of the same exploration and
-    seed index (NaN for TFS itself, or when the baseline has no area above the common floor).
+    seed index, on one fixed scale per exploration (``transfer_metrics.auc_ratios``); NaN for
+    TFS itself and where the TFS run has too little area above the floor for a ratio.
     """
-    from hev_sim.configtools import ConfigError
-    from .transfer_metrics import transfer_metrics
-    tfs = {(r.exploration, r.seed_index): tgt_curves[r.name] for r in tgt_runs if r.init == "TFS"}
+    from .transfer_metrics import auc_ratios, transfer_metrics
+    auc = auc_ratios(tgt_runs, tgt_curves)
     cells: dict = {}
     for r in tgt_runs:
-        base = tfs.get((r.exploration, r.seed_index)) if r.init != "TFS" else None
-        try:
-            m = transfer_metrics(tgt_curves[r.name], cfg, baseline=base)
-        except ConfigError:             # degenerate baseline area: no ratio
-            m = {**transfer_metrics(tgt_curves[r.name], cfg), "AUC": math.nan}
+        m = {**transfer_metrics(tgt_curves[r.name], cfg), "AUC": auc[r.name]}
         d = cells.setdefault(r.cell, {"JP": [], "AP": [], "TT": [], "AUC": []})
         for key in d:
-            d[key].append(m.get(key, math.nan))
+            d[key].append(m[key])
     return {k: {m: np.asarray(v, dtype=float) for m, v in d.items()} for k, d in cells.items()}
 
 

@@ -13,6 +13,7 @@ ones (``baselines`` of :func:`fuel_rows`).
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import math
 from pathlib import Path
@@ -106,7 +107,8 @@ def table3(cells_by_basis: Mapping[str, Mapping[tuple[str, str], Mapping[str, Se
         paper: The published values (see :func:`load_paper_values`; the paper code's basis).
 
     Returns:
-        (csv_rows, markdown); CSV columns ``<metric>_<basis>_{mean,ci95,n}``, ``<metric>_paper``.
+        (csv_rows, markdown); CSV columns ``<metric>_<basis>_{mean,ci95,n}``, ``<metric>_paper``,
+        and ``AUC_{mean,ci95,n,na}`` (``na``: seeds without a ratio).
     """
     bases = list(cells_by_basis)
     auc_basis = auc_basis if auc_basis is not None else bases[0]
@@ -130,7 +132,8 @@ def table3(cells_by_basis: Mapping[str, Mapping[tuple[str, str], Mapping[str, Se
             if with_auc:
                 st = seed_stat(metrics[(expl, init)].get("AUC", [math.nan]))
                 row.update(_stat_fields("AUC", st))
-                md.append("—" if init == "TFS" else st.format(3))
+                row["AUC_na"] = 0 if init == "TFS" else st.n_missing
+                md.append("—" if init == "TFS" else auc_cell(st))
             rows.append(row)
             md_rows.append(md)
     headers = ["target exploration", "initialisation"]
@@ -139,6 +142,54 @@ def table3(cells_by_basis: Mapping[str, Mapping[tuple[str, str], Mapping[str, Se
         headers.append(f"{head} paper (published)")
     if with_auc:
         headers.append(f"AUC ratio vs TFS ({BASIS_LABELS.get(auc_basis, auc_basis)})")
+    return rows, markdown_table(headers, md_rows)
+
+
+def auc_cell(st: SeedStat) -> str:
+    """An AUC-ratio cell: mean ± CI of the seeds with a ratio, '(k n/a)' for the seeds without
+    (their TFS baseline had too little area above the floor, ``transfer_metrics.auc_ratios``)."""
+    if st.n == 0:
+        return "n/a"
+    text = dataclasses.replace(st, n_missing=0).format(3)
+    return text + (f" ({st.n_missing} n/a)" if st.n_missing else "")
+
+
+def tt_vs_tfs_table(rows_by_basis: Mapping[str, Sequence[Mapping[str, Any]]],
+                    paper: Mapping[tuple[str, str], Mapping[str, float | None]]) -> tuple[list, str]:
+    """TT of every transferred cell against TFS's, per basis, beside the paper's pair.
+
+    Args:
+        rows_by_basis: basis → ``conclusions.tt_vs_tfs`` rows (same cells in the same order).
+        paper: The published values (:func:`load_paper_values`).
+
+    Returns:
+        (csv_rows, markdown); CSV ``TT_TFS_<basis>_*``, ``TT_<basis>_*``, ``verdict_<basis>``,
+        ``TT_TFS_paper``, ``TT_paper``, ``verdict_paper``.
+    """
+    from .conclusions import tt_text
+    bases = list(rows_by_basis)
+    rows, md_rows = [], []
+    for k, first in enumerate(rows_by_basis[bases[0]]):
+        e, i = first["exploration"], first["initialisation"]
+        row: dict[str, Any] = {"exploration": e, "initialisation": i}
+        md = [EXPLORATION_LABELS[e], i]
+        for b in bases:
+            r = rows_by_basis[b][k]
+            row.update(_stat_fields(f"TT_TFS_{b}", r["tfs"]))
+            row.update(_stat_fields(f"TT_{b}", r["transfer"]))
+            row[f"verdict_{b}"] = r["verdict"]
+            md += [tt_text(r["tfs"]), tt_text(r["transfer"]), r["verdict"]]
+        pt, pi = paper.get((e, "TFS"), {}).get("TT"), paper.get((e, i), {}).get("TT")
+        verdict = "n/a" if pt is None or pi is None else ("below" if pi < pt else "not below")
+        row.update({"TT_TFS_paper": pt, "TT_paper": pi, "verdict_paper": verdict})
+        md += [_paper_cell(pt), _paper_cell(pi), verdict]
+        rows.append(row)
+        md_rows.append(md)
+    headers = ["target exploration", "initialisation"]
+    for b in bases:
+        label = BASIS_LABELS.get(b, b)
+        headers += [f"TFS TT {label}", f"TT {label}", f"below TFS? ({label})"]
+    headers += ["TFS TT paper (published)", "TT paper (published)", "below TFS? (paper)"]
     return rows, markdown_table(headers, md_rows)
 
 
