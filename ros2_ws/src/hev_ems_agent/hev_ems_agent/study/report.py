@@ -17,9 +17,12 @@ from typing import Mapping, Sequence
 from hev_sim import configtools
 from hev_sim.configtools import atomic_write_text
 
+from hev_ems_agent.metrics import AUC_MIN_BASELINE_SHARE
+
 from .config import StudyConfig, profile
 from .projection import describe_projection
 from .selection import Choice
+from .training_table import STUCK_GAP_REL
 
 #: Deviations that hold for every profile (see docs/study.md for the reasons).
 FIXED_DEVIATIONS = (
@@ -97,7 +100,11 @@ def _protocol(cfg: StudyConfig) -> list[str]:
         f"5 initialisations × {cfg.target_seeds} seed(s); transfer of all but the output layers.",
         f"- Metrics: JP = mean reward/step over the first {cfg.jp_episodes} target episodes; "
         f"AP = mean over the last {cfg.ap_episodes}; TT = first episode after which the "
-        f"{cfg.tt_window}-episode moving average stays within ±{cfg.tt_band:.0%} of |AP|.",
+        f"{cfg.tt_window}-episode moving average stays within ±{cfg.tt_band:.0%} of |AP|; "
+        "AUC ratio vs TFS = Taylor & Stone's area ratio above one fixed floor per exploration "
+        f"(n/a where the TFS run has < {100 * AUC_MIN_BASELINE_SHARE:g} % of the full area); a "
+        f"run is stuck when its AP is below its group's median AP by more than "
+        f"{STUCK_GAP_REL:g} × |median| (docs/study.md).",
         f"- Source selection: window W = {cfg.selection_window}, convergence tolerance "
         f"{cfg.selection_converged_tol} of the learning range (see docs/study.md).",
         *_bases_lines(cfg), ""]
