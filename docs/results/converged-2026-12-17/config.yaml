@@ -1,5 +1,11 @@
+backend: local
+ray_address: auto
+ray_agents_per_task: 0
+ray_cpus_per_task: 1
+ray_gpus_per_task: 1.0
+ray_max_retries: 2
 name: converged-2026-12-17
-runs_dir: /work/runs
+runs_dir: /work/runs/r11
 source_cycles:
 - UDDS
 - FTP75
@@ -56,21 +62,15 @@ checkpoint_every: 10
 dp_soc_step: 0.001
 dp_power_step_w: 1000.0
 extra_cycles:
-- /work/shared/reference/cycles/Standard_ChinaCity.csv?name=ChinaCity
-- /work/shared/reference/cycles/Standard_JN1015.csv?name=JN1015
-- /work/shared/reference/cycles/Standard_LA92_2.csv?name=LA92_2
-- /work/shared/reference/cycles/Standard_WVUCITY.csv?name=WVUCITY
-- /work/shared/reference/cycles/Standard_WVUINTER.csv?name=WVUINTER
-- /work/shared/reference/cycles/Standard_WVUSUB.csv?name=WVUSUB
+- ../shared/reference/cycles/Standard_ChinaCity.csv?name=ChinaCity
+- ../shared/reference/cycles/Standard_JN1015.csv?name=JN1015
+- ../shared/reference/cycles/Standard_LA92_2.csv?name=LA92_2
+- ../shared/reference/cycles/Standard_WVUCITY.csv?name=WVUCITY
+- ../shared/reference/cycles/Standard_WVUINTER.csv?name=WVUINTER
+- ../shared/reference/cycles/Standard_WVUSUB.csv?name=WVUSUB
 write_bags: true
 paper_values: ''
 device: cpu
 threads: 2
 workers: 2
-backend: local
-ray_address: auto
-ray_agents_per_task: 0
-ray_cpus_per_task: 1
-ray_gpus_per_task: 1.0
-ray_max_retries: 2
-progress: true
+progress: false
