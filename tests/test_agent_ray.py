@@ -23,7 +23,9 @@ from hev_sim import configtools
 from hev_ems_agent import runio
 from hev_ems_agent.backend import BACKEND_FIELDS, BackendConfig, backend_config, train_agents
 from hev_ems_agent.config import AgentSpec, DDPGConfig, TrainerConfig
-from hev_ems_agent.ray_backend import RayUnavailableError, agents_per_task
+from hev_ems_agent.ray_backend import (DEFAULT_CPU_RATE, RayUnavailableError, _slots,
+                                       _task_options, agents_per_task, plan_shards)
+from hev_ems_agent.runlock import RunLock, RunLockedError
 from hev_ems_agent.ray_local import LOOPBACK_ENV, free_port, local_head
 from hev_ems_agent.study.config import StudyConfig, profile
 
@@ -90,6 +92,53 @@ def test_shard_size_rule():
     k = agents_per_task(40, slots=64, agent_steps_each=40_000, cpu_rate=800.0)
     n_tasks = math.ceil(40 / k)
     assert n_tasks * 10.0 <= 0.05 / 0.95 * 40 * 40_000 / 800.0 + 1e-9 and k < 40
+
+
+class _FakeRay:
+    """The one call plan_shards / _slots make of Ray: the cluster's resources."""
+
+    def __init__(self, **resources: float) -> None:
+        self.resources = resources
+
+    def cluster_resources(self) -> dict:
+        return dict(self.resources)
+
+
+def test_resources_per_task():
+    cpu = TrainerConfig(device="cpu")
+    cuda = configtools.replace(cpu, device="cuda")
+    backend = BackendConfig("ray", ray_cpus_per_task=2, ray_gpus_per_task=0.5, ray_max_retries=3)
+    assert _task_options(cpu, backend) == {"num_cpus": 2, "num_gpus": 0, "max_retries": 3,
+                                           "retry_exceptions": True}
+    assert _task_options(cuda, backend)["num_gpus"] == 0.5      # GPUs asked only on cuda
+    assert _slots(_FakeRay(CPU=16, GPU=1), backend, cuda=False) == 8      # 16 CPUs / 2
+    assert _slots(_FakeRay(CPU=16, GPU=1), backend, cuda=True) == 2       # 1 GPU / 0.5
+
+
+def test_shard_size_from_the_measured_rate(tmp_path):
+    cfg = TrainerConfig(episodes=100, cycles=("ECE15",))       # 19 500 agent-steps per agent
+    specs = [AgentSpec(f"s{i}", seed=i) for i in range(8)]
+    backend, ray = BackendConfig("ray"), _FakeRay(CPU=4)
+    # no Ray record yet: the bench_study rate; 8 agents' training is too short for 4 tasks
+    assert DEFAULT_CPU_RATE > 100
+    assert [len(g) for g in plan_shards(ray, cfg, specs, tmp_path, backend)] == [8]
+    # a recorded rate 10x lower (workers/ray_shards.json of an earlier run): one wave of 4
+    (tmp_path / "workers").mkdir()
+    (tmp_path / "workers" / "ray_shards.json").write_text(json.dumps(
+        {"cpus_per_task": 1, "shards": [{"agent_steps": 7380, "wall_s": 100.0}]}))
+    groups = plan_shards(ray, cfg, specs, tmp_path, backend)
+    assert [len(g) for g in groups] == [2, 2, 2, 2]
+    assert [s.name for s in groups[0]] == ["s0", "s4"]          # round-robin, as the local split
+    given = configtools.replace(backend, ray_agents_per_task=3)
+    assert [len(g) for g in plan_shards(ray, cfg, specs, tmp_path, given)] == [3, 3, 2]
+
+
+def test_a_second_driver_on_the_phase_is_refused(tmp_path):
+    cfg = TrainerConfig(ddpg=SMALL, episodes=1, cycles=("ECE15",), progress=False)
+    backend = BackendConfig("ray", ray_address=f"127.0.0.1:{free_port()}")
+    with RunLock(tmp_path / "run", "training"):                # a live driver holds the phase
+        with pytest.raises(RunLockedError, match="already running"):
+            train_agents(cfg, [AgentSpec("a", seed=1)], tmp_path / "run", backend=backend)
 
 
 def test_local_backend_never_imports_ray(tmp_path):
@@ -173,24 +222,107 @@ def test_killed_worker_is_retried_without_losing_or_repeating_episodes(ray_addre
             assert float(a["soc_final"]) == pytest.approx(float(b["soc_final"]), rel=1e-4)
 
 
+def _same_rows(a: list[dict], b: list[dict]) -> bool:
+    """Metric rows equal cell by cell (NaN equals NaN: param_distance without parameter noise)."""
+    return len(a) == len(b) and all(
+        ra.keys() == rb.keys() and all(_same_cell(str(ra[k]), str(rb[k]), rel=0.0)
+                                       for k in ra) for ra, rb in zip(a, b))
+
+
+def _dead_within(pids: list[int], timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        alive = []
+        for pid in pids:
+            try:
+                os.kill(pid, 0)
+                alive.append(pid)
+            except ProcessLookupError:
+                pass
+        if not alive:
+            return True
+        time.sleep(0.2)
+    return False
+
+
+def test_killed_driver_resumes_on_rerun_with_no_episode_redone(ray_address, tmp_path):
+    episodes = 6
+    assert _hev_ems("train", "--name", "src", "--runs-dir", str(tmp_path), "--agents", "1",
+                    "--episodes", "1", *TRAIN_FLAGS).returncode == 0
+    # transfer with a relative --from: the Ray workers do not run in the driver's cwd
+    common = ["--from", "src/seed0/checkpoints/latest.pt", "--runs-dir", ".", "--agents", "2",
+              "--episodes", str(episodes), *TRAIN_FLAGS]
+    on_ray = [sys.executable, "-m", "hev_ems_agent.cli", "transfer", "--name", "ray", *common,
+              "--backend", "ray", "--ray-address", ray_address, "--ray-agents-per-task", "1"]
+    run = tmp_path / "ray"
+    proc = subprocess.Popen(on_ray, cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 300
+    try:
+        while not (runio.agent_dir(run, "seed0").joinpath("metrics.csv").exists()
+                   and 1 <= len(_metrics(run, "seed0")) < episodes):
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stdout.read()
+            time.sleep(0.05)
+    finally:
+        proc.kill()                                        # SIGKILL: no clean-up of its own
+        proc.communicate()
+    pids = [json.loads(line)["pid"] for f in sorted((run / "workers").glob("ray_shard_*.jsonl"))
+            for line in f.read_text().splitlines()]
+    assert _dead_within(pids, 60.0), f"Ray kept the dead driver's workers {pids} running"
+    before = {}
+    for name in ("seed0", "seed1"):
+        path = runio.agent_dir(run, name)
+        before[name] = _metrics(run, name) if (path / "metrics.csv").exists() else []
+        if before[name]:                         # the resume point holds every finished episode
+            state = json.loads((path / "resume" / "state.json").read_text())
+            assert int(state["episode"]) == len(before[name])
+    assert 1 <= len(before["seed0"]) < episodes
+    rerun = subprocess.run(on_ray, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert rerun.returncode == 0, rerun.stderr[-3000:]
+    local = subprocess.run([sys.executable, "-m", "hev_ems_agent.cli", "transfer", "--name",
+                            "local", *common], cwd=tmp_path, capture_output=True, text=True,
+                           timeout=600)
+    assert local.returncode == 0, local.stderr[-3000:]
+    for name in ("seed0", "seed1"):
+        rows, local_rows = _metrics(run, name), _metrics(tmp_path / "local", name)
+        assert _same_rows(rows[:len(before[name])], before[name])   # finished ones untouched
+        assert [int(r["episode"]) for r in rows] == list(range(1, episodes + 1))
+        for a, b in zip(rows, local_rows, strict=True):
+            assert float(a["return"]) == pytest.approx(float(b["return"]), rel=1e-4)
+            assert float(a["soc_final"]) == pytest.approx(float(b["soc_final"]), rel=1e-4)
+
+
 def _table(path: Path) -> list[dict]:
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
 
 
-def _same_cell(a: str, b: str) -> bool:
+def _same_cell(a: str, b: str, rel: float = 1e-4) -> bool:
     try:
         x, y = float(a), float(b)
     except ValueError:
         return a == b
-    return (math.isnan(x) and math.isnan(y)) or x == pytest.approx(y, rel=1e-4, abs=1e-9)
+    if math.isnan(x) or math.isnan(y):
+        return math.isnan(x) and math.isnan(y)
+    return x == pytest.approx(y, rel=rel, abs=1e-9 if rel else 0.0)
 
 
 @pytest.mark.timeout(2400)   # two tiny studies (docs/architecture.md, "Measurements behind the code")
 def test_tiny_study_on_ray_gives_the_local_tables(ray_address, tmp_path):
     from hev_ems_agent.study.runner import run_study
     runs = str(tmp_path)                       # one runs_dir: the DP cache is computed once
-    local = run_study(profile("tiny", name="local", runs_dir=runs, write_bags=False))
+    # the local study through the CLI, in a process that must never import Ray
+    code = ("import sys\n"
+            "from hev_ems_agent.cli import main\n"
+            f"rc = main(['study', '--profile', 'tiny', '--name', 'local', '--runs-dir', {runs!r},"
+            " '--write-bags', 'false'])\n"
+            "assert rc == 0, rc\n"
+            "print('RAY_IMPORTED' if 'ray' in sys.modules else 'NO_RAY')\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=1800)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.strip().endswith("NO_RAY")
+    local = tmp_path / "local" / "REPORT.md"
     on_ray = run_study(profile("tiny", name="ray", runs_dir=runs, write_bags=False,
                                backend="ray", ray_address=ray_address, ray_agents_per_task=4))
     shards = json.loads((on_ray.parent / "source" / "workers" / "ray_shards.json").read_text())

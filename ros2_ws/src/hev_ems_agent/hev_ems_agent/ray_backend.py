@@ -236,14 +236,27 @@ def train_ray(cfg, specs: Sequence, run_dir: str | Path, backend,
 
     Raises:
         RayUnavailableError: Ray missing or the cluster unreachable.
+        RunLockedError: another driver (or a local run) trains in ``run_dir``.
         RuntimeError: a task still failed after its retries (the others are cancelled); the
             worker's error is quoted. Also when a shard's files did not appear under
             ``run_dir`` here (the folder is not shared with the node that ran it).
         KeyboardInterrupt: re-raised after cancelling the tasks (their checkpoints stay).
     """
     from hev_ems_agent import runio
-    ray = connect(backend.ray_address)
+    from hev_ems_agent.checkpoint import clean_temp_files
+    from hev_ems_agent.runlock import RunLock
     run_dir = Path(run_dir).resolve()
+    with RunLock(run_dir, "training (Ray driver)"):    # as the local split: one driver a phase
+        ray = connect(backend.ray_address)
+        clean_temp_files(run_dir)                      # a killed writer's temp files
+        _run_shards(ray, cfg, specs, run_dir, backend, on_poll)
+    return {s.name: runio.read_metrics(runio.agent_dir(run_dir, s.name) / "metrics.csv")
+            for s in specs}
+
+
+def _run_shards(ray, cfg, specs: Sequence, run_dir: Path, backend,
+                on_poll: Callable[[], None] | None) -> None:
+    """Submit the phase's shards and wait for them (:func:`train_ray`, under the phase lock)."""
     (run_dir / "workers").mkdir(parents=True, exist_ok=True)
     shards = plan_shards(ray, cfg, specs, run_dir, backend)
     tcfg = configtools.replace(cfg, threads=backend.ray_cpus_per_task, progress=False)
@@ -276,8 +289,6 @@ def train_ray(cfg, specs: Sequence, run_dir: str | Path, backend,
         raise
     _write_shards(run_dir, backend, shards, results, time.perf_counter() - t0)
     _check_shared(run_dir, shards, results)
-    return {s.name: runio.read_metrics(runio.agent_dir(run_dir, s.name) / "metrics.csv")
-            for s in specs}
 
 
 def _job(cfg, group: list, run_dir: Path) -> dict:
