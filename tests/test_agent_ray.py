@@ -260,7 +260,7 @@ def test_killed_driver_resumes_on_rerun_with_no_episode_redone(ray_address, tmp_
     deadline = time.monotonic() + 300
     try:
         while not (runio.agent_dir(run, "seed0").joinpath("metrics.csv").exists()
-                   and 1 <= len(_metrics(run, "seed0")) < episodes):
+                   and 2 <= len(_metrics(run, "seed0")) < episodes):
             assert proc.poll() is None and time.monotonic() < deadline, proc.stdout.read()
             time.sleep(0.05)
     finally:
@@ -273,10 +273,15 @@ def test_killed_driver_resumes_on_rerun_with_no_episode_redone(ray_address, tmp_
     for name in ("seed0", "seed1"):
         path = runio.agent_dir(run, name)
         before[name] = _metrics(run, name) if (path / "metrics.csv").exists() else []
-        if before[name]:                         # the resume point holds every finished episode
-            state = json.loads((path / "resume" / "state.json").read_text())
-            assert int(state["episode"]) == len(before[name])
-    assert 1 <= len(before["seed0"]) < episodes
+        if before[name]:
+            # the resume point is the last finished episode, or the one before when the kill
+            # fell inside a checkpoint (the trainer writes metrics.csv, then the resume state):
+            # that episode is then rerun from the identical state and must give the same row
+            state = path / "resume" / "state.json"
+            resumed_at = int(json.loads(state.read_text())["episode"]) if state.exists() else 0
+            assert resumed_at in (len(before[name]), len(before[name]) - 1), \
+                (name, resumed_at, len(before[name]))
+    assert 2 <= len(before["seed0"]) < episodes
     rerun = subprocess.run(on_ray, cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert rerun.returncode == 0, rerun.stderr[-3000:]
     local = subprocess.run([sys.executable, "-m", "hev_ems_agent.cli", "transfer", "--name",
@@ -285,8 +290,8 @@ def test_killed_driver_resumes_on_rerun_with_no_episode_redone(ray_address, tmp_
     assert local.returncode == 0, local.stderr[-3000:]
     for name in ("seed0", "seed1"):
         rows, local_rows = _metrics(run, name), _metrics(tmp_path / "local", name)
-        assert _same_rows(rows[:len(before[name])], before[name])   # finished ones untouched
-        assert [int(r["episode"]) for r in rows] == list(range(1, episodes + 1))
+        assert _same_rows(rows[:len(before[name])], before[name]), (name, before[name], rows)
+        assert [int(r["episode"]) for r in rows] == list(range(1, episodes + 1)), rows
         for a, b in zip(rows, local_rows, strict=True):
             assert float(a["return"]) == pytest.approx(float(b["return"]), rel=1e-4)
             assert float(a["soc_final"]) == pytest.approx(float(b["soc_final"]), rel=1e-4)
@@ -327,6 +332,8 @@ def test_tiny_study_on_ray_gives_the_local_tables(ray_address, tmp_path):
                                backend="ray", ray_address=ray_address, ray_agents_per_task=4))
     shards = json.loads((on_ray.parent / "source" / "workers" / "ray_shards.json").read_text())
     assert [s["agents"] for s in shards["shards"]] == [4, 4, 4, 3]       # 15 agents, 4 per task
+    for s in shards["shards"]:                     # a local worker's process settings
+        assert s["runtime"] == {"torch_threads": 1, "flush_denormal": True}, s
     for stem in TABLES:
         a = _table(local.parent / "tables" / f"{stem}.csv")
         b = _table(on_ray.parent / "tables" / f"{stem}.csv")

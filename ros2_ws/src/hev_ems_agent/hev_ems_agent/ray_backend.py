@@ -15,7 +15,8 @@ folder must be a path every node sees (NFS or similar; docs/study.md).
   after that the other tasks are cancelled and the phase stops with the worker's error quoted.
 * Shard size: given, or :func:`agents_per_task` from the measured per-agent rate.
 * Records under ``<run_dir>/workers/``: ``ray_shard_<i>.jsonl`` (one line per attempt: pid,
-  host, start time) and ``ray_shards.json`` (per shard: agents, agent-steps, wall time, rate).
+  host, start time) and ``ray_shards.json`` (per shard: agents, agent-steps, wall time, rate,
+  the torch threads and subnormal flush the task ran with).
 
 Ray is imported only inside the functions here, and this module only by
 :func:`hev_ems_agent.backend.train_agents` with ``--backend ray``.
@@ -170,7 +171,13 @@ def _finished_steps(run_dir: Path, names: Sequence[str]) -> int:
 
 
 def shard_task(job: dict, shard: int) -> dict:
-    """One Ray task: record the attempt, then train the shard as a local worker does."""
+    """One Ray task: record the attempt, then train the shard as a local worker does (the same
+    process settings, :func:`hev_ems_agent.runtime.configure_runtime`: OpenMP policy before
+    torch loads, subnormals flushed, ``threads`` torch threads; then
+    :func:`hev_ems_agent.parallel.run_job`)."""
+    from hev_ems_agent.runtime import configure_runtime
+    configure_runtime(import_torch=False)
+    runtime = configure_runtime(torch_threads=int(job["trainer"].get("threads", 0)))
     from hev_ems_agent.parallel import run_job
     run_dir = Path(job["run_dir"])
     names = [a["name"] for a in job["agents"]]
@@ -183,7 +190,8 @@ def shard_task(job: dict, shard: int) -> dict:
     run_job(job)
     return {"shard": shard, "agents": len(names), "names": names,
             "agent_steps": _finished_steps(run_dir, names) - before,
-            "wall_s": time.perf_counter() - t0, "host": attempt["host"], "pid": attempt["pid"]}
+            "wall_s": time.perf_counter() - t0, "host": attempt["host"], "pid": attempt["pid"],
+            "runtime": {k: runtime[k] for k in ("torch_threads", "flush_denormal")}}
 
 
 def plan_shards(ray, cfg, specs: Sequence, run_dir: Path, backend) -> list[list]:
@@ -308,7 +316,8 @@ def _write_shards(run_dir: Path, backend, shards: list, results: dict,
     rows = []
     for i, group in enumerate(shards):
         r = results[i]
-        rows.append({**{k: r[k] for k in ("shard", "agents", "agent_steps", "wall_s", "host")},
+        rows.append({**{k: r[k] for k in ("shard", "agents", "agent_steps", "wall_s", "host",
+                                          "runtime")},
                      "names": [s.name for s in group],
                      "agent_steps_per_s": r["agent_steps"] / r["wall_s"] if r["wall_s"] else 0.0})
     atomic_write_text(run_dir / "workers" / "ray_shards.json", json.dumps(
