@@ -15,7 +15,8 @@ folder must be a path every node sees (NFS or similar; docs/study.md).
   after that the other tasks are cancelled and the phase stops with the worker's error quoted.
 * Shard size: given, or :func:`agents_per_task` from the measured per-agent rate.
 * Records under ``<run_dir>/workers/``: ``ray_shard_<i>.jsonl`` (one line per attempt: pid,
-  host, start time) and ``ray_shards.json`` (per shard: agents, agent-steps, wall time, rate).
+  host, start time) and ``ray_shards.json`` (per shard: agents, agent-steps, wall time, rate,
+  the torch threads and subnormal flush the task ran with).
 
 Ray is imported only inside the functions here, and this module only by
 :func:`hev_ems_agent.backend.train_agents` with ``--backend ray``.
@@ -170,7 +171,13 @@ def _finished_steps(run_dir: Path, names: Sequence[str]) -> int:
 
 
 def shard_task(job: dict, shard: int) -> dict:
-    """One Ray task: record the attempt, then train the shard as a local worker does."""
+    """One Ray task: record the attempt, then train the shard as a local worker does (the same
+    process settings, :func:`hev_ems_agent.runtime.configure_runtime`: OpenMP policy before
+    torch loads, subnormals flushed, ``threads`` torch threads; then
+    :func:`hev_ems_agent.parallel.run_job`)."""
+    from hev_ems_agent.runtime import configure_runtime
+    configure_runtime(import_torch=False)
+    runtime = configure_runtime(torch_threads=int(job["trainer"].get("threads", 0)))
     from hev_ems_agent.parallel import run_job
     run_dir = Path(job["run_dir"])
     names = [a["name"] for a in job["agents"]]
@@ -183,7 +190,8 @@ def shard_task(job: dict, shard: int) -> dict:
     run_job(job)
     return {"shard": shard, "agents": len(names), "names": names,
             "agent_steps": _finished_steps(run_dir, names) - before,
-            "wall_s": time.perf_counter() - t0, "host": attempt["host"], "pid": attempt["pid"]}
+            "wall_s": time.perf_counter() - t0, "host": attempt["host"], "pid": attempt["pid"],
+            "runtime": {k: runtime[k] for k in ("torch_threads", "flush_denormal")}}
 
 
 def plan_shards(ray, cfg, specs: Sequence, run_dir: Path, backend) -> list[list]:
@@ -236,14 +244,27 @@ def train_ray(cfg, specs: Sequence, run_dir: str | Path, backend,
 
     Raises:
         RayUnavailableError: Ray missing or the cluster unreachable.
+        RunLockedError: another driver (or a local run) trains in ``run_dir``.
         RuntimeError: a task still failed after its retries (the others are cancelled); the
             worker's error is quoted. Also when a shard's files did not appear under
             ``run_dir`` here (the folder is not shared with the node that ran it).
         KeyboardInterrupt: re-raised after cancelling the tasks (their checkpoints stay).
     """
     from hev_ems_agent import runio
-    ray = connect(backend.ray_address)
+    from hev_ems_agent.checkpoint import clean_temp_files
+    from hev_ems_agent.runlock import RunLock
     run_dir = Path(run_dir).resolve()
+    with RunLock(run_dir, "training (Ray driver)"):    # as the local split: one driver a phase
+        ray = connect(backend.ray_address)
+        clean_temp_files(run_dir)                      # a killed writer's temp files
+        _run_shards(ray, cfg, specs, run_dir, backend, on_poll)
+    return {s.name: runio.read_metrics(runio.agent_dir(run_dir, s.name) / "metrics.csv")
+            for s in specs}
+
+
+def _run_shards(ray, cfg, specs: Sequence, run_dir: Path, backend,
+                on_poll: Callable[[], None] | None) -> None:
+    """Submit the phase's shards and wait for them (:func:`train_ray`, under the phase lock)."""
     (run_dir / "workers").mkdir(parents=True, exist_ok=True)
     shards = plan_shards(ray, cfg, specs, run_dir, backend)
     tcfg = configtools.replace(cfg, threads=backend.ray_cpus_per_task, progress=False)
@@ -276,8 +297,6 @@ def train_ray(cfg, specs: Sequence, run_dir: str | Path, backend,
         raise
     _write_shards(run_dir, backend, shards, results, time.perf_counter() - t0)
     _check_shared(run_dir, shards, results)
-    return {s.name: runio.read_metrics(runio.agent_dir(run_dir, s.name) / "metrics.csv")
-            for s in specs}
 
 
 def _job(cfg, group: list, run_dir: Path) -> dict:
@@ -297,7 +316,8 @@ def _write_shards(run_dir: Path, backend, shards: list, results: dict,
     rows = []
     for i, group in enumerate(shards):
         r = results[i]
-        rows.append({**{k: r[k] for k in ("shard", "agents", "agent_steps", "wall_s", "host")},
+        rows.append({**{k: r[k] for k in ("shard", "agents", "agent_steps", "wall_s", "host",
+                                          "runtime")},
                      "names": [s.name for s in group],
                      "agent_steps_per_s": r["agent_steps"] / r["wall_s"] if r["wall_s"] else 0.0})
     atomic_write_text(run_dir / "workers" / "ray_shards.json", json.dumps(
