@@ -30,11 +30,14 @@ GOOD = {  # file → (built-in it holds, options needed)
     "ece15_semicolon_decimal_comma.csv": ("ECE15", {}),
     "ece15_bom_crlf.csv": ("ECE15", {}),
     "ece15_utf16_excel.txt": ("ECE15", {}),
+    "ece15_utf16_no_bom.csv": ("ECE15", {}),
     "ece15_whitespace_noheader.txt": ("ECE15", {"speed_unit": "m/s"}),
     "ece15_speed_only_mph.csv": ("ECE15", {"sample_dt_s": 1}),
     "ece15_speed_only_noheader.txt": ("ECE15", {"speed_unit": "mps", "dt_s": 1.0}),
     "ece15_time_speed_nounit.csv": ("ECE15", {"speed_unit": "kph"}),
     "ece15_extra_columns.csv": ("ECE15", {}),
+    "ece15_fastsim_camel.csv": ("ECE15", {}),
+    "ece15_gps_log_dates.csv": ("ECE15", {}),
     "ece15_comments_pipe.txt": ("ECE15", {}),
     "ece15_gaps.csv": ("ECE15", {"resample": "linear", "dt_s": 1.0}),
     "us06_2hz.csv": ("US06", {"resample": "linear", "dt_s": 1.0}),
@@ -89,6 +92,9 @@ def test_bad_file_raises_a_named_error(fname):
     ("mph", ("speed", "mph")), ("Time (s)", ("time", "s")), ("time_s", ("time", "s")),
     ("t_min", ("time", "min")), ("time [h]", ("time", "h")), ("time", ("time", None)),
     ("speed", ("speed", None)), ("soc", (None, None)), ("speed_furlongs", ("speed", None)),
+    ("cycMps", ("speed", "m/s")), ("cycSecs", ("time", "s")), ("cycGrade", (None, None)),
+    ("vehicleSpeedMph", ("speed", "mph")), ("SpeedKPH", ("speed", "km/h")),
+    ("SpeedMS", ("speed", None)), ("timestamp", ("time", None)), ("cycle_sec", ("time", "s")),
 ])
 def test_header_spellings(cell, want):
     assert parse_header(cell) == want
@@ -117,6 +123,10 @@ def test_caps_are_overridable_and_named():
         load_cycle(DATA / "ece15_kmh.csv", max_file_bytes=100)
     with pytest.raises(CycleError, match="max_samples = 50"):
         load_cycle(DATA / "ece15_kmh.csv", max_samples=50)
+    with pytest.raises(CycleError, match="ece15_bag.*more than max_samples = 50 messages"):
+        load_cycle(DATA / "ece15_bag", max_samples=50)
+    with pytest.raises(CycleError, match="over the cap max_samples = 50"):
+        load_cycle(DATA / "ece15_cyc_mph.mat", max_samples=50)
     assert load_cycle(DATA / "ece15_kmh.csv", max_speed_kmh=40, force=True).n_steps == 195
     with pytest.raises(CycleError, match="top speed 50 km/h"):
         load_cycle(DATA / "ece15_kmh.csv", max_speed_kmh=40)
@@ -214,5 +224,64 @@ def test_infeasible_share_is_reported_loudly(tmp_path):
 
 def test_decimal_comma_seen_only_after_integer_rows(tmp_path):
     p = tmp_path / "de.csv"
-    p.write_text("Zeit (s);Geschwindigkeit (km/h)\n0;0\n1;3,6\n2;7,2\n3;0\n")
-    np.testing.assert_allclose(load_cycle(p).trace_speed_mps, [0, 1, 2, 0])
+    p.write_text("Zeit (s);Geschwindigkeit (km/h)\n0;0\n1;9,0\n2;18\n3;27,0\n4;18\n5;9\n6;0\n")
+    np.testing.assert_allclose(load_cycle(p).trace_speed_mps, [0, 2.5, 5, 7.5, 5, 2.5, 0])
+
+
+def test_every_builtin_loads_in_its_unit_and_is_refused_mislabelled(tmp_path):
+    """Each built-in written in m/s, km/h and mph loads when labelled right; km/h labelled m/s
+    and m/s labelled km/h are refused for every one (top speed / the a·v 'too gentle' test)."""
+    from hev_sim.cycles.library import available_cycles
+    from hev_sim.units import KMH_PER_MPS
+    for name in available_cycles():
+        c = get_cycle(name)
+        for unit, factor, wrong in (("m/s", 1.0, "km/h"), ("km/h", KMH_PER_MPS, "m/s")):
+            p = tmp_path / f"{name}.csv"
+            p.write_text("time_s,speed\n" + "".join(
+                f"{t:g},{v * factor:.6f}\n" for t, v in zip(c.trace_time_s, c.trace_speed_mps)))
+            got = load_cycle(p, speed_unit=unit)
+            np.testing.assert_allclose(got.trace_speed_mps, c.trace_speed_mps, atol=1e-6)
+            with pytest.raises(CycleError, match=f"declared as {wrong}: pass speed_unit='{unit}'"):
+                load_cycle(p, speed_unit=wrong)
+
+
+def test_spec_mistakes_name_the_fix():
+    with pytest.raises(CycleError, match="empty cycle name"):
+        get_cycle(" ")
+    with pytest.raises(CycleError, match="empty cycle name"):
+        load_cycle("")
+    with pytest.raises(CycleError, match=r"'NEDC' is a built-in cycle; the options \['speed_un"):
+        load_cycle("NEDC?speed_unit=mph")
+    with pytest.raises(CycleError, match="is a built-in cycle"):
+        cycle_set("UDDS,us06?dt_s=2")
+    kmh = str(DATA / "ece15_kmh.csv")
+    assert [c.name for c in cycle_set(f"UDDS,udds,{kmh},{kmh}")] == ["UDDS"] * 2 + ["ece15_kmh"] * 2
+    with pytest.raises(CycleError, match="different cycles both named 'ece15_kmh'.*name="):
+        cycle_set(f"{kmh},{DATA / 'ece15_speed_only_mph.csv'}?sample_dt_s=1&name=ece15_kmh")
+
+
+def test_mat_files_are_sized_before_scipy_inflates_them(tmp_path):
+    """A 60 kB compressed .mat of zeros would take 24 MB; a forged size or shape is caught too."""
+    import scipy.io
+    from hev_sim.cycles.files import mat_data_bytes
+    bomb = tmp_path / "bomb.mat"
+    scipy.io.savemat(bomb, {"speed_vector": np.zeros((1, 3_000_000))}, do_compression=True)
+    assert bomb.stat().st_size < 100_000 and mat_data_bytes(bomb) > 24_000_000
+    with pytest.raises(CycleError, match=r"bomb\.mat: its variables take 23 MiB once read .*"
+                                         r"max_samples = 1000000"):
+        load_cycle(bomb, speed_unit="m/s", sample_dt_s=1.0, max_samples=1_000_000)
+    with pytest.raises(CycleError, match="max_duration_s"):       # the default cap lets it by
+        load_cycle(bomb, speed_unit="m/s", sample_dt_s=1.0)
+    forged = tmp_path / "forged.mat"
+    scipy.io.savemat(forged, {"speed_vector": np.arange(4.0).reshape(1, 4)}, do_compression=False)
+    raw = bytearray(forged.read_bytes())
+    at = raw.index(np.array([1, 4], "<i4").tobytes())           # the dims subelement's data
+    raw[at:at + 8] = np.array([100_000, 100_000], "<i4").tobytes()
+    forged.write_bytes(bytes(raw))
+    assert mat_data_bytes(forged) == 8 * 10**10
+    with pytest.raises(CycleError, match="76294 MiB once read"):
+        load_cycle(forged, speed_unit="m/s", sample_dt_s=1.0)
+    for name in ("ece15_cyc_mph.mat", "ece15_speed_vector.mat"):   # real files: about their size
+        arrays = scipy.io.loadmat(DATA / name)
+        real = sum(v.nbytes for k, v in arrays.items() if not k.startswith("__"))
+        assert real <= mat_data_bytes(DATA / name) <= real + 200

@@ -9,7 +9,7 @@ from std_msgs.msg import String
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from helpers.graph import SIM, wait_graph_up, write_checkpoint
+from helpers.graph import EXACT_REL, SIM, wait_graph_up, write_checkpoint
 
 DATA = Path(__file__).parent / "data" / "cycles"
 MAT = DATA / "ece15_cyc_mph.mat"
@@ -40,14 +40,22 @@ def test_player_plays_a_mat_file_like_the_in_process_evaluate(ros_domain, tmp_pa
     (end,) = ends()
     assert end.n_steps == 195 and end.cycle == "ece15_cyc_mph"
     ref = evaluate(ActorPolicy.from_checkpoint(ckpt), get_cycle(str(MAT)), soc0=0.6)
-    assert end.info["fuel_g"] == pytest.approx(ref.fuel_g, rel=5e-3)
+    assert end.info["fuel_g"] == pytest.approx(ref.fuel_g, rel=EXACT_REL)
     assert player.wait(30.0) == 0
 
 
 @pytest.mark.ros
-def test_player_refuses_a_bad_file_with_the_reason(ros_domain):
-    player = ros_domain.start(["-m", "hev_sim.nodes.cycle_player", "--cycle",
-                               str(DATA / "bad_ftp75_kmh_as_mps.csv")], name="player")
-    assert player.wait(60.0) != 0
+@pytest.mark.parametrize("name, reason", [("bad_ftp75_kmh_as_mps.csv", "looks like km/h"),
+                                          ("constant_1e9_mps.csv", "implausible")])
+def test_player_refuses_a_bad_file_with_the_reason(ros_domain, tmp_path, name, reason):
+    """A cycle the loader refuses never reaches the graph (a constant 1e9 m/s cycle was played
+    and its speeds killed the agent: issue 14, case 4)."""
+    path = DATA / name
+    if name.startswith("constant"):
+        path = tmp_path / name
+        path.write_text("t_s,speed_mps\n" + "".join(f"{k},1e9\n" for k in range(10)))
+    player = ros_domain.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", str(path)],
+                              name="player")
+    assert player.wait(60.0) == 2
     out = player.output()
-    assert "looks like km/h" in out and "Traceback" not in out
+    assert reason in out and "Traceback" not in out

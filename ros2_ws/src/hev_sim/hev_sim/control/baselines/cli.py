@@ -24,7 +24,7 @@ from hev_sim.control.baselines.ecms import EcmsConfig, EcmsPolicy
 from hev_sim.control.baselines.report import to_markdown
 from hev_sim.control.baselines.rule import RuleBasedPolicy, RuleConfig
 from hev_sim.control.evaluate import evaluate, infeasible_warning
-from hev_sim.cycles.library import get_cycle
+from hev_sim.cycles.library import check_unique_names, get_cycle
 from hev_sim.model import accounting
 from hev_sim.model.powertrain import Powertrain
 
@@ -126,6 +126,11 @@ def _check_cycles(names) -> None:
     """Resolve every cycle name before the first DP solve (raises CycleError naming the bad one)."""
     if not names:
         raise configtools.ConfigError("--cycles is empty; give comma-separated cycle names")
+    blank = [i + 1 for i, name in enumerate(names) if not str(name).strip()]
+    if blank:
+        raise configtools.ConfigError(f"--cycles {','.join(map(str, names))!r} has an empty "
+                                      f"entry (item {blank[0]}); give comma-separated cycle "
+                                      "names or files without empty items")
     for name in names:
         get_cycle(name)
 
@@ -137,6 +142,7 @@ def main(argv: list[str] | None = None) -> int:
         base = configtools.load_yaml(BaselinesConfig, args.config) if args.config else None
         cfg = configtools.from_namespace(BaselinesConfig, args, base=base)
         _check_cycles(cfg.cycles)
+        check_unique_names((n, get_cycle(n)) for n in cfg.cycles)   # results keyed by name
     except (configtools.ConfigError, ValueError) as exc:     # CycleError is a ValueError
         print(f"hev-baselines: error: {exc}", file=sys.stderr)
         return 2
