@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import torch
 
-from hev_ems_agent import compat_torch
+from hev_ems_agent import compat_torch, fast_update
 from hev_ems_agent.config import DDPGConfig
-from hev_ems_agent.networks import StackedMLP, actor_spec, critic_spec, mlp_forward
-from hev_ems_agent.replay import Batch
+from hev_ems_agent.networks import StackedMLP, actor_spec, critic_spec
+from hev_ems_agent.replay import Batch, feature_major_rows
 
 ADAM_BETAS = (0.9, 0.999)
 """Adam (β1, β2), the PyTorch/Kingma & Ba defaults."""
@@ -115,32 +115,29 @@ class StackedDDPG:
     def update(self, b: Batch, learners: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """One DDPG update of every agent where ``learners`` (K,) bool is True.
 
+        (1) TD target ``y = r + γ (1 − done) Q'(s', μ'(s'))`` from the target networks, (2) critic
+        step on the per-agent mean squared TD error, (3) actor step on ``−mean Q(s, μ(s))``
+        through the freshly updated critic, (4) Polyak targets. Gradients by the hand-written
+        feature-major passes of :mod:`hev_ems_agent.fast_update` (equal to autograd's up to
+        float32 rounding, tests/test_agent_fast_update.py).
+
         Returns:
             (critic_loss, actor_loss), each (K,) (computed for all agents, applied to learners).
         """
         cfg = self.cfg
         critic_p, actor_p = self.critic.flat_params(), self.actor.flat_params()
-        # 1. TD target from the target networks: y = r + γ (1 − done) Q'(s', μ'(s')).
+        rows = b.rows_fm if b.rows_fm is not None else feature_major_rows(b)
+        ln = fast_update.LayerNormRows.from_mask(self.ln_mask)
         with torch.no_grad():
-            a_next = torch.sigmoid(mlp_forward(self.actor_t, b.next_obs, self.ln_mask))
-            q_next = mlp_forward(self.critic_t, torch.cat([b.next_obs, a_next], dim=-1))
-            y = cfg.reward_scale * b.reward + cfg.gamma * (1.0 - b.done) * q_next
-        # 2. Critic: minimise the per-agent mean squared TD error.
-        sa = b.obs_action if b.obs_action is not None else torch.cat([b.obs, b.action], dim=-1)
-        q = self.critic(sa)
-        critic_loss = ((q - y) ** 2).mean(dim=(1, 2))
-        grads = torch.autograd.grad(critic_loss.sum(), critic_p)
-        self.critic_opt.step(list(grads), learners)
-        # 3. Actor: maximise Q(s, μ(s)) through the updated critic (critic weights not stepped).
-        a = torch.sigmoid(self.actor(b.obs, self.ln_mask))
-        actor_loss = -self.critic(torch.cat([b.obs, a], dim=-1)).mean(dim=(1, 2))
-        grads = torch.autograd.grad(actor_loss.sum(), actor_p)
-        self.actor_opt.step(list(grads), learners)
-        # 4. Soft target update, only for agents that learnt.
-        tau = cfg.tau * learners.to(torch.float32)
-        polyak_update(self.actor_t, actor_p, tau)
-        polyak_update(self.critic_t, critic_p, tau)
-        return critic_loss.detach(), actor_loss.detach()
+            grads, critic_loss = fast_update.critic_step_grads(
+                critic_p, self.critic_t, self.actor_t, rows, cfg.gamma, cfg.reward_scale, ln)
+            self.critic_opt.step(grads, learners)
+            grads, actor_loss = fast_update.actor_step_grads(actor_p, critic_p, rows, ln)
+            self.actor_opt.step(grads, learners)
+            tau = cfg.tau * learners.to(torch.float32)
+            polyak_update(self.actor_t, actor_p, tau)
+            polyak_update(self.critic_t, critic_p, tau)
+        return critic_loss, actor_loss
 
     # -- per-agent state (checkpoints, transfer) -------------------------------------------
     def agent_weights(self, k: int) -> dict[str, torch.Tensor]:

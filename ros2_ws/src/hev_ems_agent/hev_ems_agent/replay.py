@@ -33,6 +33,15 @@ class Batch(NamedTuple):
     """1.0 where the episode terminated (K, B, 1)."""
     obs_action: torch.Tensor | None = None
     """Optional (K, B, 4) view of [obs, action] (the critic's input), saving a concatenation."""
+    rows_fm: torch.Tensor | None = None
+    """Optional (K, 9, B) feature-major copy of the rows (the update's input, see
+    :mod:`hev_ems_agent.fast_update`); :func:`feature_major_rows` builds it when absent."""
+
+
+def feature_major_rows(b: Batch) -> torch.Tensor:
+    """(K, 9, B) contiguous ``[obs, action, reward, next_obs, done]`` of a batch, features first."""
+    rows = torch.cat([b.obs, b.action, b.reward, b.next_obs, b.done], dim=-1)
+    return rows.transpose(1, 2).contiguous()
 
 
 class StackedReplay:
@@ -74,7 +83,8 @@ class StackedReplay:
         rows = self.data.view(-1, ROW_WIDTH).index_select(0, flat).view(self.k, batch_size, ROW_WIDTH)
         o = OBS_DIM
         return Batch(rows[..., :o], rows[..., o:o + 1], rows[..., o + 1:o + 2],
-                     rows[..., o + 2:2 * o + 2], rows[..., 2 * o + 2:2 * o + 3], rows[..., :o + 1])
+                     rows[..., o + 2:2 * o + 2], rows[..., 2 * o + 2:2 * o + 3], rows[..., :o + 1],
+                     rows.transpose(1, 2).contiguous())
 
     def agent_state(self, k: int) -> dict[str, torch.Tensor]:
         """Agent k's filled rows in insertion order plus its cursor, for a resume file."""
