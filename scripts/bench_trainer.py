@@ -10,6 +10,7 @@ speed-up over the plain loop and SB3, the achieved GFLOP/s (analytic FLOPs of th
     .venv/bin/python scripts/bench_trainer.py            # K = 1, 8, 25, 50, 2 threads
     .venv/bin/python scripts/bench_trainer.py --ks 1,8 --steps 200
     .venv/bin/python scripts/bench_trainer.py --baseline /tmp/old_pkg   # before/after rows
+    .venv/bin/python scripts/bench_trainer.py --profile 25 --threads 1  # where the time goes
 
 Note: on a shared machine the absolute numbers move with the load; compare ratios in one run.
 """
@@ -143,7 +144,10 @@ def run_sb3(steps: int, warm: int) -> float | None:
 
 
 def gemm_gflops(threads: int) -> dict[str, float]:
-    """GFLOP/s of a plain 1024² GEMM and of a bmm with the trainer's largest layer shape."""
+    """GFLOP/s of a plain 1024² GEMM and of a bmm with the trainer's largest layer shape.
+
+    Timed with the same clock as the cases (``--clock``), so the roof ratios are like for like.
+    """
     import torch
     from hev_ems_agent.runtime import configure_runtime
     configure_runtime(torch_threads=threads)   # threads, denormal flush: as the trainer runs
@@ -153,12 +157,115 @@ def gemm_gflops(threads: int) -> dict[str, float]:
         a, b = ((torch.randn(1024, 1024), torch.randn(1024, 1024)) if name.startswith("gemm")
                 else (torch.randn(50, 64, 200), torch.randn(50, 200, 100)))
         f(a, b)
-        n, t = 0, time.perf_counter()
-        while time.perf_counter() - t < 1.0:
+        n, t = 0, CLOCK[0]()
+        while CLOCK[0]() - t < 1.0:
             f(a, b)
             n += 1
-        out[name] = flops * n / (time.perf_counter() - t) / 1e9
+        out[name] = flops * n / (CLOCK[0]() - t) / 1e9
     return out
+
+
+OP_CATEGORIES = (("matmul", ("bmm", "baddbmm", "addmm", "aten::mm", "matmul")),
+                 ("optimiser (Adam + Polyak)", ("adam", "lerp")),
+                 ("copies / gathers", ("index_select", "index_copy", "copy_", "_to_copy", "cat",
+                                       "stack", "clone", "contiguous", "index_put")))
+"""Torch op name fragments → category of the profile; everything else counts as elementwise."""
+
+
+def profile_step(k: int, steps: int, warm: int) -> dict:
+    """Where one batched trainer step's time goes (this process, K agents, ``steps`` steps).
+
+    Phases (env step, replay sampling, update, the rest of the step loop) by the clock of
+    ``--clock`` around each; inside them, torch ops by self time from ``torch.profiler``
+    (wall-clock based, so on a loaded machine only their *shares* mean something), grouped by
+    :data:`OP_CATEGORIES`. The profiler's own overhead is inside the phase times. Returns ``{"phase_us": {...}, "op_share": {...}, "step_us": float}``.
+    """
+    from torch.profiler import ProfilerActivity, profile
+    from hev_ems_agent.config import AgentSpec, DDPGConfig, TrainerConfig
+    from hev_ems_agent.trainer import BatchedTrainer
+    import tempfile
+    cyc = short_cycle(warm + steps + 1)
+    cfg = TrainerConfig(ddpg=DDPGConfig(learning_starts=BATCH), episodes=1, cycles=("cut",),
+                        progress=False)
+    phase = {"env": 0.0, "replay sample": 0.0, "update": 0.0}
+    state = {"n": 0, "t0": None, "t1": None, "prof": profile(activities=[ProfilerActivity.CPU])}
+    with tempfile.TemporaryDirectory() as tmp:
+        tr = BatchedTrainer(cfg, [AgentSpec(f"a{i}", seed=i) for i in range(k)], tmp,
+                            cycle_lookup=lambda _n: cyc, resume=False)
+
+        def timed(name, f):
+            def wrapper(*args, **kw):
+                if state["t0"] is None or state["t1"] is not None:
+                    return f(*args, **kw)
+                t = CLOCK[0]()
+                out = f(*args, **kw)
+                phase[name] += CLOCK[0]() - t
+                return out
+            return wrapper
+        env_step = timed("env", tr.env.step)
+
+        def step(*args, **kw):
+            state["n"] += 1
+            if state["n"] == warm + 1:
+                state["prof"].__enter__()
+                state["t0"] = CLOCK[0]()
+            elif state["n"] == warm + steps + 1:
+                state["t1"] = CLOCK[0]()
+                state["prof"].__exit__(None, None, None)
+            return env_step(*args, **kw)
+        tr.env.step = step
+        tr.replay.sample = timed("replay sample", tr.replay.sample)
+        tr._update = timed("update", tr._update)
+        tr.train()
+    total = state["t1"] - state["t0"]
+    phase["update"] -= phase["replay sample"]                 # sampling runs inside _update
+    phase["rest of the step loop"] = total - sum(phase.values())
+    cats: dict[str, float] = {}
+    env_names = ("env", "numpy")
+    for e in state["prof"].key_averages():
+        name = e.key
+        if name.startswith("ProfilerStep") or any(n in name for n in env_names):
+            continue
+        cat = next((c for c, frags in OP_CATEGORIES if any(f in name for f in frags)),
+                   "elementwise / reductions")
+        cats[cat] = cats.get(cat, 0.0) + e.self_cpu_time_total
+    op_total = sum(cats.values())
+    return {"step_us": 1e6 * total / steps,
+            "phase_us": {n: 1e6 * v / steps for n, v in phase.items()},
+            "op_share": {n: v / op_total for n, v in sorted(cats.items(), key=lambda x: -x[1])}}
+
+
+def print_profile(prof: dict, k: int) -> None:
+    """Print :func:`profile_step` output."""
+    step = prof["step_us"]
+    print(f"K = {k}: {step:.0f} µs per step ({k * 1e6 / step:.0f} agent-steps/s)")
+    for name, us in prof["phase_us"].items():
+        print(f"  {name:26s} {us:9.0f} µs {100 * us / step:5.1f} %")
+    print("  torch ops by category (share of time inside torch ops):")
+    for name, share in prof["op_share"].items():
+        print(f"    {name:24s} {100 * share:5.1f} %")
+
+
+def print_update_breakdown(k: int) -> None:
+    """Print :func:`hev_ems_agent.update_profile.update_breakdown` with the same-clock roofs."""
+    from hev_ems_agent.update_profile import roofs, update_breakdown
+    r, br = roofs(), update_breakdown(k)
+    fl = k * (update_flops() - actor_spec_flops())       # the update alone, no acting forward
+    gf = fl / br["total_ms"] / 1e6
+    print(f"the update alone, thread CPU clock (median of 12): {br['total_ms']:.2f} ms, "
+          f"{gf:.1f} GFLOP/s = {100 * gf / r['bmm_50x64x200x100']:.0f} % of bmm roof "
+          f"{r['bmm_50x64x200x100']:.1f}, {100 * gf / r['gemm_1024']:.0f} % of GEMM roof "
+          f"{r['gemm_1024']:.1f} (same clock)")
+    for name, ms in br["phase_ms"].items():
+        print(f"  {name:26s} {ms:8.2f} ms {100 * ms / br['total_ms']:5.1f} %")
+    print(f"  matmuls inside the phases  {br['matmul_ms']:8.2f} ms {100 * br['matmul_ms'] / br['total_ms']:5.1f} %"
+          f" ({br['calls']} bmm calls); the same calls alone, warm: {br['matmul_alone_ms']:.2f} ms")
+
+
+def actor_spec_flops(hidden=HIDDEN) -> int:
+    """FLOPs of one acting forward (one sample through the actor)."""
+    from hev_ems_agent.networks import actor_spec
+    return actor_spec(hidden).flops_per_sample()
 
 
 def one(case: str, threads: int, steps: int, warm: int) -> None:
@@ -197,16 +304,28 @@ def main() -> int:
                         "slower than 1 on shared cores (docs/architecture.md)")
     p.add_argument("--clock", default="wall", choices=("wall", "cpu"),
                    help="rates per wall-clock second, or per CPU second of the case's process")
+    p.add_argument("--profile", type=int, default=0, metavar="K",
+                   help="instead of the table: where a batched step's time goes at this K "
+                        "(update phases, op categories), see profile_step")
+    p.add_argument("--cases", default="gemm,plain,sb3",
+                   help="reference cases to run besides the batched K (subset of gemm,plain,sb3; "
+                        "gemm is always run, it gives the roofs)")
     p.add_argument("--one", default=None, help=argparse.SUPPRESS)
     a = p.parse_args()
     if a.clock == "cpu":
         CLOCK[0] = time.process_time
+    if a.profile:
+        from hev_ems_agent.runtime import configure_runtime
+        configure_runtime(torch_threads=a.threads)
+        print_profile(profile_step(a.profile, a.steps, a.warm), a.profile)
+        print_update_breakdown(a.profile)
+        return 0
     if a.one:
         one(a.one, a.threads, a.steps, a.warm)
         return 0
     res = {}
     ks = [f"k{k}" for k in a.ks.split(",")]
-    cases = ["gemm", "plain", "sb3"]
+    cases = ["gemm"] + [c for c in ("plain", "sb3") if c in a.cases.split(",")]
     for k in ks:
         cases += [k] + ([f"base-{k}"] if a.baseline else [])
     for case in cases:
@@ -224,20 +343,25 @@ def main() -> int:
         res[case] = json.loads(line)
         print(f"  done {case}: {line}", file=sys.stderr)
     fl = update_flops()
-    plain, sb3 = res["plain"]["steps_per_s"] or float("nan"), res["sb3"]["steps_per_s"]
+    plain = (res.get("plain") or {}).get("steps_per_s") or float("nan")
+    sb3 = (res.get("sb3") or {}).get("steps_per_s")
     print(f"threads {a.threads} (OMP_WAIT_POLICY={a.omp_wait_policy}, {a.clock} clock); plain GEMM {res['gemm']['gemm_1024']:.1f} GFLOP/s, "
           f"bmm(50×64×200×100) {res['gemm']['bmm_50x64x200x100']:.1f} GFLOP/s; "
           f"{fl / 1e6:.2f} MFLOP per agent-step")
     print("SB3: " + (f"stable-baselines3 DDPG {sb3:.1f} steps/s" if sb3 else
                      "NOT INSTALLED — pip install stable-baselines3==2.9.2 to compare"))
-    print(f"{'case':>9} {'agent-steps/s':>14} {'× plain':>8} {'× SB3':>8} {'GFLOP/s':>8} {'RSS MB':>8}")
+    roof_bmm, roof_gemm = res["gemm"]["bmm_50x64x200x100"], res["gemm"]["gemm_1024"]
+    print(f"{'case':>9} {'agent-steps/s':>14} {'× plain':>8} {'× SB3':>8} {'GFLOP/s':>8} "
+          f"{'% bmm':>6} {'% GEMM':>7} {'RSS MB':>8}")
     for case in [c for c in cases if c != "gemm"]:
         sps = res[case]["steps_per_s"]
         if sps is None:
             print(f"{case:>9} {'n/a':>14}")
             continue
+        gf = sps * fl / 1e9
         print(f"{case:>9} {sps:14.1f} {sps / plain:8.2f} {(sps / sb3) if sb3 else float('nan'):8.2f} "
-              f"{sps * fl / 1e9:8.2f} {res[case]['rss_mb']:8.0f}")
+              f"{gf:8.2f} {100 * gf / roof_bmm:6.1f} {100 * gf / roof_gemm:7.1f} "
+              f"{res[case]['rss_mb']:8.0f}")
     return 0
 
 

@@ -31,3 +31,50 @@ def test_tiny_batched_case_reports_a_rate():
     finally:
         torch.set_num_threads(n)
     assert math.isfinite(rate) and rate > 0
+
+
+def test_profile_breakdown_adds_up():
+    bench = _load()
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        prof = bench.profile_step(2, steps=3, warm=bench.BATCH)
+    finally:
+        torch.set_num_threads(n)
+    assert set(prof["phase_us"]) == {"env", "replay sample", "update", "rest of the step loop"}
+    assert prof["phase_us"]["update"] > 0 and prof["step_us"] > 0
+    assert math.isclose(sum(prof["phase_us"].values()), prof["step_us"], rel_tol=1e-9)
+    assert prof["op_share"]["matmul"] > 0 and math.isclose(sum(prof["op_share"].values()), 1.0)
+
+
+def test_script_prints_the_roof_table(tmp_path):
+    """The whole script end to end with a tiny budget: roofs, one batched row with its ratios."""
+    import subprocess
+    import sys
+    args = ["--ks", "2", "--steps", "3", "--warm", "64", "--threads", "1", "--cases", "gemm"]
+    proc = subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    out = proc.stdout
+    assert "bmm(50×64×200×100)" in out and "% bmm" in out
+    row = [ln.split() for ln in out.splitlines() if ln.split()[:1] == ["k2"]]
+    assert row and float(row[0][1]) > 0 and math.isfinite(float(row[0][5]))
+
+
+def test_update_breakdown_times_every_phase_and_matmul():
+    """The thread-clock breakdown of the update: phases within the total, every bmm recorded."""
+    from hev_ems_agent import ddpg, fast_update
+    from hev_ems_agent.update_profile import update_breakdown
+    originals = (torch.bmm, fast_update.critic_step_grads, ddpg.polyak_update, ddpg.StackedAdam.step)
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        br = update_breakdown(3, updates=3, hidden=(16, 8, 4), batch=8)
+    finally:
+        torch.set_num_threads(n)
+    assert set(br["phase_ms"]) == {"critic gradients", "actor gradients", "Adam", "Polyak"}
+    assert 0 < sum(br["phase_ms"].values()) <= br["total_ms"] * 1.0001
+    assert 0 < br["matmul_ms"] < br["total_ms"] and br["matmul_alone_ms"] > 0
+    assert br["calls"] == 28     # fast_update: 15 forward (5 passes × 3 hidden), 6 ∂W, 7 ∂x
+    assert originals == (torch.bmm, fast_update.critic_step_grads, ddpg.polyak_update,
+                         ddpg.StackedAdam.step)     # every patch undone
