@@ -9,7 +9,7 @@ speed-up over the plain loop and SB3, the achieved GFLOP/s (analytic FLOPs of th
 
     .venv/bin/python scripts/bench_trainer.py            # K = 1, 8, 25, 50, 2 threads
     .venv/bin/python scripts/bench_trainer.py --ks 1,8 --steps 200
-    .venv/bin/python scripts/bench_trainer.py --baseline /tmp/old_pkg   # before/after rows
+    .venv/bin/python scripts/bench_trainer.py --baseline /tmp/old_pkg --rounds 3  # before/after
     .venv/bin/python scripts/bench_trainer.py --profile 25 --threads 1  # where the time goes
 
 Note: on a shared machine the absolute numbers move with the load; compare ratios in one run.
@@ -250,7 +250,8 @@ def print_update_breakdown(k: int) -> None:
     """Print :func:`hev_ems_agent.update_profile.update_breakdown` with the same-clock roofs."""
     from hev_ems_agent.update_profile import roofs, update_breakdown
     r, br = roofs(), update_breakdown(k)
-    fl = k * (update_flops() - actor_spec_flops())       # the update alone, no acting forward
+    from hev_ems_agent.networks import actor_spec
+    fl = k * (update_flops() - actor_spec(HIDDEN).flops_per_sample())    # no acting forward
     gf = fl / br["total_ms"] / 1e6
     print(f"the update alone, thread CPU clock (median of 12): {br['total_ms']:.2f} ms, "
           f"{gf:.1f} GFLOP/s = {100 * gf / r['bmm_50x64x200x100']:.0f} % of bmm roof "
@@ -260,12 +261,6 @@ def print_update_breakdown(k: int) -> None:
         print(f"  {name:26s} {ms:8.2f} ms {100 * ms / br['total_ms']:5.1f} %")
     print(f"  matmuls inside the phases  {br['matmul_ms']:8.2f} ms {100 * br['matmul_ms'] / br['total_ms']:5.1f} %"
           f" ({br['calls']} bmm calls); the same calls alone, warm: {br['matmul_alone_ms']:.2f} ms")
-
-
-def actor_spec_flops(hidden=HIDDEN) -> int:
-    """FLOPs of one acting forward (one sample through the actor)."""
-    from hev_ems_agent.networks import actor_spec
-    return actor_spec(hidden).flops_per_sample()
 
 
 def one(case: str, threads: int, steps: int, warm: int) -> None:
@@ -286,6 +281,43 @@ def one(case: str, threads: int, steps: int, warm: int) -> None:
         return
     rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(json.dumps({"case": case, "steps_per_s": sps, "rss_mb": rss_mb}))
+
+
+def schedule(ks: list[str], refs: list[str], baseline: bool, rounds: int) -> list[str]:
+    """Order of the case runs: roofs every round, references once, each K with its baseline
+    row right before or after it, the order alternating between rounds (load drift on a shared
+    machine then biases neither side)."""
+    out = []
+    for r in range(rounds):
+        out += ["gemm"] + (refs if r == 0 else [])
+        for k in ks:
+            pair = [k, f"base-{k}"] if baseline else [k]
+            out += pair if r % 2 == 0 else pair[::-1]
+    return out
+
+
+def run_case(case: str, a: argparse.Namespace) -> dict:
+    """Run one case in a fresh subprocess; its JSON record (rate None when it failed)."""
+    cmd = [sys.executable, __file__, "--one", case.removeprefix("base-"), "--threads",
+           str(a.threads), "--steps", str(a.steps), "--warm", str(a.warm), "--clock", a.clock]
+    env = dict(os.environ, OMP_WAIT_POLICY=a.omp_wait_policy)
+    if case.startswith("base-"):
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, [a.baseline, env.get("PYTHONPATH")]))
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
+    if proc.returncode != 0:
+        print(f"  case {case} failed:\n{proc.stderr[-2000:]}", file=sys.stderr)
+        return {"case": case, "steps_per_s": None, "rss_mb": float("nan")}
+    line = proc.stdout.strip().splitlines()[-1]
+    print(f"  done {case}: {line}", file=sys.stderr)
+    return json.loads(line)
+
+
+def median_record(recs: list[dict]) -> dict:
+    """Per-field median of a case's records over rounds (failed runs left out)."""
+    import statistics
+    ok = [r for r in recs if r.get("steps_per_s", 0) is not None] or recs[:1]
+    return {key: (statistics.median(r[key] for r in ok) if isinstance(v, (int, float)) else v)
+            for key, v in ok[0].items()}
 
 
 def main() -> int:
@@ -310,6 +342,9 @@ def main() -> int:
     p.add_argument("--cases", default="gemm,plain,sb3",
                    help="reference cases to run besides the batched K (subset of gemm,plain,sb3; "
                         "gemm is always run, it gives the roofs)")
+    p.add_argument("--rounds", type=int, default=1,
+                   help="repeat the roofs and every K (with its baseline) this many times, "
+                        "alternating the order; the table shows per-case medians")
     p.add_argument("--one", default=None, help=argparse.SUPPRESS)
     a = p.parse_args()
     if a.clock == "cpu":
@@ -323,25 +358,13 @@ def main() -> int:
     if a.one:
         one(a.one, a.threads, a.steps, a.warm)
         return 0
-    res = {}
     ks = [f"k{k}" for k in a.ks.split(",")]
-    cases = ["gemm"] + [c for c in ("plain", "sb3") if c in a.cases.split(",")]
-    for k in ks:
-        cases += [k] + ([f"base-{k}"] if a.baseline else [])
-    for case in cases:
-        cmd = [sys.executable, __file__, "--one", case.removeprefix("base-"), "--threads",
-               str(a.threads), "--steps", str(a.steps), "--warm", str(a.warm), "--clock", a.clock]
-        env = dict(os.environ, OMP_WAIT_POLICY=a.omp_wait_policy)
-        if case.startswith("base-"):
-            env["PYTHONPATH"] = os.pathsep.join(filter(None, [a.baseline, env.get("PYTHONPATH")]))
-        proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
-        if proc.returncode != 0:
-            print(f"  case {case} failed:\n{proc.stderr[-2000:]}", file=sys.stderr)
-            res[case] = {"case": case, "steps_per_s": None, "rss_mb": float("nan")}
-            continue
-        line = proc.stdout.strip().splitlines()[-1]
-        res[case] = json.loads(line)
-        print(f"  done {case}: {line}", file=sys.stderr)
+    refs = [c for c in ("plain", "sb3") if c in a.cases.split(",")]
+    runs: dict[str, list] = {}
+    for case in schedule(ks, refs, bool(a.baseline), a.rounds):
+        runs.setdefault(case, []).append(run_case(case, a))
+    res = {case: median_record(recs) for case, recs in runs.items()}
+    cases = list(runs)
     fl = update_flops()
     plain = (res.get("plain") or {}).get("steps_per_s") or float("nan")
     sb3 = (res.get("sb3") or {}).get("steps_per_s")
@@ -362,6 +385,10 @@ def main() -> int:
         print(f"{case:>9} {sps:14.1f} {sps / plain:8.2f} {(sps / sb3) if sb3 else float('nan'):8.2f} "
               f"{gf:8.2f} {100 * gf / roof_bmm:6.1f} {100 * gf / roof_gemm:7.1f} "
               f"{res[case]['rss_mb']:8.0f}")
+    for k in ks if a.baseline else []:
+        new, old = res[k]["steps_per_s"], res[f"base-{k}"]["steps_per_s"]
+        if new and old:
+            print(f"{k} / base-{k}: {new / old:.3f} (ratio of the medians over {a.rounds} alternating rounds)")
     return 0
 
 
