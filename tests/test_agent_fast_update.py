@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from hev_ems_agent import torch_kernels
+from hev_ems_agent import compat_torch
 from hev_ems_agent.config import DDPGConfig, NoiseConfig
 from hev_ems_agent.ddpg import StackedDDPG
 from hev_ems_agent.networks import LAYER_NORM_EPS
@@ -155,15 +155,17 @@ def test_mixed_batch_with_masked_agents_matches_textbook():
     assert len({float(d.actor_opt.agent_state(i)["t"]) for i in range(len(refs))}) > 1
 
 
-def test_public_fallbacks_match_private_kernels():
-    """torch_kernels' public forms give the same update as the private kernels."""
+def test_private_aten_ops_detected_here():
+    """This torch has every aten op of the update and each passes its probe (fast path on)."""
+    assert all(compat_torch.has_aten_op(op) for op in compat_torch.ATEN_OPS)
+
+
+def test_public_fallbacks_match_private_kernels(monkeypatch):
+    """compat_torch's public forms of the aten ops give the same update as the private kernels."""
     names = ["gaussian", "adaptive", "legacy"]
     fast, _ = _run(names, n_updates=10, hidden=(16, 8, 4))
-    torch_kernels.USE_PRIVATE[0] = False
-    try:
-        slow, _ = _run(names, n_updates=10, hidden=(16, 8, 4))
-    finally:
-        torch_kernels.USE_PRIVATE[0] = True
+    monkeypatch.setattr(compat_torch, "has_aten_op", lambda _op: False)
+    slow, _ = _run(names, n_updates=10, hidden=(16, 8, 4))
     for i in range(len(names)):
         a, b = fast.agent_weights(i), slow.agent_weights(i)
         for key in a:

@@ -1,8 +1,10 @@
-"""torch's private multi-tensor kernels behind a public-API fallback (one place for them).
+"""torch's private kernels behind a public-API fallback (one place for them).
 
-The trainer's hot path uses two private torch kernels: ``torch._fused_adam_`` (the kernel behind
-``torch.optim.Adam(fused=True)``) and ``torch._foreach_lerp_`` (one multi-tensor lerp for the
-Polyak targets). Private names may change or vanish in any torch release, so each is probed once,
+The trainer's hot path uses two private multi-tensor kernels: ``torch._fused_adam_`` (the kernel
+behind ``torch.optim.Adam(fused=True)``) and ``torch._foreach_lerp_`` (one multi-tensor lerp for
+the Polyak targets); the hand-written update (:mod:`hev_ems_agent.fast_update`) three aten ops,
+each one pass where the public form is two or more: ``_add_relu_`` (bias add + ReLU),
+``threshold_backward.grad_input`` (ReLU backward in place), ``native_layer_norm_backward``. Private names may change or vanish in any torch release, so each is probed once,
 at first use (no import-time work): the kernel must exist and reproduce the public reference math
 on a small probe; otherwise the public per-tensor path (``Tensor`` arithmetic / ``Tensor.lerp_``)
 is used for the rest of the process. A version bump then costs speed, never correctness.
@@ -15,7 +17,8 @@ from functools import cache
 import torch
 
 __all__ = ["fused_adam_", "foreach_lerp_", "has_fused_adam", "has_foreach_lerp", "kernels",
-           "adam_reference_", "lerp_reference_"]
+           "adam_reference_", "lerp_reference_", "add_relu_", "relu_backward_",
+           "layer_norm_forward", "layer_norm_backward", "has_aten_op", "ATEN_OPS"]
 
 
 def adam_reference_(params: list[torch.Tensor], grads: list[torch.Tensor],
@@ -101,7 +104,83 @@ def foreach_lerp_(targets: list[torch.Tensor], sources: list[torch.Tensor], weig
         lerp_reference_(targets, sources, weight)
 
 
+ATEN_OPS = ("_add_relu_", "threshold_backward.grad_input", "native_layer_norm_backward")
+"""The aten-internal ops of the hand-written update (each probed by :func:`has_aten_op`)."""
+
+
+def _aten(path: str):
+    obj = torch.ops.aten
+    for part in path.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+@cache
+def has_aten_op(path: str) -> bool:
+    """True when ``torch.ops.aten.<path>`` resolves and matches its public form on a probe."""
+    try:
+        _aten(path)
+        z, b, _, _ = _probe_tensors(2)
+        if path == "_add_relu_":
+            return torch.equal(_add_relu_private(z.clone(), b[:1]), z.add(b[:1]).relu())
+        if path == "threshold_backward.grad_input":
+            return torch.equal(_relu_backward_private(b.clone(), z), b.masked_fill(z <= 0, 0.0))
+        x = z.view(1, 2, 3)
+        y, mean, rstd = layer_norm_forward(x, 1e-5)
+        return torch.allclose(_ln_backward_private(b.view(1, 2, 3), x, mean, rstd),
+                              _ln_backward_public(b.view(1, 2, 3), x, mean, rstd),
+                              rtol=1e-5, atol=1e-6)
+    except (RuntimeError, TypeError, ValueError, AttributeError):
+        return False
+
+
+def _add_relu_private(z, bias):
+    return torch.ops.aten._add_relu_(z, bias)
+
+
+def _relu_backward_private(grad, out):
+    return torch.ops.aten.threshold_backward.grad_input(grad, out, 0, grad_input=grad)
+
+
+def _ln_backward_private(grad, x, mean, rstd):
+    return torch.ops.aten.native_layer_norm_backward(
+        grad, x, [x.shape[-1]], mean, rstd, None, None, [True, False, False])[0]
+
+
+def _ln_backward_public(grad, x, mean, rstd):
+    xhat = (x - mean) * rstd
+    return rstd * (grad - grad.mean(-1, keepdim=True) - xhat * (grad * xhat).mean(-1, keepdim=True))
+
+
+def add_relu_(z: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+    """In place ``z ← relu(z + bias)`` (bias broadcast), one pass with aten's fused kernel."""
+    if has_aten_op("_add_relu_"):
+        return _add_relu_private(z, bias)
+    return z.add_(bias).relu_()
+
+
+def relu_backward_(grad: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
+    """In place ``grad ← grad · [out > 0]`` (ReLU backward from its output), one pass."""
+    if has_aten_op("threshold_backward.grad_input"):
+        return _relu_backward_private(grad, out)
+    return grad.masked_fill_(out <= 0, 0.0)
+
+
+def layer_norm_forward(x: torch.Tensor, eps: float) -> tuple:
+    """Parameter-free layer norm over the last dim: (y, mean, rstd) (public ``native_layer_norm``)."""
+    return torch.native_layer_norm(x, [x.shape[-1]], None, None, eps)
+
+
+def layer_norm_backward(grad: torch.Tensor, x: torch.Tensor, mean: torch.Tensor,
+                        rstd: torch.Tensor) -> torch.Tensor:
+    """Input gradient of :func:`layer_norm_forward` (biased variance, as ``nn.LayerNorm``)."""
+    if has_aten_op("native_layer_norm_backward"):
+        return _ln_backward_private(grad, x, mean, rstd)
+    return _ln_backward_public(grad, x, mean, rstd)
+
+
 def kernels() -> dict[str, str]:
-    """Which path each wrapper takes in this process: ``"private"`` or ``"public"``."""
+    """Which path Adam and the Polyak lerp take in this process: ``"private"`` or ``"public"``
+    (the aten ops: :func:`has_aten_op`)."""
     return {"adam": "private" if has_fused_adam() else "public",
             "lerp": "private" if has_foreach_lerp() else "public"}

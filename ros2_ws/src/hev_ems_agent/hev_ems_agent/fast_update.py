@@ -23,7 +23,7 @@ from typing import NamedTuple
 
 import torch
 
-from hev_ems_agent import torch_kernels as tk
+from hev_ems_agent import compat_torch as tk
 from hev_ems_agent.networks import LAYER_NORM_EPS
 
 
