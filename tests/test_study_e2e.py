@@ -23,7 +23,7 @@ FIGURES = ("source_curves", "target_curves", "target_trajectories", "cell_heatma
 def tiny_study(tmp_path_factory):
     runs = tmp_path_factory.mktemp("runs")
     extra = runs / "my_cycle.csv"
-    extra.write_text("time_s,speed_kmh\n0,0\n10,30\n40,30\n55,0\n60,0\n")
+    extra.write_text("time_s,speed_kmh\n0,0\n8,50\n40,50\n52,0\n60,0\n")
     rc = cli.main(["--profile", "tiny", "--runs-dir", str(runs),
                    "--extra-cycles", f"EUDC,{extra}?resample=linear"])   # 10-15 s steps
     assert rc == 0

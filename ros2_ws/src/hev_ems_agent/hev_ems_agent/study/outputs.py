@@ -44,9 +44,9 @@ def target_checkpoints(cfg: StudyConfig, paths, tgt, cycle, facts: dict) -> list
     (recorded in ``eval/best_checkpoints.json`` and ``facts["best_checkpoints"]``)."""
     if cfg.target_checkpoint == "final":
         return [phases.final_checkpoint(paths.target, r.name) for r in tgt]
-    from .runner import target_reward
     picks = evaluation.best_checkpoints([phases.kept_checkpoints(paths.target, r.name)
-                                         for r in tgt], cycle, cfg.soc_init, target_reward(cfg))
+                                         for r in tgt], cycle, cfg.soc_init,
+                                        phases.target_reward(cfg))
     chosen = {r.name: {"checkpoint": p.name, "episode": phases.episode_of(p),
                        "final_episode": len(facts["tgt_curves"][r.name]), "reward_mean": score}
               for r, (p, score) in zip(tgt, picks)}

@@ -50,6 +50,24 @@ def fingerprint(trainer_cfg, specs: Sequence) -> str:
     return hashlib.sha256(payload.encode()).hexdigest()[:20]
 
 
+def target_reward(cfg):
+    """The target phase's RewardConfig (see :func:`phase_reward`)."""
+    return phase_reward(cfg, cfg.target_soc_reserve_share)
+
+
+def phase_reward(cfg, reserve_share: float):
+    """A phase's RewardConfig: the study's basis, and the kinetic-energy SoC reference when
+    ``reserve_share`` > 0 (a labelled variant; the default Prius's mass and pack energy)."""
+    from hev_sim.envs.reward import RewardConfig, kinetic_soc_drop_per_mps2
+    from hev_sim.model.params import prius
+    if reserve_share == 0.0:
+        return RewardConfig(basis=cfg.reward_basis)
+    p = prius()
+    drop = kinetic_soc_drop_per_mps2(p.body.mass_kg,
+                                     p.battery.capacity_c * p.battery.voltage_nom_v, reserve_share)
+    return RewardConfig(basis=cfg.reward_basis, soc_ref_drop_per_mps2=drop)
+
+
 def _read_json(path: Path) -> dict | None:
     try:
         return json.loads(path.read_text())

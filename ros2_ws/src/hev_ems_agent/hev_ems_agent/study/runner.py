@@ -85,33 +85,15 @@ def trainer_configs(cfg: StudyConfig):
                   reward=RewardConfig(basis=cfg.reward_basis),
                   checkpoint_every=cfg.checkpoint_every, device=cfg.device, threads=cfg.threads,
                   progress=cfg.progress)
+    src_reward = phases.phase_reward(cfg, cfg.source_soc_reserve_share)
     src = TrainerConfig(ddpg=ddpg, episodes=cfg.source_episodes, stop=src_stop,
-                        cycles=tuple(cfg.source_cycles),
-                        **{**common, "reward": phase_reward(cfg, cfg.source_soc_reserve_share)})
+                        cycles=tuple(cfg.source_cycles), **{**common, "reward": src_reward})
     tgt = TrainerConfig(ddpg=target_domain_ddpg(ddpg), episodes=cfg.target_episodes,
                         stop=tgt_stop, cycles=(cfg.target_cycle,),
-                        **{**common, "reward": target_reward(cfg)})
+                        **{**common, "reward": phases.target_reward(cfg)})
     if cfg.target_checkpoint == "best":         # keep every checkpoint the selection may pick
         tgt = replace(tgt, keep_checkpoint_every=cfg.checkpoint_every)
     return src, tgt
-
-
-def target_reward(cfg: StudyConfig):
-    """The target phase's RewardConfig (see :func:`phase_reward`)."""
-    return phase_reward(cfg, cfg.target_soc_reserve_share)
-
-
-def phase_reward(cfg: StudyConfig, reserve_share: float):
-    """A phase's RewardConfig: the study's basis, and the kinetic-energy SoC reference when
-    ``reserve_share`` > 0 (a labelled variant; the default Prius's mass and pack energy)."""
-    from hev_sim.envs.reward import RewardConfig, kinetic_soc_drop_per_mps2
-    from hev_sim.model.params import prius
-    if reserve_share == 0.0:
-        return RewardConfig(basis=cfg.reward_basis)
-    p = prius()
-    drop = kinetic_soc_drop_per_mps2(p.body.mass_kg,
-                                     p.battery.capacity_c * p.battery.voltage_nom_v, reserve_share)
-    return RewardConfig(basis=cfg.reward_basis, soc_ref_drop_per_mps2=drop)
 
 
 def _write_config(cfg: StudyConfig, paths: StudyPaths) -> None:
