@@ -1,18 +1,16 @@
 """Smoke test of scripts/bench_trainer.py: a tiny batched case runs and the FLOP count is right."""
-import importlib.util
+import contextlib
 import math
-from pathlib import Path
 
 import torch
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "bench_trainer.py"
+from helpers.scripts import SCRIPTS, load_script
+
+SCRIPT = SCRIPTS / "bench_trainer.py"
 
 
 def _load():
-    spec = importlib.util.spec_from_file_location("bench_trainer", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("bench_trainer")
 
 
 def test_update_flops_matches_hand_count():
@@ -24,23 +22,15 @@ def test_update_flops_matches_hand_count():
 
 def test_tiny_batched_case_reports_a_rate():
     bench = _load()
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
+    with _one_thread():
         rate = bench.run_batched(2, steps=4, warm=bench.BATCH)
-    finally:
-        torch.set_num_threads(n)
     assert math.isfinite(rate) and rate > 0
 
 
 def test_profile_breakdown_adds_up():
     bench = _load()
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
+    with _one_thread():
         prof = bench.profile_step(2, steps=3, warm=bench.BATCH)
-    finally:
-        torch.set_num_threads(n)
     assert set(prof["phase_us"]) == {"env", "replay sample", "update", "rest of the step loop"}
     assert prof["phase_us"]["update"] > 0 and prof["step_us"] > 0
     assert math.isclose(sum(prof["phase_us"].values()), prof["step_us"], rel_tol=1e-9)
@@ -78,3 +68,14 @@ def test_update_breakdown_times_every_phase_and_matmul():
     assert br["calls"] == 28     # fast_update: 15 forward (5 passes × 3 hidden), 6 ∂W, 7 ∂x
     assert originals == (torch.bmm, fast_update.critic_step_grads, ddpg.polyak_update,
                          ddpg.StackedAdam.step)     # every patch undone
+
+
+@contextlib.contextmanager
+def _one_thread():
+    """torch on one thread inside the block (the benchmark's setting), restored after."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(n)

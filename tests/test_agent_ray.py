@@ -142,16 +142,21 @@ def test_a_second_driver_on_the_phase_is_refused(tmp_path):
 
 
 def test_local_backend_never_imports_ray(tmp_path):
-    code = ("import sys\n"
-            "from hev_ems_agent.cli import main\n"
-            "import hev_ems_agent.study.runner, hev_ems_agent.study.cli, hev_ems_agent.backend\n"
-            f"rc = main(['train', '--name', 'r', '--runs-dir', {str(tmp_path)!r}, '--agents', '2',"
-            f" '--workers', '2', '--episodes', '1', *{TRAIN_FLAGS!r}])\n"
-            "assert rc == 0, rc\n"
+    _cli_leaves_ray_unimported(
+        ["train", "--name", "r", "--runs-dir", str(tmp_path), "--agents", "2", "--workers", "2",
+         "--episodes", "1", *TRAIN_FLAGS], timeout_s=300,
+        preimport="import hev_ems_agent.study.runner, hev_ems_agent.study.cli, "
+                  "hev_ems_agent.backend\n")
+
+
+def _cli_leaves_ray_unimported(argv: list, timeout_s: int, preimport: str = "") -> None:
+    """``hev-ems argv`` in a fresh interpreter exits 0 and never imports ray."""
+    code = ("import sys\nfrom hev_ems_agent.cli import main\n" + preimport +
+            f"rc = main({[str(a) for a in argv]!r})\nassert rc == 0, rc\n"
             "print('RAY_IMPORTED' if 'ray' in sys.modules else 'NO_RAY')\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=300)
-    assert out.returncode == 0, out.stderr[-2000:]
+                         timeout=timeout_s)
+    assert out.returncode == 0, out.stderr[-3000:]
     assert out.stdout.strip().endswith("NO_RAY")
 
 
@@ -317,16 +322,8 @@ def test_tiny_study_on_ray_gives_the_local_tables(ray_address, tmp_path):
     from hev_ems_agent.study.runner import run_study
     runs = str(tmp_path)                       # one runs_dir: the DP cache is computed once
     # the local study through the CLI, in a process that must never import Ray
-    code = ("import sys\n"
-            "from hev_ems_agent.cli import main\n"
-            f"rc = main(['study', '--profile', 'tiny', '--name', 'local', '--runs-dir', {runs!r},"
-            " '--write-bags', 'false'])\n"
-            "assert rc == 0, rc\n"
-            "print('RAY_IMPORTED' if 'ray' in sys.modules else 'NO_RAY')\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=1800)
-    assert out.returncode == 0, out.stderr[-3000:]
-    assert out.stdout.strip().endswith("NO_RAY")
+    _cli_leaves_ray_unimported(["study", "--profile", "tiny", "--name", "local", "--runs-dir",
+                                runs, "--write-bags", "false"], timeout_s=1800)
     local = tmp_path / "local" / "REPORT.md"
     on_ray = run_study(profile("tiny", name="ray", runs_dir=runs, write_bags=False,
                                backend="ray", ray_address=ray_address, ray_agents_per_task=4))
