@@ -9,6 +9,7 @@ from std_msgs.msg import String
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_msgs_py.step_record import record_step
+from hev_msgs_py.validation import inputs_from_msg
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
 from helpers.graph import SIM, wait_graph_up, write_checkpoint
 from helpers.graph_faults import (GOOD_COMMAND_W, deep_history, fake_player, play_episode,
@@ -31,6 +32,8 @@ def test_bad_commands_and_states_are_rejected_or_clamped(ros_domain):
     pub_cmd = pubs[3]
     speeds = ros_domain.collect(probe, TwistStamped, topics.VEHICLE_SPEED, deep)
     ros_domain.collect(probe, AccelStamped, topics.VEHICLE_ACCEL, deep)
+    diags = ros_domain.collect(probe, DiagnosticArray, topics.DIAGNOSTICS,
+                               deep_history(qos.DIAGNOSTICS_QOS))
     step_type = topics.topic(topics.VEHICLE_STEP).msg_type
     probe.create_subscription(step_type, topics.VEHICLE_STEP, lambda m: pub_cmd.publish(
         raw_cmd(record_step(m), BAD_COMMANDS.get(record_step(m), GOOD_COMMAND_W))), deep)
@@ -49,8 +52,19 @@ def test_bad_commands_and_states_are_rejected_or_clamped(ros_domain):
     assert v[NAN_SPEED_STEP] == v[NAN_SPEED_STEP - 1], "NaN reference must hold the last speed"
     assert all(map(lambda r: r.soc == r.soc, reps.values()))
     assert sim.alive()
-    out = sim.output()
-    assert "rejected" in out and "clamped" in out and "sanitised" in out
+
+    def counts(topic: str) -> dict:
+        got: dict = {}
+        for msg in diags.msgs:
+            got.update(inputs_from_msg(msg))
+        return got.get("vehicle_sim", {}).get(topic, {})
+    # every bad input is counted on diagnostics (log lines are rate-limited, so not asserted
+    # beyond the first): NaN and inf commands rejected, −5 kW and 1e9 W clamped, the NaN speed
+    ros_domain.spin_until(lambda: (counts(topics.EMS_ENGINE_CMD).get("rejected"),
+                                   counts(topics.EMS_ENGINE_CMD).get("clamped")) == (2, 2)
+                          and counts(topics.CYCLE_SPEED_REF).get("rejected") == 1,
+                          30.0, "vehicle_sim's input counts")
+    assert "rejected" in sim.output()          # the first bad message is always logged
 
 
 def test_killed_agent_leaves_sim_on_fallback_and_graph_recovers(ros_domain, tmp_path):
