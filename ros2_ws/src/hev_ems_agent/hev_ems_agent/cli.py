@@ -22,6 +22,7 @@ import importlib
 import importlib.util
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -197,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:            # e.g. `hev-ems cycles | head`: the reader has gone
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())   # so the interpreter's final flush stays quiet
-        return 141                     # 128 + SIGPIPE, as a shell tool killed by the pipe
+        return 128 + signal.SIGPIPE     # the status of a shell tool killed by the pipe
 
 
 if __name__ == "__main__":

@@ -25,6 +25,8 @@ import torch
 
 from hev_ems_agent import compat_torch as tk
 from hev_ems_agent.networks import LAYER_NORM_EPS
+from hev_ems_agent.replay import (ROW_ACTION, ROW_DONE, ROW_NEXT_OBS, ROW_OBS, ROW_OBS_ACTION,
+                                  ROW_REWARD)
 
 
 class LayerNormRows(NamedTuple):
@@ -148,14 +150,14 @@ def critic_step_grads(critic: list, critic_t: list, actor_t: list, rows: torch.T
                       ) -> tuple[list, torch.Tensor]:
     """Critic gradients of the per-agent mean squared TD error, and that loss (K,).
 
-    ``rows`` is the feature-major minibatch (K, 9, B): obs 0:3, action 3, reward 4, next obs
-    5:8, done 8 (the replay row layout).
+    ``rows`` is the feature-major minibatch (K, 9, B) in the replay row layout
+    (:data:`hev_ems_agent.replay.ROW_OBS` …).
     """
-    s_next = rows[:, 5:8]
+    s_next = rows[:, ROW_NEXT_OBS]
     a_next = torch.sigmoid(forward(actor_t, s_next, ln)[0])
     q_next = forward(critic_t, torch.cat([s_next, a_next], dim=1))[0]
-    y = reward_scale * rows[:, 4:5] + gamma * (1.0 - rows[:, 8:9]) * q_next
-    q, saved = forward(critic, rows[:, 0:4], keep=True)
+    y = reward_scale * rows[:, ROW_REWARD] + gamma * (1.0 - rows[:, ROW_DONE]) * q_next
+    q, saved = forward(critic, rows[:, ROW_OBS_ACTION], keep=True)
     d = q.sub_(y)
     loss = d.square().mean(dim=(1, 2))
     grads, _ = backward(critic, saved, d.mul_(2.0 / d.shape[-1]))
@@ -165,13 +167,13 @@ def critic_step_grads(critic: list, critic_t: list, actor_t: list, rows: torch.T
 def actor_step_grads(actor: list, critic: list, rows: torch.Tensor,
                      ln: LayerNormRows | None) -> tuple[list, torch.Tensor]:
     """Actor gradients of −mean Q(s, μ(s)) through ``critic`` (not differentiated), and the loss."""
-    s = rows[:, 0:3]
+    s = rows[:, ROW_OBS]
     pre, saved_a = forward(actor, s, ln, keep=True)
     a = torch.sigmoid(pre)
     q, saved_c = forward(critic, torch.cat([s, a], dim=1), keep=True)
     loss = -q.mean(dim=(1, 2))
     g_q = torch.full_like(q, -1.0 / q.shape[-1])
-    _, g_a = backward(critic, saved_c, g_q, weight_grads=False, input_rows=slice(3, 4))
+    _, g_a = backward(critic, saved_c, g_q, weight_grads=False, input_rows=ROW_ACTION)
     g_pre = g_a.mul_(a).mul_(1.0 - a)
     grads, _ = backward(actor, saved_a, g_pre, ln)
     return grads, loss

@@ -16,6 +16,18 @@ OBS_DIM = 3
 """Observation width."""
 ROW_WIDTH = 2 * OBS_DIM + 3
 """obs + action + reward + next_obs + done."""
+ROW_OBS = slice(0, OBS_DIM)
+"""Columns of a row (and rows of a feature-major batch) holding the observation."""
+ROW_ACTION = slice(OBS_DIM, OBS_DIM + 1)
+"""… the applied action (also its place in the critic's input [obs, action])."""
+ROW_REWARD = slice(OBS_DIM + 1, OBS_DIM + 2)
+"""… the reward."""
+ROW_NEXT_OBS = slice(OBS_DIM + 2, 2 * OBS_DIM + 2)
+"""… the next observation."""
+ROW_DONE = slice(2 * OBS_DIM + 2, 2 * OBS_DIM + 3)
+"""… the termination flag."""
+ROW_OBS_ACTION = slice(0, OBS_DIM + 1)
+"""… the critic's input [obs, action]."""
 
 
 class Batch(NamedTuple):
@@ -81,9 +93,8 @@ class StackedReplay:
         idx += np.arange(self.k, dtype=np.int64)[:, None] * self.capacity    # one flat gather
         flat = torch.from_numpy(idx.reshape(-1)).to(self.data.device)
         rows = self.data.view(-1, ROW_WIDTH).index_select(0, flat).view(self.k, batch_size, ROW_WIDTH)
-        o = OBS_DIM
-        return Batch(rows[..., :o], rows[..., o:o + 1], rows[..., o + 1:o + 2],
-                     rows[..., o + 2:2 * o + 2], rows[..., 2 * o + 2:2 * o + 3], rows[..., :o + 1],
+        return Batch(rows[..., ROW_OBS], rows[..., ROW_ACTION], rows[..., ROW_REWARD],
+                     rows[..., ROW_NEXT_OBS], rows[..., ROW_DONE], rows[..., ROW_OBS_ACTION],
                      rows.transpose(1, 2).contiguous())
 
     def agent_state(self, k: int) -> dict[str, torch.Tensor]:

@@ -48,10 +48,11 @@ def cells_by_basis(cfg, run_dir: Path, tgt_runs, training_cells: Mapping,
         Every basis with complete curves, in ``REWARD_BASES`` order; the training basis always.
     """
     from hev_sim.envs.reward import REWARD_BASES
-    out = {}
+    from .phases import target_reward
+    training, out = target_reward(cfg), {}
     for basis in REWARD_BASES:
-        if basis == cfg.reward_basis and not cfg.target_soc_reserve_share:
-            out[basis] = training_cells   # the training reward is this basis exactly
+        if training.reported(basis) == training:
+            out[basis] = training_cells   # the target runs trained on this basis exactly
             continue
         curves = basis_curves(run_dir, [r.name for r in tgt_runs], basis)
         if curves is not None:

@@ -55,12 +55,17 @@ def target_checkpoints(cfg: StudyConfig, paths, tgt, cycle, facts: dict) -> list
     return [p for p, _ in picks]
 
 
+def _policies_kind(cfg: StudyConfig) -> str:
+    """Which checkpoint of each target run is evaluated, as an adjective."""
+    return "best-checkpoint" if cfg.target_checkpoint == "best" else "final"
+
+
 def _which_policies(cfg: StudyConfig) -> str:
     """How the fuel tables name the target policies they evaluate."""
     if cfg.target_checkpoint == "best":
-        return ("best-checkpoint target policies (variant: the kept checkpoint with the best "
-                f"greedy training reward on {cfg.target_cycle})")
-    return "final target policies"
+        return (f"{_policies_kind(cfg)} target policies (variant: the kept checkpoint with the "
+                f"best greedy training reward on {cfg.target_cycle})")
+    return f"{_policies_kind(cfg)} target policies"
 
 
 def evaluate_all(cfg: StudyConfig, paths, facts: dict, log=print) -> dict:
@@ -254,9 +259,7 @@ def write_figures(cfg: StudyConfig, paths, facts: dict, ev: dict) -> dict:
     cyc = ev["target_cycle"]
     out[f"SoC and engine power on {cfg.target_cycle}: DP vs the best run of each initialisation"] = \
         figures.trajectories(paths.figures / "target_trajectories.png", cfg.target_cycle,
-                             cyc.time_s, cyc.speed_mps, series,
-                             "best-checkpoint policies" if cfg.target_checkpoint == "best"
-                             else "final policies")
+                             cyc.time_s, cyc.speed_mps, series, f"{_policies_kind(cfg)} policies")
     ap = {k: float(v["AP"].mean()) for k, v in facts["cells"].items()}
     pct: dict = {}
     for e in ev["target"]:

@@ -63,8 +63,7 @@ def phase_reward(cfg, reserve_share: float):
     if reserve_share == 0.0:
         return RewardConfig(basis=cfg.reward_basis)
     p = prius()
-    drop = kinetic_soc_drop_per_mps2(p.body.mass_kg,
-                                     p.battery.capacity_c * p.battery.voltage_nom_v, reserve_share)
+    drop = kinetic_soc_drop_per_mps2(p.body.mass_kg, p.battery.energy_nom_j, reserve_share)
     return RewardConfig(basis=cfg.reward_basis, soc_ref_drop_per_mps2=drop)
 
 

@@ -74,7 +74,6 @@ class StudyPaths:
 def trainer_configs(cfg: StudyConfig):
     """(source TrainerConfig, target TrainerConfig) of the study."""
     from hev_ems_agent.config import DDPGConfig, TrainerConfig, target_domain_ddpg
-    from hev_sim.envs.reward import RewardConfig
     from hev_ems_agent.convergence import StopRule
     ddpg = DDPGConfig(learning_starts=cfg.learning_starts, buffer_size=cfg.buffer_size)
     src_stop = StopRule(cfg.early_stop, cfg.selection_window, cfg.selection_converged_tol,
@@ -82,15 +81,14 @@ def trainer_configs(cfg: StudyConfig):
     tgt_stop = StopRule(cfg.early_stop, cfg.ap_episodes, cfg.selection_converged_tol,
                         cfg.target_min_episodes)
     common = dict(norm_cycles=tuple(cfg.source_cycles), soc_init=cfg.soc_init,
-                  reward=RewardConfig(basis=cfg.reward_basis),
                   checkpoint_every=cfg.checkpoint_every, device=cfg.device, threads=cfg.threads,
                   progress=cfg.progress)
-    src_reward = phases.phase_reward(cfg, cfg.source_soc_reserve_share)
     src = TrainerConfig(ddpg=ddpg, episodes=cfg.source_episodes, stop=src_stop,
-                        cycles=tuple(cfg.source_cycles), **{**common, "reward": src_reward})
+                        cycles=tuple(cfg.source_cycles),
+                        reward=phases.phase_reward(cfg, cfg.source_soc_reserve_share), **common)
     tgt = TrainerConfig(ddpg=target_domain_ddpg(ddpg), episodes=cfg.target_episodes,
                         stop=tgt_stop, cycles=(cfg.target_cycle,),
-                        **{**common, "reward": phases.target_reward(cfg)})
+                        reward=phases.target_reward(cfg), **common)
     if cfg.target_checkpoint == "best":         # keep every checkpoint the selection may pick
         tgt = replace(tgt, keep_checkpoint_every=cfg.checkpoint_every)
     return src, tgt

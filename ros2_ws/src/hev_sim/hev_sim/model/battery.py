@@ -97,6 +97,11 @@ class BatteryParams:
         """Nominal pack voltage, V."""
         return self.n_cells * self.cell_voltage_nom_v
 
+    @property
+    def energy_nom_j(self) -> float:
+        """Nominal pack energy Q·V_nom, J."""
+        return self.capacity_c * self.voltage_nom_v
+
 
 def default_tables(p: BatteryParams) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(soc, voc_v, r_dis_ohm, r_chg_ohm) of the project's parametric Ni-MH model."""
