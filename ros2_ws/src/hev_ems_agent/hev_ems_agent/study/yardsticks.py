@@ -24,7 +24,8 @@ LEGACY_KEYS = {"fuel_l_100km_corrected": "fuel_l_per_100km_corrected",
                "fuel_l_100km": "fuel_l_per_100km"}
 
 
-def _policies(vehicle, dt_s: float) -> dict:
+def yardstick_policies(vehicle, dt_s: float) -> dict:
+    """{"rule", "ECMS"} → the training-free policy every DDPG figure is shown beside."""
     from hev_sim.control.baselines.ecms import EcmsPolicy
     from hev_sim.control.baselines.rule import RuleBasedPolicy
     return {"rule": RuleBasedPolicy(vehicle, None, dt_s), "ECMS": EcmsPolicy(vehicle, None, dt_s)}
@@ -66,7 +67,7 @@ def yardstick_entries(cycle, soc0: float, dp_res, dp_feasible: bool, cache_dir: 
         raw = None
     if raw is None:
         raw = {}
-        for name, policy in _policies(vehicle, cycle.dt_s).items():
+        for name, policy in yardstick_policies(vehicle, cycle.dt_s).items():
             res = evaluate(policy, cycle, vehicle, soc0=float(soc0), name=name)
             raw[name] = {"fuel_l_per_100km_corrected": float(res.fuel_l_per_100km_corrected),
                          "fuel_l_per_100km": float(res.fuel_l_per_100km),
