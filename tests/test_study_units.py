@@ -282,3 +282,21 @@ def test_early_stop_reaches_the_trainer_configs_only_where_the_profile_asks():
     assert tgt.stop.window == cfg.ap_episodes and tgt.stop.min_episodes >= cfg.jp_episodes
     with pytest.raises(ConfigError, match="target_min_episodes"):
         scfg.profile("converged", target_min_episodes=5, jp_episodes=10)
+
+
+def test_tt_winners_leave_stuck_runs_out():
+    cells = _cells(np.random.default_rng(6))
+    for (e, i), d in cells.items():
+        k = scfg.INITIALISATIONS.index(i)
+        d["TT"] = np.array([30.0, 32.0, 31.0]) if i == "TFS" else np.array([21.0, 22.0, 23.0]) + k
+    cells[("none", "TFS")]["TT"] = np.array([1.0, 30.0, 31.0])   # seed 0 stuck at once: TT 1
+    stuck = {("none", "TFS"): {0}}
+    with_stuck = "\n".join(conclusions.conclusions(cells, {}, 3))
+    without = "\n".join(conclusions.conclusions(cells, {}, 3, stuck))
+    tt_with = next(line for line in with_stuck.splitlines() if line.startswith("- **TT**"))
+    tt_without = next(line for line in without.splitlines() if line.startswith("- **TT**"))
+    assert "TFS in 1 of 5" in tt_with and "stuck" not in tt_with    # mean 20.7 beats 22
+    assert "TFS" not in tt_without and "(1 stuck run(s) left out of TT.)" in tt_without
+    kept = conclusions.without_stuck_tt(cells, stuck)
+    assert list(kept[("none", "TFS")]["TT"]) == [30.0, 31.0]
+    assert kept[("none", "TFS")]["JP"] is cells[("none", "TFS")]["JP"]

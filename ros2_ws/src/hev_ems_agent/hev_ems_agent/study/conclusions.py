@@ -94,20 +94,36 @@ def _transfer_gain(cells, metric: str) -> list[str]:
     return lines
 
 
+def without_stuck_tt(cells: Mapping[tuple[str, str], Mapping[str, Sequence[float]]],
+                     excluded: Mapping[tuple[str, str], set]) -> dict:
+    """``cells`` with the ``excluded`` seeds' TT values left out (JP and AP unchanged)."""
+    return {k: {**v, "TT": list(_kept(v["TT"], excluded.get(k, set())))} if k in excluded
+            else v for k, v in cells.items()}
+
+
 def conclusions(cells: Mapping[tuple[str, str], Mapping[str, Sequence[float]]],
-                fuel_pct: Mapping[tuple[str, str], Sequence[float]], n_seeds: int) -> list[str]:
+                fuel_pct: Mapping[tuple[str, str], Sequence[float]], n_seeds: int,
+                excluded: Mapping[tuple[str, str], set] | None = None) -> list[str]:
     """Markdown bullet lines drawn from the data.
 
     Args:
         cells: (exploration, init) → {"JP", "AP", "TT": per-seed values}.
         fuel_pct: (exploration, init) → per-seed % of DP fuel economy on the target cycle.
         n_seeds: Seeds per cell (1 → the report says differences are anecdotal).
+        excluded: (exploration, init) → seed indices of stuck runs, left out of the TT winners
+            (their TT is the time to settle at the stuck value, not a time to learn).
     """
     lines = []
-    winners = {m: per_exploration_winners(cells, m) for m in ("JP", "AP", "TT")}
+    excluded = {k: v for k, v in (excluded or {}).items() if v}
+    tt_cells = without_stuck_tt(cells, excluded) if excluded else cells
+    winners = {m: per_exploration_winners(tt_cells if m == "TT" else cells, m)
+               for m in ("JP", "AP", "TT")}
     for metric, w in winners.items():
         if w:
             lines.append(_count_sentence(w, metric))
+            if metric == "TT" and excluded:
+                n = sum(len(v) for v in excluded.values())
+                lines[-1] += f" ({n} stuck run(s) left out of TT.)"
     for metric in ("JP", "AP"):
         gains = _transfer_gain(cells, metric)
         if gains:

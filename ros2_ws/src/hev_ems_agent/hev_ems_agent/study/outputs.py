@@ -276,7 +276,7 @@ def _conclusions(cfg: StudyConfig, facts: dict, pct: dict, paper_file: Path) -> 
     """The data-drawn conclusions, then the comparison with the paper in its units."""
     by_basis = _cells_by_basis(cfg, facts)
     basis = comparison_basis(cfg, by_basis)
-    lines = conclusions(facts["cells"], pct, cfg.target_seeds)
+    lines = conclusions(facts["cells"], pct, cfg.target_seeds, stuck_seeds(facts))
     if facts.get("training_rows"):
         lines.append(convergence_line(facts["training_rows"]))
     tt = (facts.get("tt_vs_tfs") or {}).get(cfg.reward_basis)
