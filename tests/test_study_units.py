@@ -300,3 +300,16 @@ def test_tt_winners_leave_stuck_runs_out():
     kept = conclusions.without_stuck_tt(cells, stuck)
     assert list(kept[("none", "TFS")]["TT"]) == [30.0, 31.0]
     assert kept[("none", "TFS")]["JP"] is cells[("none", "TFS")]["JP"]
+
+
+def test_variant_lines_name_each_phase_reference():
+    from hev_ems_agent.study.report import _variant_lines
+    profile = scfg.profile
+    assert _variant_lines(profile("tiny")) == []
+    one = _variant_lines(profile("tiny", target_soc_reserve_share=0.5))
+    assert len(one) == 1 and "the target phase trained with the kinetic-energy" in one[0]
+    assert one[0].endswith("The source phase used the constant reference.")
+    both = _variant_lines(profile("tiny", target_soc_reserve_share=0.5,
+                                  source_soc_reserve_share=0.4, target_checkpoint="best"))
+    assert len(both) == 3 and "room for 0.4" in both[0] and "constant reference" not in both[0]
+    assert "best kept checkpoint" in both[2]

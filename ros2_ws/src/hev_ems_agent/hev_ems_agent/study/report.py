@@ -139,14 +139,16 @@ def _bases_lines(cfg: StudyConfig) -> list[str]:
 def _variant_lines(cfg: StudyConfig) -> list[str]:
     """A loud label for each way the run is a variant of the paper's method."""
     lines = []
-    for phase, share in (("source", cfg.source_soc_reserve_share),
-                         ("target", cfg.target_soc_reserve_share)):
+    shares = {"source": cfg.source_soc_reserve_share, "target": cfg.target_soc_reserve_share}
+    for phase, share in shares.items():
         if share:
+            other = "target" if phase == "source" else "source"
+            rest = "" if shares[other] else f" The {other} phase used the constant reference."
             lines.append(
                 f"- **Variant, not the paper's method:** the {phase} phase trained with the "
                 f"kinetic-energy SoC reference SoC_ref(v) = 0.6 − c·v² (room for {share:g} of "
                 f"the kinetic energy ½mv² to come back by braking; `{phase}_soc_reserve_share`); "
-                "Table III is computed in the standard bases.")
+                f"Table III is computed in the standard bases.{rest}")
     if cfg.target_checkpoint == "best":
         lines.append(
             "- **Variant, not the paper's method:** the fuel tables evaluate each target run's "
