@@ -38,7 +38,7 @@ def test_yardstick_cache_with_the_old_keys_is_used_not_recomputed(tmp_path, monk
 
     def no_recompute(*_):
         raise AssertionError("the cached yardsticks were recomputed")
-    monkeypatch.setattr(yardsticks, "_policies", no_recompute)
+    monkeypatch.setattr(yardsticks, "yardstick_policies", no_recompute)
     dp = SimpleNamespace(fuel_l_per_100km_corrected=4.0)
     entries = yardsticks.yardstick_entries(cycle, 0.6, dp, True, tmp_path, vehicle)
     rule = entries["rule"]
