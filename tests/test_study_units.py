@@ -313,3 +313,19 @@ def test_variant_lines_name_each_phase_reference():
                                   source_soc_reserve_share=0.4, target_checkpoint="best"))
     assert len(both) == 3 and "room for 0.4" in both[0] and "constant reference" not in both[0]
     assert "best kept checkpoint" in both[2]
+
+
+def test_paper_winners_leave_stuck_runs_out_of_tt():
+    from hev_ems_agent.study import paper_compare
+    cells = _cells(np.random.default_rng(7))
+    for (e, i), d in cells.items():
+        k = scfg.INITIALISATIONS.index(i)
+        d["TT"] = np.array([30.0, 32.0, 31.0]) if i == "TFS" else np.array([21.0, 22.0, 23.0]) + k
+    cells[("none", "TFS")]["TT"] = np.array([1.0, 30.0, 31.0])
+    paper = {k: {"JP": -1.0, "AP": -1.0, "TT": 30.0} for k in cells}
+    paper[("none", "Gaussian_AS")]["TT"] = 10.0
+    def tt_none(ws):
+        return next(w for w in ws if w["metric"] == "TT" and w["exploration"] == "none")
+    assert tt_none(paper_compare.compare_winners(cells, paper))["ours_best"] == "TFS"
+    kept = tt_none(paper_compare.compare_winners(cells, paper, {("none", "TFS"): {0}}))
+    assert kept["ours_best"] == "Gaussian_AS" and kept["agree"] is True

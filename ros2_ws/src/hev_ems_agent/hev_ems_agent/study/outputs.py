@@ -135,7 +135,7 @@ def write_tables(cfg: StudyConfig, paths, facts: dict, ev: dict, paper_file: Pat
     out["Table III"] = tables.write_table(paths.tables, "table3", rows, md,
                                           "Table III — transfer metrics per cell", note)
     if available:
-        out.update(_paper_tables(cfg, paths, by_basis, paper))
+        out.update(_paper_tables(cfg, paths, by_basis, paper, stuck_seeds(facts)))
     out["TT vs TFS"] = _tt_table(cfg, paths, facts, by_basis, paper)
     from .training_table import table_note, training_rows
     rows, md = training_rows(cfg, facts)
@@ -199,7 +199,7 @@ def comparison_basis(cfg: StudyConfig, by_basis: dict) -> str:
     return "paper_code" if "paper_code" in by_basis else cfg.reward_basis
 
 
-def _paper_tables(cfg: StudyConfig, paths, by_basis: dict, paper: dict) -> dict:
+def _paper_tables(cfg: StudyConfig, paths, by_basis: dict, paper: dict, excluded: dict) -> dict:
     """The cell-by-cell and winner-by-winner comparison tables with the published values."""
     basis = comparison_basis(cfg, by_basis)
     label = tables.BASIS_LABELS[basis]
@@ -214,7 +214,7 @@ def _paper_tables(cfg: StudyConfig, paths, by_basis: dict, paper: dict) -> dict:
         "one run per cell. 'within our 95 % CI' = the published value lies inside our interval; "
         "'clear' = outside it; '1 seed' = no interval, direction only. Better = higher JP/AP, "
         "lower TT.")}
-    winners = paper_compare.compare_winners(by_basis[basis], paper)
+    winners = paper_compare.compare_winners(by_basis[basis], paper, excluded)
     out["Winners vs the paper"] = tables.write_table(
         paths.tables, "table3_winners", winners,
         tables.markdown_table(["target exploration", "metric", "paper's best initialisation",
@@ -222,7 +222,8 @@ def _paper_tables(cfg: StudyConfig, paths, by_basis: dict, paper: dict) -> dict:
                               paper_compare.winners_markdown(winners)),
         "Which initialisation wins per exploration: the paper against this study",
         "'clear at 95 %': for an agreement, our winner's interval is clear of our runner-up's; "
-        "for a disagreement, clear of our interval for the paper's winner.")
+        "for a disagreement, clear of our interval for the paper's winner. Stuck runs are "
+        "left out of our TT winners (their TT is the time to settle at the stuck value).")
     return out
 
 
@@ -283,7 +284,7 @@ def _conclusions(cfg: StudyConfig, facts: dict, pct: dict, paper_file: Path) -> 
     lines += tt_lines(tt or [], tables.BASIS_LABELS.get(cfg.reward_basis, cfg.reward_basis),
                       tables.load_paper_values(paper_file))
     lines += paper_compare.comparison_lines(by_basis[basis], tables.load_paper_values(
-        paper_file), tables.BASIS_LABELS[basis])
+        paper_file), tables.BASIS_LABELS[basis], stuck_seeds(facts))
     return lines + paper_compare.setting_caveat(cfg)
 
 

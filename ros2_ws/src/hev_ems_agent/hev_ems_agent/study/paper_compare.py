@@ -16,7 +16,8 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping, Sequence
 
-from .conclusions import HIGHER_IS_BETTER, TIE, _clearly_better, per_exploration_winners
+from .conclusions import (HIGHER_IS_BETTER, TIE, _clearly_better, per_exploration_winners,
+                          without_stuck_tt)
 from .config import EXPLORATIONS, INITIALISATIONS
 from .grid import EXPLORATION_LABELS
 from .stats import SeedStat, seed_stat
@@ -68,16 +69,22 @@ def compare_cells(cells: Mapping[tuple[str, str], Mapping[str, Sequence[float]]]
 
 
 def compare_winners(cells: Mapping[tuple[str, str], Mapping[str, Sequence[float]]],
-                    paper: Mapping[tuple[str, str], Mapping[str, float | None]]) -> list[dict]:
+                    paper: Mapping[tuple[str, str], Mapping[str, float | None]],
+                    excluded: Mapping[tuple[str, str], set] | None = None) -> list[dict]:
     """Per exploration × metric: the paper's best initialisation, ours, and whether they agree.
+
+    ``excluded``: (exploration, init) → seed indices of stuck runs, left out of the TT winners
+    (as in :func:`hev_ems_agent.study.conclusions.conclusions`).
 
     Each dict: exploration, metric, paper_best (None when a published value is missing),
     ours_best, ours_clear (our winner clear of our runner-up at 95 %), agree (None when either
     side has no winner), disagreement_clear (ours clearly beats our value of the paper's pick).
     """
     out = []
+    tt_cells = without_stuck_tt(cells, excluded) if excluded else cells
     for m in METRICS:
-        ours = per_exploration_winners(cells, m)
+        cells_m = tt_cells if m == "TT" else cells
+        ours = per_exploration_winners(cells_m, m)
         theirs = _paper_winners(paper, m)
         for e in EXPLORATIONS:
             if e not in ours:
@@ -86,9 +93,9 @@ def compare_winners(cells: Mapping[tuple[str, str], Mapping[str, Sequence[float]
             pbest = theirs.get(e)
             agree = None if pbest in (None, TIE) or best == TIE else best == pbest
             dis_clear = False
-            if agree is False and (e, pbest) in cells:
-                dis_clear = _clearly_better(seed_stat(cells[(e, best)][m]),
-                                            seed_stat(cells[(e, pbest)][m]), m)
+            if agree is False and (e, pbest) in cells_m:
+                dis_clear = _clearly_better(seed_stat(cells_m[(e, best)][m]),
+                                            seed_stat(cells_m[(e, pbest)][m]), m)
             out.append({"exploration": e, "metric": m, "paper_best": pbest, "ours_best": best,
                         "ours_clear": clear, "agree": agree, "disagreement_clear": dis_clear})
     return out
@@ -119,11 +126,12 @@ def winners_markdown(winners: Sequence[Mapping[str, Any]]) -> list[list[str]]:
              w["ours_best"], agree(w)] for w in winners]
 
 
-def comparison_lines(cells, paper, basis_label: str) -> list[str]:
-    """Conclusion bullets: winners agreement, cell-by-cell counts, the jumpstart gap."""
+def comparison_lines(cells, paper, basis_label: str, excluded=None) -> list[str]:
+    """Conclusion bullets: winners agreement (stuck runs' TT left out, see
+    :func:`compare_winners`), cell-by-cell counts, the jumpstart gap."""
     if not any(v is not None for m in paper.values() for v in m.values()):
         return ["- No published Table III values were given: no comparison with the paper."]
-    winners = compare_winners(cells, paper)
+    winners = compare_winners(cells, paper, excluded)
     lines = []
     for m in METRICS:
         ws = [w for w in winners if w["metric"] == m and w["agree"] is not None]
