@@ -110,6 +110,19 @@ def test_bags_hold_the_graph_topics(tiny_study):
     assert info.topics["/episode/events"].count == 2
 
 
+def test_diagnose_policies_reads_a_study(tiny_study, capsys):
+    from helpers.scripts import load_script
+    runs = sorted(p.name for p in (tiny_study / "target").iterdir() if (p / "checkpoints").is_dir())
+    assert load_script("diagnose_policies").main([str(tiny_study), "--probe", "critic",
+                                                  "--grid", "5"]) == 0
+    names = [r.split(" | ")[0][2:] for r in capsys.readouterr().out.splitlines()
+             if r.startswith("| ")]
+    assert names[1:4] == ["DP", "rule", "ECMS"] and names[4:4 + len(runs)] == runs
+    n_tfs = sum("__TFS__" in r for r in runs)
+    assert f"median of {len(runs) - n_tfs} transferred" in " ".join(names)
+    assert sum(n.startswith(f"median of {n_tfs} TFS") for n in names) == 2   # plain + critic
+
+
 def test_rerun_resumes_without_retraining(tiny_study, capsys):
     before = (tiny_study / "tables" / "table3.csv").read_text()
     (tiny_study / "target" / "DONE.json").unlink()           # as if killed after the last checkpoint
