@@ -111,8 +111,8 @@ def _probe_lines(kind: str, runs: dict[str, Path], cycle, soc0: float, dp_fuel: 
         if counts == [1]:
             return [f"| **{kind}**: skipped, every run kept one checkpoint (nothing to average) | |"]
         pols = [policy_probes.averaged_actor(g) for g in groups]
-        label = (f"actor averaged over the last {'–'.join(map(str, (counts[0], counts[-1])))} "
-                 f"kept checkpoints")
+        span = str(counts[0]) if len(counts) == 1 else f"{counts[0]}–{counts[-1]}"
+        label = f"actor averaged over the last {span} kept checkpoints"
     else:
         pols = [policy_probes.CriticArgmaxPolicy.from_checkpoint(p, args.grid)
                 for p in runs.values()]
