@@ -39,9 +39,10 @@ from pathlib import Path
 import numpy as np
 
 from hev_ems_agent.runtime import configure_runtime
+from hev_sim.control.usage import LOW_POWER_W
 
 COLUMNS = ("% of DP", "SoC end", "engine on", "starts", "P on (kW)", "engine eff.",
-           "on < 10 kW", "batt out (MJ)", "batt in (MJ)")
+           f"on < {LOW_POWER_W / 1e3:g} kW", "batt out (MJ)", "batt in (MJ)")
 
 
 def _row(res, dp_fuel: float) -> tuple:

@@ -176,7 +176,6 @@ def shard_task(job: dict, shard: int) -> dict:
     torch loads, subnormals flushed, ``threads`` torch threads; then
     :func:`hev_ems_agent.parallel.run_job`)."""
     from hev_ems_agent.runtime import configure_runtime
-    configure_runtime(import_torch=False)
     runtime = configure_runtime(torch_threads=int(job["trainer"].get("threads", 0)))
     from hev_ems_agent.parallel import run_job
     run_dir = Path(job["run_dir"])

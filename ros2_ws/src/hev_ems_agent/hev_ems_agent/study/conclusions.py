@@ -206,20 +206,20 @@ def tt_vs_tfs(cells: Mapping[tuple[str, str], Mapping[str, Sequence[float]]],
         excluded}.
     """
     excluded = excluded or {}
+    kept = without_stuck_tt(cells, excluded)
     rows = []
     for expl in EXPLORATIONS:
-        if (expl, "TFS") not in cells:
+        if (expl, "TFS") not in kept:
             continue
-        drop_tfs = excluded.get((expl, "TFS"), set())
-        tfs = seed_stat(_kept(cells[(expl, "TFS")]["TT"], drop_tfs))
+        tfs = seed_stat(kept[(expl, "TFS")]["TT"])
         for init in INITIALISATIONS[1:]:
-            if (expl, init) not in cells:
+            if (expl, init) not in kept:
                 continue
-            drop = excluded.get((expl, init), set())
-            st = seed_stat(_kept(cells[(expl, init)]["TT"], drop))
+            st = seed_stat(kept[(expl, init)]["TT"])
             rows.append({"exploration": expl, "initialisation": init, "tfs": tfs,
                          "transfer": st, "verdict": tt_verdict(st, tfs),
-                         "tfs_excluded": len(drop_tfs), "excluded": len(drop)})
+                         "tfs_excluded": len(excluded.get((expl, "TFS"), set())),
+                         "excluded": len(excluded.get((expl, init), set()))})
     return rows
 
 

@@ -277,14 +277,15 @@ def _conclusions(cfg: StudyConfig, facts: dict, pct: dict, paper_file: Path) -> 
     """The data-drawn conclusions, then the comparison with the paper in its units."""
     by_basis = _cells_by_basis(cfg, facts)
     basis = comparison_basis(cfg, by_basis)
-    lines = conclusions(facts["cells"], pct, cfg.target_seeds, stuck_seeds(facts))
+    excluded, paper = stuck_seeds(facts), tables.load_paper_values(paper_file)
+    lines = conclusions(facts["cells"], pct, cfg.target_seeds, excluded)
     if facts.get("training_rows"):
         lines.append(convergence_line(facts["training_rows"]))
     tt = (facts.get("tt_vs_tfs") or {}).get(cfg.reward_basis)
     lines += tt_lines(tt or [], tables.BASIS_LABELS.get(cfg.reward_basis, cfg.reward_basis),
-                      tables.load_paper_values(paper_file))
-    lines += paper_compare.comparison_lines(by_basis[basis], tables.load_paper_values(
-        paper_file), tables.BASIS_LABELS[basis], stuck_seeds(facts))
+                      paper)
+    lines += paper_compare.comparison_lines(by_basis[basis], paper, tables.BASIS_LABELS[basis],
+                                            excluded)
     return lines + paper_compare.setting_caveat(cfg)
 
 

@@ -155,6 +155,5 @@ def convergence_line(rows: Sequence[Mapping]) -> str:
     return ("- **Convergence** (stop rule vs stuck runs; stuck = AP below its group's median by "
             f"more than {STUCK_GAP_REL:g} × |median|, counted as converged by the stop rule): "
             + "; ".join(parts) + ". The stuck runs stay in their cells' JP / AP / TT means in "
-            "Table III (and in its winners), which they dominate where they occur; the TT comparison "
-            "with TFS leaves "
-            "them out.")
+            "Table III (and in the JP / AP winners), which they dominate where they occur; the TT "
+            "winners and the TT comparison with TFS leave them out.")

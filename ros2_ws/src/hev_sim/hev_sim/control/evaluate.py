@@ -22,6 +22,7 @@ from typing import Sequence
 import numpy as np
 
 from hev_sim.control.policy import Policy, PolicyInput
+from hev_sim.control.usage import engine_starts
 from hev_sim.envs.reward import RewardConfig, paper_reward
 from hev_sim.envs.step import drive_step
 from hev_sim.model import accounting
@@ -203,7 +204,7 @@ def _summarise(name: str, cycle, rows: dict[str, np.ndarray], n: int, dt_s: floa
     dist = float(cycle.distance_m)
     corrected = float(accounting.soc_corrected_fuel_g(fuel_g, soc0, float(socs[-1]), battery_params))
     on = sl["eng_on"].astype(bool)
-    starts = int(np.count_nonzero(on & ~np.concatenate(([False], on[:-1]))))
+    starts = engine_starts(on)
     flags = sl["limit_flags"].astype(np.int64)
     limits = {m.name: float(np.count_nonzero(flags & int(m.value)) * dt_s) for m in _limit_members()}
     return EvalResult(

@@ -21,6 +21,12 @@ LOW_POWER_W = 10e3
 its best line falls from ≈ 0.35 at 12–16 kW to ≈ 0.31 at 4–8 kW in this model's map)."""
 
 
+def engine_starts(eng_on) -> int:
+    """Off → on transitions of a per-step engine-on record (engine off before the first step)."""
+    on = np.asarray(eng_on, dtype=bool)
+    return int(np.count_nonzero(on & ~np.concatenate(([False], on[:-1]))))
+
+
 @dataclass(frozen=True)
 class EngineUsage:
     """Engine and battery usage of one run (energies in J, powers in W, shares 0–1)."""
@@ -62,7 +68,7 @@ def engine_usage(traj, dt_s: float = 1.0, low_power_w: float = LOW_POWER_W) -> E
     n = max(p_eng.size, 1)
     return EngineUsage(
         on_share=float(on.sum() / n),
-        starts=int(np.count_nonzero(on & ~np.concatenate(([False], on[:-1])))),
+        starts=engine_starts(on),
         power_on_mean_w=float(p_eng[on].mean()) if on.any() else 0.0,
         efficiency=e_eng / fuel_j if fuel_j > 0 else 0.0,
         low_power_share=float(np.count_nonzero(on & (p_eng < low_power_w)) / n),

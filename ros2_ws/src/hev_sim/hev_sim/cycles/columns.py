@@ -94,18 +94,13 @@ def parse_header(cell: str) -> tuple[str | None, str | None]:
     if unit is not None:
         return role, unit
     fallback = _role_of(text)
-    for sep in ("_", " ", "-", "."):
-        if sep in text:
-            base, _, tail = text.rpartition(sep)
-            role, unit = _lookup(tail)
-            base_role = _role_of(base)
-            if unit is not None and base_role in (None, role):
-                return role, unit
-            fallback = fallback or base_role
-    m = _CAMEL.match(text)
-    if m:
-        role, unit = _lookup(m.group("unit"))
-        base_role = _role_of(m.group("base"))
+    splits = [text.rpartition(sep)[::2] for sep in ("_", " ", "-", ".") if sep in text]
+    camel = _CAMEL.match(text)
+    if camel:
+        splits.append((camel.group("base"), camel.group("unit")))
+    for base, tail in splits:                      # (name, unit) candidates, in this order
+        role, unit = _lookup(tail)
+        base_role = _role_of(base)
         if unit is not None and base_role in (None, role):
             return role, unit
         fallback = fallback or base_role
