@@ -32,7 +32,7 @@ import torch
 from hev_sim.configtools import atomic_write_text
 from hev_ems_agent.checkpoint_schema import (FORMAT_VERSION, CheckpointError, validate_metadata,
                                              validate_weights)
-from hev_ems_agent.networks import actor_spec, layer_norm
+from hev_ems_agent.networks import greedy_actor
 
 __all__ = ["FORMAT_VERSION", "CheckpointError", "paths", "save_checkpoint", "load_checkpoint",
            "load_actor", "actor_forward_fn", "check_shapes", "recover_pair", "clean_temp_files",
@@ -252,20 +252,9 @@ def check_shapes(weights: dict[str, torch.Tensor], meta: dict[str, Any], where: 
 
 def actor_forward_fn(weights: dict[str, torch.Tensor], hidden: tuple,
                      use_layer_norm: bool) -> Callable[[np.ndarray], np.ndarray]:
-    """A numpy callable ``obs_norm (N, 3) → action fraction (N,)`` for one actor's weights."""
-    names = actor_spec(hidden).layer_names
-    layers = [(weights[f"actor.{n}.weight"].float(), weights[f"actor.{n}.bias"].float())
-              for n in names]
-
-    def actor_fn(obs_norm: np.ndarray) -> np.ndarray:
-        x = torch.as_tensor(np.asarray(obs_norm, dtype=np.float32).reshape(-1, 3))
-        with torch.no_grad():
-            for i, (w, b) in enumerate(layers):
-                x = torch.nn.functional.linear(x, w, b)
-                if i < len(layers) - 1:
-                    x = torch.relu(layer_norm(x) if use_layer_norm else x)
-            return torch.sigmoid(x).reshape(-1).numpy().astype(np.float64)
-    return actor_fn
+    """A numpy callable ``obs_norm (N, 3) → action fraction (N,)`` for one actor's weights
+    (:func:`hev_ems_agent.networks.greedy_actor`, the one greedy forward)."""
+    return greedy_actor(weights, hidden, use_layer_norm)
 
 
 def load_actor(path: str | os.PathLike) -> tuple[Callable[[np.ndarray], np.ndarray], dict]:

@@ -1,4 +1,4 @@
-"""Typed configuration of the DDPG agent, its exploration and the batched trainer.
+"""Typed configuration of the learners (DDPG, TD3, SAC), their exploration and the trainer.
 
 Every config is a frozen dataclass with a one-line docstring under each field, so
 ``hev_sim.configtools`` derives the CLI flags, the YAML file (``config/ddpg.yaml``) and the ROS
@@ -20,11 +20,19 @@ ActionNoiseKind = Literal["none", "gaussian", "ou"]
 ParamNoiseKind = Literal["none", "adaptive", "legacy"]
 NoiseScaleBasis = Literal["variance", "paper_code"]
 TransferMode = Literal["full", "all-but-output"]
+AlgoName = Literal["ddpg", "td3", "sac"]
+"""Registered learners (:data:`hev_ems_agent.algos.ALGORITHMS`); default ddpg, the paper's."""
 
 
 @dataclass(frozen=True)
 class DDPGConfig:
-    """DDPG hyper-parameters (paper Table II; the source-domain learning rates)."""
+    """DDPG hyper-parameters (paper Table II; the source-domain learning rates).
+
+    Also the off-policy base every registered learner reads (networks, learning rates, γ, τ,
+    replay, batch, schedule); TD3 and SAC add their own fields in :class:`TD3Config` and
+    :class:`SACConfig`. Kept under this name so that checkpoints, YAML files and the
+    ``--ddpg.*`` flags of earlier runs stay valid.
+    """
 
     hidden_sizes: tuple = (200, 100, 50)
     """Hidden layer widths of actor and critic (paper: 200, 100, 50)."""
@@ -62,6 +70,47 @@ class DDPGConfig:
             raise ConfigError(f"config field 'hidden_sizes': {self.hidden_sizes!r} must be one or "
                               "more positive layer widths, e.g. 200,100,50")
         object.__setattr__(self, "hidden_sizes", hidden)
+
+
+@dataclass(frozen=True)
+class TD3Config:
+    """TD3's additions to the off-policy base (Fujimoto et al. 2018; SB3's defaults, rescaled).
+
+    SB3's noise figures are for actions in [−1, 1]; here the action is a fraction in [0, 1],
+    half that width, so its 0.2 / 0.5 become 0.1 / 0.25 (docs/algorithm.md).
+    """
+
+    policy_delay: int = field(default=2, metadata={"range": (1, 1000)})
+    """Critic updates per actor (and target) update (Fujimoto et al.: 2)."""
+    target_noise_std: float = field(default=0.1, metadata={"range": (0.0, 1.0)})
+    """Std of the target policy smoothing noise, action fraction units (SB3 0.2 on [−1, 1])."""
+    target_noise_clip: float = field(default=0.25, metadata={"range": (0.0, 1.0)})
+    """Clip of the smoothing noise, action fraction units (SB3 0.5 on [−1, 1])."""
+
+
+@dataclass(frozen=True)
+class SACConfig:
+    """SAC's additions to the off-policy base (Haarnoja et al. 2018b; SB3's defaults).
+
+    The actor is a squashed Gaussian a = sigmoid(u), u ~ N(μ(s), σ(s)²): sigmoid(u) =
+    (1 + tanh(u/2)) / 2, SB3's tanh squash mapped onto [0, 1] (docs/algorithm.md).
+    """
+
+    init_temperature: float = field(default=1.0, metadata={"range": (1e-8, 1e3)})
+    """Initial entropy temperature α (SB3: ent_coef 'auto' starts at 1)."""
+    lr_temperature: float = field(default=1e-3, metadata={"range": (0.0, 1.0)})
+    """Adam learning rate of log α."""
+    target_entropy: Optional[float] = None
+    """Entropy target, nats; None → −1 − ln 2, SB3's −dim(A) on [−1, 1] carried to [0, 1]."""
+    log_std_min: float = field(default=-20.0, metadata={"range": (-100.0, 0.0)})
+    """Lower clamp of the actor's log σ (SB3 LOG_STD_MIN)."""
+    log_std_max: float = field(default=2.0, metadata={"range": (-10.0, 10.0)})
+    """Upper clamp of the actor's log σ (SB3 LOG_STD_MAX)."""
+
+    @property
+    def entropy_target(self) -> float:
+        """The entropy target in nats (the default resolved)."""
+        return self.target_entropy if self.target_entropy is not None else -1.0 - math.log(2.0)
 
 
 def target_domain_ddpg(base: DDPGConfig | None = None) -> DDPGConfig:
@@ -159,8 +208,14 @@ class AgentSpec:
 class TrainerConfig:
     """One training phase (source or target) for a batch of agents."""
 
+    algo: AlgoName = "ddpg"
+    """Learner of every agent: ddpg (the paper's), td3 or sac (hev_ems_agent.algos)."""
     ddpg: DDPGConfig = DDPGConfig()
-    """DDPG hyper-parameters of this phase."""
+    """Off-policy hyper-parameters of this phase (DDPG's; the base of TD3 and SAC too)."""
+    td3: TD3Config = TD3Config()
+    """TD3's own hyper-parameters (used when algo is td3)."""
+    sac: SACConfig = SACConfig()
+    """SAC's own hyper-parameters (used when algo is sac)."""
     episodes: int = field(default=1000, metadata={"range": (1, 10**7)})
     """Episodes per agent (paper: 1000 source, 300 target); the maximum when stop is enabled."""
     stop: StopRule = StopRule()

@@ -12,107 +12,43 @@ from __future__ import annotations
 
 import torch
 
-from hev_ems_agent import compat_torch, fast_update
+from hev_ems_agent import fast_update
 from hev_ems_agent.config import DDPGConfig
-from hev_ems_agent.networks import StackedMLP, actor_spec, critic_spec
+from hev_ems_agent.learner import ADAM_BETAS, StackedAdam, StackedLearner, polyak_update
 from hev_ems_agent.replay import Batch, feature_major_rows
 
-ADAM_BETAS = (0.9, 0.999)
-"""Adam (β1, β2), the PyTorch/Kingma & Ba defaults."""
+__all__ = ["ADAM_BETAS", "StackedAdam", "StackedDDPG", "polyak_update"]
 
 
-class StackedAdam:
-    """Adam over stacked (K, …) parameters with per-agent step counts and update masks."""
-
-    def __init__(self, params: list[torch.Tensor], lr: float, eps: float) -> None:
-        """Args: params: stacked tensors, dim 0 = agent; lr: learning rate; eps: Adam ε.
-
-        Entry points flush subnormal floats to zero (``hev_ems_agent.runtime.configure_runtime``):
-        second moments of tiny gradients are otherwise 20–50× slower on x86.
-        """
-        self.params, self.lr, self.eps = params, lr, eps
-        self.m = [torch.zeros_like(p) for p in params]
-        self.v = [torch.zeros_like(p) for p in params]
-        k = params[0].shape[0]
-        self.t = torch.zeros(k, device=params[0].device)
-        self.trainable = [torch.ones(k, dtype=torch.bool, device=params[0].device) for _ in params]
-
-    def _fused(self, params, grads, ms, vs, t: float) -> None:
-        """Fused Adam (:func:`compat_torch.fused_adam_`) on agents that share step count ``t``."""
-        compat_torch.fused_adam_(params, grads, ms, vs, t, lr=self.lr, beta1=ADAM_BETAS[0],
-                                 beta2=ADAM_BETAS[1], eps=self.eps)
-
-    @torch.no_grad()
-    def step(self, grads: list[torch.Tensor], learners: torch.Tensor) -> None:
-        """One Adam step for the agents where ``learners`` (K,) is True (and the layer trains).
-
-        Agents are grouped by step count; each group runs torch's fused Adam kernel, which is
-        elementwise, so an agent's update does not depend on the other agents. The common case
-        (every agent learning, same step count, nothing frozen) is a single fused call.
-        """
-        self.t += learners.to(self.t.dtype)
-        if (bool(learners.all()) and bool((self.t == self.t[0]).all())
-                and bool(torch.stack(self.trainable).all())):
-            self._fused(self.params, grads, self.m, self.v, float(self.t[0]))
-            return
-        for p, g, m, v, tr in zip(self.params, grads, self.m, self.v, self.trainable):
-            mask = learners & tr
-            for t in self.t[mask].unique().tolist():
-                idx = torch.nonzero(mask & (self.t == t)).view(-1)
-                sub = [p[idx], g[idx].contiguous(), m[idx], v[idx]]
-                self._fused([sub[0]], [sub[1]], [sub[2]], [sub[3]], t)
-                p[idx], m[idx], v[idx] = sub[0], sub[2], sub[3]
-
-    def agent_state(self, k: int) -> dict[str, torch.Tensor]:
-        """Agent k's moments and step count."""
-        sd = {"t": self.t[k].detach().cpu().clone()}
-        for i, (m, v) in enumerate(zip(self.m, self.v)):
-            sd[f"m{i}"], sd[f"v{i}"] = m[k].detach().cpu().clone(), v[k].detach().cpu().clone()
-        return sd
-
-    @torch.no_grad()
-    def load_agent_state(self, k: int, sd: dict[str, torch.Tensor]) -> None:
-        """Restore :meth:`agent_state` output into slot k."""
-        self.t[k] = sd["t"].to(self.t.device)
-        for i, (m, v) in enumerate(zip(self.m, self.v)):
-            m[k].copy_(sd[f"m{i}"])
-            v[k].copy_(sd[f"v{i}"])
-
-
-def polyak_update(targets: list[torch.Tensor], sources: list[torch.Tensor],
-                  tau: torch.Tensor) -> None:
-    """target ← target + τ (source − target), τ of shape (K,) (0 leaves an agent unchanged)."""
-    with torch.no_grad():
-        if bool((tau == tau[0]).all()):        # every agent learnt: one fused multi-tensor lerp
-            compat_torch.foreach_lerp_(targets, [s.detach() for s in sources], float(tau[0]))
-            return
-        for t, s in zip(targets, sources):
-            t.lerp_(s, tau.view((-1,) + (1,) * (t.dim() - 1)))
-
-
-class StackedDDPG:
+class StackedDDPG(StackedLearner):
     """Actor, critic, their targets and optimisers for K agents (see module docstring)."""
 
+    NAME = "ddpg"
+
     def __init__(self, cfg: DDPGConfig, gens: list[torch.Generator], ln_mask: list[bool],
-                 device: str | torch.device = "cpu") -> None:
+                 device: str | torch.device = "cpu", algo_cfg=None) -> None:
         """Args: cfg: hyper-parameters; gens: one init Generator per agent; ln_mask: per-agent
-        actor layer norm; device: torch device."""
-        self.cfg, self.k = cfg, len(gens)
-        self.actor = StackedMLP(actor_spec(cfg.hidden_sizes), self.k, gens).to(device)
-        self.critic = StackedMLP(critic_spec(cfg.hidden_sizes), self.k, gens).to(device)
-        self.actor_t = [p.detach().clone() for p in self.actor.flat_params()]
-        self.critic_t = [p.detach().clone() for p in self.critic.flat_params()]
-        self.ln_mask = torch.tensor(ln_mask, dtype=torch.bool, device=device).view(-1, 1, 1)
-        self.actor_opt = StackedAdam(self.actor.flat_params(), cfg.lr_actor, cfg.adam_eps)
-        self.critic_opt = StackedAdam(self.critic.flat_params(), cfg.lr_critic, cfg.adam_eps)
-        self.device = torch.device(device)
+        actor layer norm; device: torch device; algo_cfg: unused (DDPG has no own section)."""
+        super().__init__(cfg, gens, ln_mask, device)
+        self._actor_critic()
+        self.actor_t = self._add_target("actor")
+        self.critic_t = self._add_target("critic")
+        self.reset_optimizers()
 
-    def act(self, obs: torch.Tensor) -> torch.Tensor:
-        """Greedy action fractions (K, B, 1) in [0, 1] for states (K, B, 3)."""
-        with torch.no_grad():
-            return torch.sigmoid(self.actor(obs, self.ln_mask))
+    def reset_optimizers(self) -> None:
+        """Fresh Adam moments for actor and critic."""
+        self.actor_opt = StackedAdam(self.actor.flat_params(), self.cfg.lr_actor, self.cfg.adam_eps)
+        self.critic_opt = StackedAdam(self.critic.flat_params(), self.cfg.lr_critic,
+                                      self.cfg.adam_eps)
 
-    def update(self, b: Batch, learners: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def state_groups(self) -> dict[str, StackedAdam]:
+        """``oa`` actor Adam, ``oc`` critic Adam (the resume-file prefixes)."""
+        return {"oa": self.actor_opt, "oc": self.critic_opt}
+
+    def _net_groups(self) -> list[str]:
+        return ["oa", "oc"]
+
+    def update(self, b: Batch, learners: torch.Tensor, rngs=None) -> tuple[torch.Tensor, torch.Tensor]:
         """One DDPG update of every agent where ``learners`` (K,) bool is True.
 
         (1) TD target ``y = r + γ (1 − done) Q'(s', μ'(s'))`` from the target networks, (2) critic
@@ -138,41 +74,3 @@ class StackedDDPG:
             polyak_update(self.actor_t, actor_p, tau)
             polyak_update(self.critic_t, critic_p, tau)
         return critic_loss, actor_loss
-
-    # -- per-agent state (checkpoints, transfer) -------------------------------------------
-    def agent_weights(self, k: int) -> dict[str, torch.Tensor]:
-        """nn.Linear-convention weights of agent k: actor, critic and both targets."""
-        sd = {**self.actor.agent_state(k, "actor"), **self.critic.agent_state(k, "critic")}
-        for prefix, net, params in (("target_actor", self.actor, self.actor_t),
-                                    ("target_critic", self.critic, self.critic_t)):
-            for name, w, bias in zip(net.spec.layer_names, params[0::2], params[1::2]):
-                sd[f"{prefix}.{name}.weight"] = w[k].t().contiguous().cpu().clone()
-                sd[f"{prefix}.{name}.bias"] = bias[k, 0].cpu().clone()
-        return sd
-
-    @torch.no_grad()
-    def load_agent_weights(self, k: int, sd: dict[str, torch.Tensor],
-                           layers: list[str] | None = None, with_targets: bool = True) -> None:
-        """Load agent k's weights (optionally only ``layers``); targets from ``target_*`` keys or,
-        when ``with_targets`` is False, copied from the freshly loaded online networks."""
-        self.actor.load_agent_state(k, "actor", sd, layers)
-        self.critic.load_agent_state(k, "critic", sd, layers)
-        for prefix, net, params in (("target_actor", self.actor, self.actor_t),
-                                    ("target_critic", self.critic, self.critic_t)):
-            src = net.flat_params()
-            for i, name in enumerate(net.spec.layer_names):
-                w, bias = params[2 * i], params[2 * i + 1]
-                if with_targets:
-                    w[k].copy_(sd[f"{prefix}.{name}.weight"].t())
-                    bias[k, 0].copy_(sd[f"{prefix}.{name}.bias"])
-                else:
-                    w[k].copy_(src[2 * i][k])
-                    bias[k].copy_(src[2 * i + 1][k])
-
-    def freeze_layers(self, k: int, layers: list[str]) -> None:
-        """Stop gradient steps on ``layers`` (actor and critic) of agent k."""
-        for net, opt in ((self.actor, self.actor_opt), (self.critic, self.critic_opt)):
-            for i, name in enumerate(net.spec.layer_names):
-                if name in layers:
-                    opt.trainable[2 * i][k] = False
-                    opt.trainable[2 * i + 1][k] = False

@@ -13,9 +13,12 @@ textbook single-agent DDPG, after 50 updates), arranged for speed on a CPU:
   in place, no input gradient is formed where none is needed (first layers, the critic's
   weights in the actor step).
 * Loss gradients in closed form: critic ``∂L/∂q = 2 (q − y) / B``; actor ``∂L/∂q = −1 / B``
-  through ``∂a/∂pre = a (1 − a)``.
+  through ``∂a/∂pre = a (1 − a)`` (the derivative of :func:`hev_ems_agent.networks.squash`).
 
-Nothing here knows about agents' masks or optimisers: :mod:`hev_ems_agent.ddpg` applies them.
+This is the *training* forward (feature-major, keeping what the backward needs); the greedy
+actor used for acting, checkpoints and export is :func:`hev_ems_agent.networks.mlp_forward`.
+Nothing here knows about agents' masks or optimisers: :mod:`hev_ems_agent.ddpg` and
+:mod:`hev_ems_agent.td3` apply them.
 """
 from __future__ import annotations
 
@@ -24,7 +27,7 @@ from typing import NamedTuple
 import torch
 
 from hev_ems_agent import compat_torch as tk
-from hev_ems_agent.networks import LAYER_NORM_EPS
+from hev_ems_agent.networks import LAYER_NORM_EPS, squash
 from hev_ems_agent.replay import (ROW_ACTION, ROW_DONE, ROW_NEXT_OBS, ROW_OBS, ROW_OBS_ACTION,
                                   ROW_REWARD)
 
@@ -154,9 +157,19 @@ def critic_step_grads(critic: list, critic_t: list, actor_t: list, rows: torch.T
     (:data:`hev_ems_agent.replay.ROW_OBS` …).
     """
     s_next = rows[:, ROW_NEXT_OBS]
-    a_next = torch.sigmoid(forward(actor_t, s_next, ln)[0])
+    a_next = squash(forward(actor_t, s_next, ln)[0])
     q_next = forward(critic_t, torch.cat([s_next, a_next], dim=1))[0]
-    y = reward_scale * rows[:, ROW_REWARD] + gamma * (1.0 - rows[:, ROW_DONE]) * q_next
+    return critic_grads(critic, rows, td_target(rows, q_next, gamma, reward_scale))
+
+
+def td_target(rows: torch.Tensor, q_next: torch.Tensor, gamma: float,
+              reward_scale: float) -> torch.Tensor:
+    """``y = scale · r + γ (1 − done) q_next`` (K, 1, B)."""
+    return reward_scale * rows[:, ROW_REWARD] + gamma * (1.0 - rows[:, ROW_DONE]) * q_next
+
+
+def critic_grads(critic: list, rows: torch.Tensor, y: torch.Tensor) -> tuple[list, torch.Tensor]:
+    """Gradients of the per-agent mean of (Q(s, a) − y)² for ``critic``, and that loss (K,)."""
     q, saved = forward(critic, rows[:, ROW_OBS_ACTION], keep=True)
     d = q.sub_(y)
     loss = d.square().mean(dim=(1, 2))
@@ -169,7 +182,7 @@ def actor_step_grads(actor: list, critic: list, rows: torch.Tensor,
     """Actor gradients of −mean Q(s, μ(s)) through ``critic`` (not differentiated), and the loss."""
     s = rows[:, ROW_OBS]
     pre, saved_a = forward(actor, s, ln, keep=True)
-    a = torch.sigmoid(pre)
+    a = squash(pre)
     q, saved_c = forward(critic, torch.cat([s, a], dim=1), keep=True)
     loss = -q.mean(dim=(1, 2))
     g_q = torch.full_like(q, -1.0 / q.shape[-1])

@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
+import numpy as np
 import torch
 
 LAYER_NORM_EPS = 1e-5
@@ -104,6 +106,49 @@ def mlp_forward(params: list[torch.Tensor], x: torch.Tensor,
             h.index_copy_(0, ln_idx, layer_norm(h.index_select(0, ln_idx)))
         h = h.relu_()           # in place: baddbmm's backward does not need its output
     return linear_out(h, params[-2], params[-1])
+
+
+def squash(pre: torch.Tensor) -> torch.Tensor:
+    """The actor's output squashing, pre-activation → engine-power fraction in [0, 1]: sigmoid.
+
+    The one squashing of every learner (SAC's Gaussian sample goes through it too) and of every
+    greedy forward (trainer, node, checkpoints, export); :func:`squash_scalar` is its
+    overflow-free float form.
+    """
+    return torch.sigmoid(pre)
+
+
+def squash_np(pre: np.ndarray) -> np.ndarray:
+    """:func:`squash` in numpy, overflow-free: sigmoid(z) = (1 + tanh(z / 2)) / 2."""
+    return 0.5 * (1.0 + np.tanh(0.5 * pre))
+
+
+def greedy_actor(weights: dict, hidden: tuple, use_layer_norm: bool
+                 ) -> Callable[[np.ndarray], np.ndarray]:
+    """The greedy actor of one checkpoint as a numpy function ``obs (N, 3) → fraction (N,)``.
+
+    The one forward from checkpoint weights (``actor.fc1 … actor.out``, nn.Linear convention):
+    evaluation, the agent node in infer mode, the policy check, probes and export all call it
+    (through :func:`hev_ems_agent.checkpoint.actor_forward_fn`). Same function as
+    :func:`mlp_forward` + :func:`squash` on agent k's slice (float32, numpy: no torch call
+    overhead per step; docs/architecture.md, "Measurements behind the code").
+    """
+    layers = [(weights[f"actor.{n}.weight"].detach().cpu().float().numpy().T.copy(),
+               weights[f"actor.{n}.bias"].detach().cpu().float().numpy().copy())
+              for n in actor_spec(hidden).layer_names]
+
+    def forward(obs: np.ndarray) -> np.ndarray:
+        x = np.asarray(obs, dtype=np.float32).reshape(-1, STATE_DIM)
+        for w, b in layers[:-1]:
+            x = x @ w + b
+            if use_layer_norm:
+                mu = x.mean(axis=-1, keepdims=True)
+                x = (x - mu) / np.sqrt(((x - mu) ** 2).mean(axis=-1, keepdims=True)
+                                       + np.float32(LAYER_NORM_EPS))
+            x = np.maximum(x, np.float32(0.0))
+        w, b = layers[-1]
+        return squash_np((x @ w + b)[:, 0].astype(np.float64))
+    return forward
 
 
 def linear_out(h: torch.Tensor, w: torch.Tensor, b: torch.Tensor) -> torch.Tensor:

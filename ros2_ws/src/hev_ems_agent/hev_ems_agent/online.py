@@ -1,12 +1,15 @@
-"""OnlineDDPG: one agent (K = 1 of the batched code) driven step by step, for the ROS agent node.
+"""OnlineLearner: one agent (K = 1 of the batched code) of any learner, driven step by step.
 
-The node owns the loop: it normalises observations with :attr:`OnlineDDPG.obs_norm`, calls
-:meth:`act`, sends the command, and once the simulator reports the applied action and reward
-calls :meth:`observe`, which stores the transition and runs ``updates_per_step`` DDPG updates
-once ``learning_starts`` transitions are stored. ``done=True`` ends the episode (a cycle end,
+The driver of the ROS agent node, for every registered learner (:mod:`hev_ems_agent.algos`:
+DDPG, TD3, SAC). The node owns the loop: it normalises observations with
+:attr:`OnlineLearner.obs_norm`, calls :meth:`act`, sends the command, and once the simulator
+reports the applied action and reward calls :meth:`observe`, which stores the transition and runs
+``updates_per_step`` updates once ``learning_starts`` transitions are stored. ``done=True`` ends the episode (a cycle end,
 which bootstraps; pass ``terminated=True`` only for a true termination): the action noise is
-reset and parameter noise re-perturbed. Exactly the code paths of
-:class:`hev_ems_agent.trainer.BatchedTrainer`, so offline and online agents are one learner.
+reset and parameter noise re-perturbed. The learner, its layer norm and the checkpoint metadata
+come from the same :mod:`hev_ems_agent.algos` wiring as
+:class:`hev_ems_agent.trainer.BatchedTrainer`'s, so offline and online agents are one learner.
+``OnlineDDPG`` is the name this class had when DDPG was the only learner.
 """
 from __future__ import annotations
 
@@ -16,46 +19,55 @@ from typing import Any
 import numpy as np
 import torch
 
+from hev_ems_agent import algos
 from hev_ems_agent.checkpoint import CheckpointError, check_shapes, load_checkpoint, save_checkpoint
 from hev_ems_agent.config import DDPGConfig, NoiseConfig
-from hev_ems_agent.ddpg import StackedAdam, StackedDDPG
-from hev_ems_agent.noise import make_action_noise
+from hev_ems_agent.noise import explore as noisy_fraction, make_action_noise
 from hev_ems_agent.param_noise import StackedParamNoise
 from hev_ems_agent.replay import StackedReplay
 from hev_ems_agent.transfer import apply_transfer, check_compatible
-from hev_sim import configtools
 from hev_sim.envs.config import DEFAULT_NORM_CYCLES
 
 DEFAULT_POWER_MAX_W = 56e3
 """Prius engine maximum power, W (paper Table I) — used only when none is given."""
 
 
-class OnlineDDPG:
-    """A single DDPG agent with a step-by-step API (see module docstring)."""
+class OnlineLearner:
+    """A single agent of any learner with a step-by-step API (see module docstring)."""
 
     def __init__(self, ddpg: DDPGConfig = DDPGConfig(), noise: NoiseConfig = NoiseConfig(),
                  seed: int = 0, obs_norm: dict | None = None,
-                 power_eng_max_w: float = DEFAULT_POWER_MAX_W, device: str = "cpu") -> None:
+                 power_eng_max_w: float = DEFAULT_POWER_MAX_W, device: str = "cpu",
+                 algo: str = "ddpg", algo_cfg: Any = None, reward: Any = None) -> None:
         """Args:
-            ddpg: hyper-parameters; noise: exploration; seed: RNG seed.
+            ddpg: the off-policy hyper-parameters; noise: exploration; seed: RNG seed.
             obs_norm: ``{"mean": [3], "scale": [3]}``; default: over hev_sim's
                 ``DEFAULT_NORM_CYCLES`` (the project-wide default normalisation).
             power_eng_max_w: action scale, W (recorded in checkpoints).
             device: torch device.
+            algo: registered learner (hev_ems_agent.algos); algo_cfg: its own config section.
+            reward: the reward the transitions carry (recorded in checkpoints; default
+                ``RewardConfig()``).
         """
         if obs_norm is None:
             from hev_ems_agent.trainer import default_norm
             obs_norm = default_norm(DEFAULT_NORM_CYCLES)
+        if reward is None:
+            from hev_sim.envs.reward import RewardConfig
+            reward = RewardConfig()
+        algos.check_noise(algo, noise, "online learner")
         self.cfg, self.noise_cfg, self.seed = ddpg, noise, seed
+        self.algo, self.algo_cfg, self.reward = algo, algo_cfg, reward
         self.obs_norm, self.power_eng_max_w = obs_norm, float(power_eng_max_w)
         self.device = torch.device(device)
         ss = np.random.SeedSequence(seed)
-        self.rng_noise, self.rng_replay, self.rng_param = (np.random.default_rng(s) for s in ss.spawn(3))
-        ln = noise.param == "adaptive" if ddpg.actor_layer_norm == "auto" else ddpg.actor_layer_norm == "on"
-        self.net = StackedDDPG(ddpg, [torch.Generator().manual_seed(seed)], [ln], self.device)
+        self.rng_noise, self.rng_replay, self.rng_param, self.rng_algo = (
+            np.random.default_rng(s) for s in ss.spawn(4))
+        self.net = algos.build_learner(algo, ddpg, algo_cfg, [seed],
+                                       [algos.layer_norm_for(ddpg, noise)], self.device)
         self.replay = StackedReplay(1, ddpg.buffer_size, self.device)
         self.noise = make_action_noise(noise, self.rng_noise)
-        self.pnoise = StackedParamNoise([noise], [self.rng_param], self.net.actor.flat_params())
+        self.pnoise = StackedParamNoise([noise], [self.rng_param], self.net.actor_params())
         self.steps = self.updates = self.episodes = 0
         self.last_losses = (float("nan"), float("nan"))
         self._new_episode()
@@ -67,7 +79,7 @@ class OnlineDDPG:
 
     def _new_episode(self) -> None:
         self.noise.reset()
-        self.pnoise.on_episode_start(0, self.net.actor.flat_params())
+        self.pnoise.on_episode_start(0, self.net.actor_params())
 
     def act(self, obs_norm: np.ndarray, explore: bool = True) -> float:
         """Engine power fraction in [0, 1] for one normalised observation (3,).
@@ -76,14 +88,12 @@ class OnlineDDPG:
         """
         obs = np.asarray(obs_norm, dtype=np.float32).reshape(1, 1, 3)
         if not np.all(np.isfinite(obs)):
-            raise ValueError(f"OnlineDDPG.act: obs_norm {obs.ravel()} must be 3 finite numbers")
+            raise ValueError(f"OnlineLearner.act: obs_norm {obs.ravel()} must be 3 finite numbers")
         x = torch.as_tensor(obs, device=self.device)
-        if explore:
-            pre = self.pnoise.acting_output(self.net.actor.flat_params(), x, self.net.ln_mask)
-            a = float(torch.sigmoid(pre).item()) + self.noise()
-        else:
-            a = float(self.net.act(x).item())
-        return float(np.clip(a, 0.0, 1.0))
+        if not explore:
+            return float(self.net.act(x).item())
+        frac = self.net.explore_fraction(x, self.pnoise, [self.rng_algo], np.array([True]))
+        return float(noisy_fraction(float(frac[0]), self.noise()))
 
     def observe(self, obs: np.ndarray, action_applied: float, reward: float,
                 next_obs: np.ndarray, done: bool, terminated: bool = False) -> None:
@@ -97,8 +107,8 @@ class OnlineDDPG:
             mask = torch.as_tensor(learners, device=self.device)
             for _ in range(self.cfg.updates_per_step):
                 batch = self.replay.sample(self.cfg.batch_size, [self.rng_replay], learners)
-                closs, aloss = self.net.update(batch, mask)
-                self.pnoise.adapt(self.net.actor.flat_params(), batch.obs, self.net.ln_mask, learners)
+                closs, aloss = self.net.update(batch, mask, [self.rng_algo])
+                self.pnoise.adapt(self.net.actor_params(), batch.obs, self.net.ln_mask, learners)
                 self.updates += 1
                 self.last_losses = (float(closs[0]), float(aloss[0]))
         if done:
@@ -106,15 +116,11 @@ class OnlineDDPG:
             self._new_episode()
 
     def metadata(self) -> dict[str, Any]:
-        """Checkpoint metadata (same keys as the trainer's)."""
-        from hev_sim.envs.reward import RewardConfig
-        return {"architecture": {"hidden_sizes": list(self.cfg.hidden_sizes),
-                                 "actor_layer_norm": self.layer_norm, "state_dim": 3, "action_dim": 1},
-                "obs_norm": self.obs_norm, "power_eng_max_w": self.power_eng_max_w,
-                "reward": configtools.to_dict(RewardConfig()),
-                "noise": configtools.to_dict(self.noise_cfg), "ddpg": configtools.to_dict(self.cfg),
-                "agent": "online", "cycles": [], "seed": self.seed, "episode": self.episodes,
-                "steps": self.steps, "metrics": {}}
+        """Checkpoint metadata (:func:`hev_ems_agent.algos.checkpoint_metadata`, as the trainer's)."""
+        return algos.checkpoint_metadata(
+            self.algo, self.cfg, self.algo_cfg, self.layer_norm, self.obs_norm,
+            self.power_eng_max_w, self.reward, self.noise_cfg, agent="online", cycles=[],
+            seed=self.seed, episode=self.episodes, steps=self.steps, metrics={})
 
     def save(self, path: str | os.PathLike) -> str:
         """Write ``<path>.pt`` + ``<path>.json`` atomically; returns the .pt path."""
@@ -136,16 +142,19 @@ class OnlineDDPG:
         weights, meta = load_checkpoint(path)
         check_compatible(meta, tuple(self.cfg.hidden_sizes), str(path))
         if transfer_mode == "full":            # continuing needs the target networks too
-            check_shapes(weights, meta, str(path),
-                         prefixes=("actor", "critic", "target_actor", "target_critic"))
+            check_shapes(weights, meta, str(path), prefixes=("actor", "critic") + tuple(
+                t for t in ("target_actor", "target_critic") if t in self.net.targets))
             self.net.load_agent_weights(0, weights, with_targets=True)
         else:
             apply_transfer(self.net, 0, str(path), "all-but-output", freeze=False)
             self.replay = StackedReplay(1, self.cfg.buffer_size, self.device)
         self.net.ln_mask.fill_(bool(meta["architecture"]["actor_layer_norm"]))
-        self.net.actor_opt = StackedAdam(self.net.actor.flat_params(), self.cfg.lr_actor, self.cfg.adam_eps)
-        self.net.critic_opt = StackedAdam(self.net.critic.flat_params(), self.cfg.lr_critic, self.cfg.adam_eps)
+        self.net.reset_optimizers()
         self.obs_norm = meta["obs_norm"]
         self.power_eng_max_w = float(meta.get("power_eng_max_w", self.power_eng_max_w))
         self._new_episode()
         return meta
+
+
+OnlineDDPG = OnlineLearner
+"""The name of :class:`OnlineLearner` while DDPG was the only learner (kept for callers)."""

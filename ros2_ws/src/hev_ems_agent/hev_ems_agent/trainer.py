@@ -1,9 +1,11 @@
-"""BatchedTrainer: K independent DDPG agents trained at once in one process.
+"""BatchedTrainer: K independent agents of one learner (``TrainerConfig.algo``) trained at once.
 
-Stacked weights (:mod:`hev_ems_agent.networks`), K replay buffers in one tensor, one vehicle per
-agent (:mod:`hev_ems_agent.envs`), and per-agent RNGs: agent k's weights come from
-``torch.Generator().manual_seed(seed)``; its action noise, parameter noise and replay sampling
-from three ``numpy`` Generators spawned from ``SeedSequence(seed)``. Every random draw of agent
+Stacked weights (:mod:`hev_ems_agent.networks`) of any registered learner
+(:mod:`hev_ems_agent.algos`), K replay buffers in one tensor, one vehicle per agent
+(:mod:`hev_ems_agent.envs`), and per-agent RNGs: agent k's weights come from
+``torch.Generator().manual_seed(seed)``; its action noise, parameter noise, replay sampling and
+the learner's own draws (TD3's target smoothing, SAC's policy samples) from four ``numpy``
+Generators spawned from ``SeedSequence(seed)``. Every random draw of agent
 k is made by agent k's generators and only while agent k is active, and every tensor operation
 is per-agent, so agent k's trajectory does not depend on K or on its neighbours.
 
@@ -29,16 +31,20 @@ from typing import Any, Callable
 import numpy as np
 import torch
 
-from hev_ems_agent import runio
+from hev_ems_agent import algos, runio
 from hev_ems_agent.checkpoint import load_checkpoint, save_checkpoint
 from hev_ems_agent.config import AgentSpec, TrainerConfig
-from hev_ems_agent.ddpg import StackedDDPG
 from hev_ems_agent.envs import BatchEnv
-from hev_ems_agent.noise import make_action_noise
+from hev_ems_agent.noise import explore, make_action_noise
 from hev_ems_agent.param_noise import StackedParamNoise
 from hev_ems_agent.replay import StackedReplay
 from hev_ems_agent.transfer import apply_transfer
 from hev_sim import configtools
+
+
+RNG_NAMES = ("rng_noise", "rng_replay", "rng_param", "rng_algo")
+"""The per-agent numpy Generators (resume state keys): action noise, replay sampling,
+parameter noise, the learner's own draws."""
 
 
 def resolve_cycles(names: tuple, lookup: Callable[[str], Any]) -> list:
@@ -70,6 +76,7 @@ class _Agent:
     rng_replay: np.random.Generator
     rng_param: np.random.Generator
     noise: Any = None
+    rng_algo: Any = None
     episode: int = 0
     rows: list = field(default_factory=list)
     acc: dict = field(default_factory=dict)
@@ -117,14 +124,16 @@ class BatchedTrainer:
         if cycle_lookup is None:
             from hev_sim.cycles.library import get_cycle as cycle_lookup
         self.agents = [self._make_agent(a, cycle_lookup, norm) for a in agents]
-        gens = [torch.Generator().manual_seed(a.seed) for a in agents]
-        self.ddpg = StackedDDPG(cfg.ddpg, gens, [a.layer_norm for a in self.agents], self.device)
+        self.learner = algos.build_learner(cfg.algo, cfg.ddpg, algos.algo_config(cfg, cfg.algo),
+                                           [a.seed for a in agents],
+                                           [a.layer_norm for a in self.agents], self.device)
         for k, a in enumerate(self.agents):
             if a.spec.init_checkpoint:
-                apply_transfer(self.ddpg, k, a.spec.init_checkpoint, a.spec.transfer_mode, a.spec.freeze)
+                apply_transfer(self.learner, k, a.spec.init_checkpoint, a.spec.transfer_mode,
+                               a.spec.freeze)
         self.replay = StackedReplay(self.k, cfg.ddpg.buffer_size, self.device)
         self.pnoise = StackedParamNoise([a.noise for a in agents],
-                                        [a.rng_param for a in self.agents], self.ddpg.actor.flat_params())
+                                        [a.rng_param for a in self.agents], self.learner.actor_params())
         if env is None and env_factory is not None:
             env = env_factory(self.k)
         if env is None:
@@ -138,22 +147,29 @@ class BatchedTrainer:
             if resume:
                 self._restore(k)
 
+    @property
+    def ddpg(self):
+        """The learner (the name it had when DDPG was the only one)."""
+        return self.learner
+
     def _make_agent(self, spec: AgentSpec, lookup: Callable, norm: dict | None) -> _Agent:
+        algos.check_noise(self.cfg.algo, spec.noise, f"agent '{spec.name}'")
         ss = np.random.SeedSequence(spec.seed)
-        r_noise, r_replay, r_param = (np.random.default_rng(s) for s in ss.spawn(3))
+        r_noise, r_replay, r_param, r_algo = (np.random.default_rng(s) for s in ss.spawn(4))
         names = spec.cycles or self.cfg.cycles
         if not names:
             raise configtools.ConfigError(f"agent '{spec.name}': no cycles; set AgentSpec.cycles "
                                           "or TrainerConfig.cycles")
         cycles = resolve_cycles(tuple(names), lookup)
-        meta, ln = None, self.cfg.ddpg.actor_layer_norm
+        meta = None
         if spec.init_checkpoint:
             _, meta = load_checkpoint(spec.init_checkpoint)
             agent_norm, layer_norm = meta["obs_norm"], bool(meta["architecture"]["actor_layer_norm"])
         else:
             agent_norm = norm if norm is not None else default_norm(tuple(self.cfg.norm_cycles))
-            layer_norm = spec.noise.param == "adaptive" if ln == "auto" else ln == "on"
-        a = _Agent(spec, cycles, agent_norm, layer_norm, r_noise, r_replay, r_param, init_meta=meta)
+            layer_norm = algos.layer_norm_for(self.cfg.ddpg, spec.noise)
+        a = _Agent(spec, cycles, agent_norm, layer_norm, r_noise, r_replay, r_param,
+                   rng_algo=r_algo, init_meta=meta)
         a.noise = make_action_noise(spec.noise, r_noise)
         return a
 
@@ -226,8 +242,9 @@ class BatchedTrainer:
         self.env.begin(k, cycle, self.cfg.soc_init, np.asarray(a.norm["mean"]),
                        np.asarray(a.norm["scale"]))
         a.noise.reset()
-        self.pnoise.on_episode_start(k, self.ddpg.actor.flat_params())
-        a.acc = {"closs": 0.0, "aloss": 0.0, "n_upd": 0, "a_sum": 0.0, "a_sq": 0.0, "n": 0}
+        self.pnoise.on_episode_start(k, self.learner.actor_params())
+        a.acc = {"closs": 0.0, "aloss": 0.0, "n_upd": 0, "n_aupd": 0, "a_sum": 0.0, "a_sq": 0.0,
+                 "n": 0}
 
     def _run_window(self, targets: list[int], bar) -> list[int]:
         """Run each agent until its episode count reaches ``targets[k]``; returns who ran."""
@@ -239,10 +256,10 @@ class BatchedTrainer:
         dcfg = self.cfg.ddpg
         while active.any():
             obs_t = torch.as_tensor(obs, dtype=torch.float32, device=self.device).unsqueeze(1)
-            pre = self.pnoise.acting_output(self.ddpg.actor.flat_params(), obs_t, self.ddpg.ln_mask)
-            greedy = torch.sigmoid(pre).view(-1).cpu().numpy().astype(np.float64)
+            greedy = self.learner.explore_fraction(obs_t, self.pnoise,
+                                                   [a.rng_algo for a in self.agents], active)
             noise = np.array([self.agents[k].noise() if active[k] else 0.0 for k in range(self.k)])
-            action = np.clip(greedy + noise, 0.0, 1.0)
+            action = explore(greedy, noise)
             out = self.env.step(action, active)
             idx = np.flatnonzero(active)
             self.replay.add(idx, obs[idx], out.action_applied[idx],
@@ -271,14 +288,16 @@ class BatchedTrainer:
         rngs = [a.rng_replay for a in self.agents]
         batch = self.replay.sample(self.cfg.ddpg.batch_size, rngs, learners)
         mask = torch.as_tensor(learners, device=self.device)
-        closs, aloss = self.ddpg.update(batch, mask)
-        self.pnoise.adapt(self.ddpg.actor.flat_params(), batch.obs, self.ddpg.ln_mask, learners)
+        closs, aloss = self.learner.update(batch, mask, [a.rng_algo for a in self.agents])
+        self.pnoise.adapt(self.learner.actor_params(), batch.obs, self.learner.ln_mask, learners)
         closs, aloss = closs.cpu().numpy(), aloss.cpu().numpy()
         for k in np.flatnonzero(learners):
             acc = self.agents[k].acc
             acc["closs"] += float(closs[k])
-            acc["aloss"] += float(aloss[k])
             acc["n_upd"] += 1
+            if np.isfinite(aloss[k]) or self.cfg.algo == "ddpg":   # TD3: NaN = no actor step
+                acc["aloss"] += float(aloss[k])
+                acc["n_aupd"] += 1
 
     def _end_episode(self, k: int) -> None:
         a = self.agents[k]
@@ -287,7 +306,7 @@ class BatchedTrainer:
         mean_a = acc["a_sum"] / max(acc["n"], 1)
         row = {"episode": a.episode, **self.env.summary(k),
                "critic_loss": acc["closs"] / n_upd if acc["n_upd"] else float("nan"),
-               "actor_loss": acc["aloss"] / n_upd if acc["n_upd"] else float("nan"),
+               "actor_loss": acc["aloss"] / acc["n_aupd"] if acc["n_aupd"] else float("nan"),
                "action_mean": mean_a,
                "action_std": float(np.sqrt(max(acc["a_sq"] / max(acc["n"], 1) - mean_a ** 2, 0.0))),
                "param_sigma": float(self.pnoise.sigma[k]),
@@ -305,33 +324,29 @@ class BatchedTrainer:
 
     def metadata(self, k: int) -> dict[str, Any]:
         """Checkpoint metadata of agent k (see :mod:`hev_ems_agent.checkpoint`)."""
-        from hev_sim.envs.reward import RewardConfig
-        a = self.agents[k]
-        reward = getattr(self.env, "reward_cfg", None) or RewardConfig()
-        return {"architecture": {"hidden_sizes": list(self.cfg.ddpg.hidden_sizes),
-                                 "actor_layer_norm": a.layer_norm, "state_dim": 3, "action_dim": 1},
-                "obs_norm": a.norm, "power_eng_max_w": float(self.env.power_max_w),
-                "reward": configtools.to_dict(reward), "noise": configtools.to_dict(a.spec.noise),
-                "ddpg": configtools.to_dict(self.cfg.ddpg), "agent": a.spec.name,
-                "cycles": [c.name for c in a.cycles], "seed": a.spec.seed, "episode": a.episode,
-                "init_checkpoint": a.spec.init_checkpoint, "transfer_mode": a.spec.transfer_mode,
-                "stopped_early": a.stopped, "metrics": a.rows[-1] if a.rows else {}}
+        a, cfg = self.agents[k], self.cfg
+        reward = getattr(self.env, "reward_cfg", None) or cfg.reward
+        return algos.checkpoint_metadata(
+            cfg.algo, cfg.ddpg, algos.algo_config(cfg, cfg.algo), a.layer_norm, a.norm,
+            self.env.power_max_w, reward, a.spec.noise, agent=a.spec.name,
+            cycles=[c.name for c in a.cycles], seed=a.spec.seed, episode=a.episode,
+            init_checkpoint=a.spec.init_checkpoint, transfer_mode=a.spec.transfer_mode,
+            stopped_early=a.stopped, metrics=a.rows[-1] if a.rows else {})
 
     def _checkpoint(self, k: int) -> None:
         a = self.agents[k]
         d = runio.agent_dir(self.run_dir, a.spec.name)
-        weights, meta = self.ddpg.agent_weights(k), self.metadata(k)
+        weights, meta = self.learner.agent_weights(k), self.metadata(k)
         runio.write_metrics(d / "metrics.csv", a.rows)
         save_checkpoint(d / "checkpoints" / "latest", weights, meta)
         if (a.episode % self.cfg.keep_checkpoint_every == 0 or a.episode == self.cfg.episodes
                 or a.stopped):
             save_checkpoint(d / "checkpoints" / f"ep{a.episode:06d}", weights, meta)
-        tensors = {**runio.prefixed("w", weights),
-                   **runio.prefixed("oa", self.ddpg.actor_opt.agent_state(k)),
-                   **runio.prefixed("oc", self.ddpg.critic_opt.agent_state(k)),
-                   **runio.prefixed("rb", self.replay.agent_state(k))}
-        state = {"rng_noise": runio.rng_state(a.rng_noise), "rng_replay": runio.rng_state(a.rng_replay),
-                 "rng_param": runio.rng_state(a.rng_param), "action_noise": a.noise.get_state(),
+        tensors = {**runio.prefixed("w", weights), **runio.prefixed("rb", self.replay.agent_state(k))}
+        for group, opt in self.learner.state_groups().items():
+            tensors.update(runio.prefixed(group, opt.agent_state(k)))
+        state = {**{name: runio.rng_state(getattr(a, name)) for name in RNG_NAMES},
+                 "action_noise": a.noise.get_state(),
                  "param_noise": self.pnoise.agent_state(k), "n_rows": len(a.rows),
                  "stopped": a.stopped}
         runio.save_resume(d, a.episode, tensors, state)
@@ -343,14 +358,15 @@ class BatchedTrainer:
         if found is None:
             return
         tensors, state = found
-        self.ddpg.load_agent_weights(k, runio.unprefixed("w", tensors))
-        self.ddpg.actor_opt.load_agent_state(k, runio.unprefixed("oa", tensors))
-        self.ddpg.critic_opt.load_agent_state(k, runio.unprefixed("oc", tensors))
+        self.learner.load_agent_weights(k, runio.unprefixed("w", tensors))
+        for group, opt in self.learner.state_groups().items():
+            opt.load_agent_state(k, runio.unprefixed(group, tensors))
         self.replay.load_agent_state(k, runio.unprefixed("rb", tensors))
-        for name in ("rng_noise", "rng_replay", "rng_param"):
-            runio.set_rng_state(getattr(a, name), state[name])
+        for name in RNG_NAMES:
+            if name in state:               # rng_algo: absent from resume files before TD3/SAC
+                runio.set_rng_state(getattr(a, name), state[name])
         a.noise.set_state(state["action_noise"])
-        self.pnoise.load_agent_state(k, state["param_noise"], self.ddpg.actor.flat_params())
+        self.pnoise.load_agent_state(k, state["param_noise"], self.learner.actor_params())
         a.episode = int(state["episode"])
         a.rows = runio.read_metrics(d / "metrics.csv")[: int(state["n_rows"])]
         a.stopped = bool(state.get("stopped", False))

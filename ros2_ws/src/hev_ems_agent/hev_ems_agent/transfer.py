@@ -12,21 +12,10 @@ from __future__ import annotations
 from typing import Any
 
 from hev_ems_agent.checkpoint import CheckpointError, load_checkpoint
-from hev_ems_agent.ddpg import StackedDDPG
+from hev_ems_agent.learner import OUTPUT_LAYER, StackedLearner, transfer_layers
 from hev_ems_agent.networks import actor_spec, critic_spec, expected_shapes
 
-OUTPUT_LAYER = "out"
-"""Name of the output layer of actor and critic (never frozen, skipped by all-but-output)."""
-
-
-def transfer_layers(hidden: tuple, mode: str) -> list[str]:
-    """Layer names a transfer ``mode`` copies for networks with ``hidden`` widths."""
-    names = actor_spec(hidden).layer_names
-    if mode == "full":
-        return names
-    if mode == "all-but-output":
-        return [n for n in names if n != OUTPUT_LAYER]
-    raise CheckpointError(f"transfer_mode={mode!r}; use 'full' or 'all-but-output'")
+__all__ = ["OUTPUT_LAYER", "apply_transfer", "check_compatible", "transfer_layers"]
 
 
 def check_compatible(meta: dict[str, Any], hidden: tuple, where: str) -> None:
@@ -43,18 +32,21 @@ def check_compatible(meta: dict[str, Any], hidden: tuple, where: str) -> None:
                     f"{list(hidden)}); transfer needs the same architecture")
 
 
-def apply_transfer(ddpg: StackedDDPG, k: int, path: str, mode: str, freeze: bool) -> dict[str, Any]:
-    """Load checkpoint ``path`` into slot ``k`` of ``ddpg``; returns the checkpoint metadata.
+def apply_transfer(learner: StackedLearner, k: int, path: str, mode: str,
+                   freeze: bool) -> dict[str, Any]:
+    """Load checkpoint ``path`` into slot ``k`` of ``learner``; returns the checkpoint metadata.
+
+    Any learner from any learner's checkpoint: the groups it lacks keep their fresh weights,
+    except a twin critic, which starts from the source's critic (``TWIN_FALLBACK``).
 
     Raises:
         CheckpointError: unreadable checkpoint, unknown mode, or an architecture mismatch (the
             message names the layer). Slot k is unchanged when it raises.
     """
     weights, meta = load_checkpoint(path)
-    hidden = tuple(ddpg.cfg.hidden_sizes)
-    check_compatible(meta, hidden, str(path))
-    layers = transfer_layers(hidden, mode)
-    ddpg.load_agent_weights(k, weights, layers=layers, with_targets=False)
+    check_compatible(meta, tuple(learner.cfg.hidden_sizes), str(path))
+    layers = learner.transfer_layers(mode)
+    learner.load_agent_weights(k, weights, layers=layers, with_targets=False)
     if freeze:
-        ddpg.freeze_layers(k, [n for n in layers if n != OUTPUT_LAYER])
+        learner.freeze_layers(k, [n for n in layers if n != OUTPUT_LAYER])
     return meta
