@@ -1,4 +1,4 @@
-"""ActorPolicy: a trained DDPG actor behind the ``hev_sim.control.policy.Policy`` interface.
+"""ActorPolicy: a trained actor (any learner: DDPG, TD3, SAC's mean) behind the ``hev_sim.control.policy.Policy`` interface.
 
 ``act`` normalises (soc, speed_mps, accel_mps2) with the checkpoint's ObsNorm (it ignores
 ``PolicyInput.obs``, which may come from another normalisation), runs the greedy actor and returns
@@ -16,7 +16,10 @@ from hev_sim.envs.config import normalise_rows, stack_state
 
 
 class ActorPolicy:
-    """Greedy DDPG actor as a :class:`hev_sim.control.policy.Policy`."""
+    """Greedy actor as a :class:`hev_sim.control.policy.Policy`."""
+
+    algo: str = "ddpg"
+    """The learner that trained it (the checkpoint's ``algo``)."""
 
     def __init__(self, actor_fn: Callable[[np.ndarray], np.ndarray], obs_norm: dict,
                  power_eng_max_w: float) -> None:
@@ -31,7 +34,9 @@ class ActorPolicy:
     def from_checkpoint(cls, path: str | os.PathLike) -> "ActorPolicy":
         """Build from a checkpoint written by the trainer or OnlineDDPG."""
         fn, meta = load_actor(path)
-        return cls(fn, meta["obs_norm"], meta["power_eng_max_w"])
+        policy = cls(fn, meta["obs_norm"], meta["power_eng_max_w"])
+        policy.algo = str(meta.get("algo", "ddpg"))
+        return policy
 
     def reset(self) -> None:
         """A feed-forward actor has no per-episode state."""

@@ -7,8 +7,8 @@ outcome (``vehicle/energy``). In train mode the core computes the reward agent-s
     r_k = −{α[fuel_k + elec_k] + β|SoC_ref − SoC_{k+1}|^n}     (hev_sim.envs.reward.paper_reward)
 
 and, once the next state (or the episode end) is known, stores the transition
-``(obs_k, a_applied_k, r_k, obs_{k+1}, done)`` in :class:`hev_ems_agent.online.OnlineDDPG`, whose
-update schedule runs the gradient steps. Messages may arrive in either order (energy k before
+``(obs_k, a_applied_k, r_k, obs_{k+1}, done)`` in :class:`hev_ems_agent.online.OnlineLearner`
+(the learner named by ``algo``), whose update schedule runs the gradient steps. Messages may arrive in either order (energy k before
 or after state k+1); transitions are keyed by step.
 
 Transfer = :meth:`AgentCore.load_policy`: the new weights are loaded fully before they replace
@@ -24,7 +24,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from hev_ems_agent.config import DDPGConfig, NoiseConfig
+from hev_ems_agent.config import AlgoName, DDPGConfig, NoiseConfig, SACConfig, TD3Config
 from hev_ems_agent.errors import HevEmsAgentError
 from hev_sim.envs.reward import RewardConfig, paper_reward
 
@@ -34,7 +34,9 @@ class EmsAgentConfig:
     """Parameters of the ems_agent node (also its CLI flags and YAML)."""
 
     mode: Literal["infer", "train"] = "infer"
-    """infer: act with the checkpoint's actor; train: online DDPG from the transitions seen."""
+    """infer: act with the checkpoint's actor; train: learn online from the transitions seen."""
+    algo: AlgoName = "ddpg"
+    """Train mode: the online learner, ddpg, td3 or sac (hev_ems_agent.algos)."""
     policy_path: str = ""
     """Checkpoint (.pt) to act with / start from; set it on the running node to transfer."""
     transfer_mode: Literal["full", "all-but-output"] = "full"
@@ -53,37 +55,13 @@ class EmsAgentConfig:
     reward: RewardConfig = field(default_factory=RewardConfig)
     """Reward weights (paper: alpha 1, beta 350, n 2, soc_ref 0.6)."""
     ddpg: DDPGConfig = field(default_factory=DDPGConfig)
-    """Train mode: DDPG hyper-parameters of the online learner (paper Table II)."""
+    """Train mode: off-policy hyper-parameters of the online learner (paper Table II)."""
+    td3: TD3Config = field(default_factory=TD3Config)
+    """Train mode, algo td3: TD3's own hyper-parameters."""
+    sac: SACConfig = field(default_factory=SACConfig)
+    """Train mode, algo sac: SAC's own hyper-parameters."""
     noise: NoiseConfig = field(default_factory=NoiseConfig)
-    """Train mode: exploration noise of the online learner."""
-
-
-def numpy_actor(weights: dict, meta: dict):
-    """The checkpoint's greedy actor as a numpy float32 function ``obs (3,) → fraction``.
-
-    Same layers as ``hev_ems_agent.checkpoint.actor_forward_fn`` (Linear, ReLU, sigmoid output)
-    without torch's per-call overhead (docs/architecture.md, "Measurements behind the code");
-    returns None
-    for actors with layer norm, which keep the torch function. The sigmoid is evaluated in its
-    overflow-free form (``exp`` of a non-positive argument only).
-    """
-    from hev_ems_agent.networks import actor_spec
-    arch = meta["architecture"]
-    if arch.get("actor_layer_norm"):
-        return None
-    layers = [(weights[f"actor.{n}.weight"].float().numpy(), weights[f"actor.{n}.bias"].float().numpy())
-              for n in actor_spec(tuple(arch["hidden_sizes"])).layer_names]
-
-    def forward(obs: np.ndarray) -> float:
-        x = np.asarray(obs, dtype=np.float32).reshape(-1)
-        for w, b in layers[:-1]:
-            x = np.maximum(w @ x + b, np.float32(0.0))
-        z = float((layers[-1][0] @ x + layers[-1][1])[0])
-        if z >= 0.0:
-            return 1.0 / (1.0 + math.exp(-z))
-        e = math.exp(z)
-        return e / (1.0 + e)
-    return forward
+    """Train mode: exploration noise of the online learner (algo sac: none)."""
 
 
 class PolicyLoadError(HevEmsAgentError):
@@ -106,7 +84,7 @@ class AgentCore:
 
     Args:
         cfg: the node config.
-        learner: a prebuilt learner with the :class:`hev_ems_agent.online.OnlineDDPG` interface
+        learner: a prebuilt learner with the :class:`hev_ems_agent.online.OnlineLearner` interface
             (tests inject a stand-in); None builds one in train mode.
     """
 
@@ -126,10 +104,13 @@ class AgentCore:
         self.last_obs: np.ndarray | None = None
         self.episode_return, self.steps, self.returns = 0.0, 0, []
         if cfg.mode == "train" and learner is None:
-            from hev_ems_agent.online import OnlineDDPG
+            from hev_ems_agent.algos import algo_config
+            from hev_ems_agent.online import OnlineLearner
             from hev_sim.model.params import prius
-            self.learner = OnlineDDPG(cfg.ddpg, cfg.noise, seed=cfg.seed,
-                                      power_eng_max_w=float(prius().engine.power_max_w))
+            self.learner = OnlineLearner(cfg.ddpg, cfg.noise, seed=cfg.seed,
+                                         power_eng_max_w=float(prius().engine.power_max_w),
+                                         algo=cfg.algo, algo_cfg=algo_config(cfg, cfg.algo),
+                                         reward=cfg.reward)
         if cfg.policy_path:
             self.load_policy(cfg.policy_path, cfg.transfer_mode)
         elif cfg.mode == "infer":
@@ -173,13 +154,12 @@ class AgentCore:
             arch = meta["architecture"]
             actor_fn = actor_forward_fn(weights, tuple(arch["hidden_sizes"]),
                                         bool(arch["actor_layer_norm"]))
-            fast = numpy_actor(weights, meta) if self.learner is None else None
             if self.learner is not None:
                 self.learner.load(path, transfer_mode=transfer_mode)
         except Exception as exc:  # CheckpointError, PolicyCheckError, torch/JSON: "unusable"
             raise PolicyLoadError(f"policy_path {path!r} rejected: {exc}") from None
         if self.learner is None:
-            self.actor_fn = fast or (lambda obs, fn=actor_fn: float(fn(obs[None, :])[0]))
+            self.actor_fn = lambda obs, fn=actor_fn: float(fn(obs)[0])
         self._adopt_meta(meta)
         return meta
 
@@ -218,11 +198,10 @@ class AgentCore:
         obs = self.observe_state(soc, speed_mps, accel_mps2)
         if math.isfinite(speed_mps):
             self.speed_mps = float(speed_mps)    # the step's speed, for on_energy's reward
-        if self.learner is None:
+        if self.learner is None:              # both in [0, 1] by construction (squash, explore)
             frac = float(self.actor_fn(obs))
         else:
             frac = float(np.asarray(self.learner.act(obs, explore=self.cfg.explore)).reshape(-1)[0])
-        frac = min(max(frac, 0.0), 1.0)
         if self.learner is not None:
             for old in [s for s in self.pending if s < step - 1 or s >= step]:
                 del self.pending[old]           # never completed (lost step) or a new episode

@@ -14,20 +14,26 @@ Metadata (``<name>.json``, a JSON object):
 ``obs_norm``           ``{"mean": [3 finite numbers], "scale": [3 finite numbers > 0]}``
 ``power_eng_max_w``    finite number, 0 < p ≤ :data:`MAX_POWER_ENG_W` (W)
 ``weights_sha256``     optional: hex SHA-256 of the ``.pt`` file (written since the atomic pair)
+``algo``               optional: the learner that wrote it, one of ``ddpg``, ``td3``, ``sac``
+                       (absent = ddpg, every file written before the learner registry)
 =====================  =========================================================================
 
 Weights (``<name>.pt``, ``torch.load(weights_only=True)``): a dict ``str → floating Tensor``;
 every ``actor.*`` / ``critic.*`` layer of the architecture present with its shape; ``target_*``
-tensors optional, but checked like the others when present; every value finite.
+tensors optional, but checked like the others when present; every value finite. Learner-own
+groups (``critic2.*``, ``actor.log_std.*``, ``temperature.*``) may follow; the greedy actor is
+``actor.*`` for every learner.
 Pure: no rclpy, no file access.
 """
 from __future__ import annotations
 
 import math
+import typing
 from typing import Any, Mapping
 
 import torch
 
+from hev_ems_agent.config import AlgoName
 from hev_ems_agent.errors import HevEmsAgentError
 from hev_ems_agent.networks import actor_spec, critic_spec, expected_shapes
 
@@ -121,6 +127,10 @@ def validate_metadata(meta: Any, where: str) -> dict[str, Any]:
     if not _is_number(p) or not math.isfinite(p) or not 0 < p <= MAX_POWER_ENG_W:
         raise _fail(where, "power_eng_max_w", f"is {_show(p)}",
                     f"it must be the engine's power limit in W, 0 < p ≤ {MAX_POWER_ENG_W:g}")
+    algo = meta.get("algo", "ddpg")
+    if algo not in typing.get_args(AlgoName):
+        raise _fail(where, "algo", f"is {_show(algo)}",
+                    f"it must name a learner of this version: {', '.join(typing.get_args(AlgoName))}")
     sha = meta.get("weights_sha256")
     if sha is not None and (not isinstance(sha, str) or len(sha) != 64):
         raise _fail(where, "weights_sha256", f"is {_show(sha)}", "it must be a hex SHA-256 digest")

@@ -1,4 +1,4 @@
-"""``hev-ems``: train | transfer | evaluate DDPG agents, list/plot cycles (and ``study``).
+"""``hev-ems``: train | transfer | evaluate agents (DDPG, TD3, SAC), list/plot cycles, ``study``.
 
 Every flag comes from the config dataclasses (``hev_sim.configtools``): ``--episodes``,
 ``--ddpg.lr-actor``, ``--noise.action ou`` …; ``--config FILE`` loads a YAML with sections
@@ -10,6 +10,7 @@ Examples::
 
     hev-ems train --name src_udds --cycles UDDS --episodes 1000 --agents 3 --noise.action ou \\
         --noise.action-variance 0.09 --workers 2
+    hev-ems train --name td3_udds --algo td3 --cycles UDDS      # or --algo sac (no noise flags)
     hev-ems train ... --agents 15 --backend ray --ray-address auto   # shards as Ray tasks
     hev-ems transfer --name nedc --from runs/src_udds/seed0/checkpoints/latest.pt
     hev-ems evaluate runs/nedc/seed0/checkpoints/latest.pt --cycles NEDC,UDDS
@@ -52,12 +53,16 @@ def _add_run_flags(p: argparse.ArgumentParser, base: TrainerConfig) -> None:
 
 
 def _resolve(args: argparse.Namespace, base: TrainerConfig) -> tuple[TrainerConfig, NoiseConfig]:
-    noise_base = NoiseConfig()
+    noise_base = None
     if args.config:
         base = configtools.load_yaml(TrainerConfig, args.config, section="trainer")
         noise_base = configtools.load_yaml(NoiseConfig, args.config, section="noise")
-    return (configtools.from_namespace(TrainerConfig, args, base=base),
-            configtools.from_namespace(NoiseConfig, args, prefix="noise.", base=noise_base))
+    cfg = configtools.from_namespace(TrainerConfig, args, base=base)
+    if noise_base is None:                 # a learner that explores by itself: no noise default
+        from hev_ems_agent.algos import get_algorithm
+        noise_base = NoiseConfig() if get_algorithm(cfg.algo).learner.USES_NOISE else \
+            NoiseConfig(action="none", param="none")
+    return cfg, configtools.from_namespace(NoiseConfig, args, prefix="noise.", base=noise_base)
 
 
 def _run(args: argparse.Namespace, base: TrainerConfig, init: str = "", mode: str = "all-but-output",
@@ -95,7 +100,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     policy = ActorPolicy.from_checkpoint(args.checkpoint)
     out = []
     for cyc in cycle_set(args.cycles):
-        r = evaluate(policy, cyc, soc0=args.soc0, name="ddpg")
+        r = evaluate(policy, cyc, soc0=args.soc0, name=policy.algo)
         row = {"cycle": cyc.name, "fuel_g": r.fuel_g, "fuel_l_per_100km": r.fuel_l_per_100km,
                "fuel_l_per_100km_corrected": r.fuel_l_per_100km_corrected, "soc_final": r.soc_final,
                "reward_mean": r.reward_mean, "engine_starts": r.engine_starts,

@@ -138,7 +138,10 @@ def greedy_actor(weights: dict, hidden: tuple, use_layer_norm: bool
               for n in actor_spec(hidden).layer_names]
 
     def forward(obs: np.ndarray) -> np.ndarray:
-        x = np.asarray(obs, dtype=np.float32).reshape(-1, STATE_DIM)
+        with np.errstate(over="ignore", invalid="ignore"):   # inf/NaN flow out, as in torch
+            return _forward(np.asarray(obs, dtype=np.float32).reshape(-1, STATE_DIM))
+
+    def _forward(x: np.ndarray) -> np.ndarray:
         for w, b in layers[:-1]:
             x = x @ w + b
             if use_layer_norm:

@@ -134,14 +134,14 @@ class StackedSAC(StackedLearner):
         return critic_loss.detach(), actor_loss.detach()
 
     def _critic_step(self, x: torch.Tensor, y: torch.Tensor, learners: torch.Tensor) -> torch.Tensor:
-        """Both critics one Adam step on their per-agent mean squared error; returns ½ Σ MSE."""
-        losses = []
+        """Both critics one Adam step on SB3's ½ Σᵢ MSEᵢ (per-agent means); returns that loss."""
+        total = torch.zeros(self.k, device=self.device)
         for net, opt in ((self.critic, self.critic_opt), (self.critic2, self.critic2_opt)):
             params = [p.detach().requires_grad_(True) for p in net.flat_params()]
-            loss = (mlp_forward(params, x) - y).square().mean(dim=(1, 2))
+            loss = 0.5 * (mlp_forward(params, x) - y).square().mean(dim=(1, 2))
             opt.step(list(torch.autograd.grad(loss.sum(), params)), learners)
-            losses.append(loss.detach())
-        return 0.5 * (losses[0] + losses[1])
+            total += loss.detach()
+        return total
 
     # -- checkpoints: the mean unit is actor.out, the log σ unit actor.log_std -----------
     def agent_weights(self, k: int) -> dict[str, torch.Tensor]:
