@@ -93,8 +93,9 @@ class StackedTD3(StackedLearner):
             actor_loss = torch.full((self.k,), float("nan"), device=self.device)
             if bool(delayed.any()):
                 actor_p = self.actor.flat_params()
-                grads, actor_loss = fast_update.actor_step_grads(
-                    actor_p, self.critic.flat_params(), rows, ln)
+                grads, loss = fast_update.actor_step_grads(actor_p, self.critic.flat_params(),
+                                                           rows, ln)
+                actor_loss = torch.where(delayed, loss, actor_loss)
                 self.actor_opt.step(grads, delayed)
                 tau = cfg.tau * delayed.to(torch.float32)
                 polyak_update(self.actor_t, actor_p, tau)
