@@ -14,6 +14,7 @@ This module imports neither rclpy nor torch.
 """
 from __future__ import annotations
 
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Mapping
@@ -21,6 +22,7 @@ from typing import Any, Literal, Mapping
 from hev_sim import configtools
 from hev_sim.configtools import ConfigError
 from hev_ems_agent.backend import BackendConfig
+from hev_ems_agent.config import AlgoName
 
 ProfileName = Literal["quick", "converged", "paper", "tiny"]
 
@@ -40,6 +42,10 @@ class StudyConfig(BackendConfig):
 
     name: str = "paper"
     """Study name; artefacts go to <runs_dir>/<name>/."""
+    algos: tuple = ("ddpg",)
+    """Learners compared (hev_ems_agent.algos: ddpg, td3, sac), each over the whole protocol;
+    with more than one, learner A's study goes to <runs_dir>/<name>/<A>/ and <name>/REPORT.md
+    links them; action and parameter noise apply only to learners that use them (not sac)."""
     runs_dir: str = "runs"
     """Folder holding every study's output folder."""
     source_cycles: tuple = ("UDDS", "FTP75", "HWFET", "US06", "WLTC3b")
@@ -157,8 +163,13 @@ class StudyConfig(BackendConfig):
         for name in ("gaussian_variances", "ou_variances", "param_variances", "mix_gaussian_ps",
                      "mix_ou_ps"):  # CLI/YAML may give text: store floats (frozen → setattr)
             object.__setattr__(self, name, tuple(_as_float(name, v) for v in getattr(self, name)))
-        for name in ("source_cycles", "extra_cycles"):
+        for name in ("source_cycles", "extra_cycles", "algos"):
             object.__setattr__(self, name, tuple(str(v).strip() for v in getattr(self, name)))
+        known = typing.get_args(AlgoName)
+        if not self.algos or len(set(self.algos)) != len(self.algos) \
+                or any(a not in known for a in self.algos):
+            raise ConfigError(f"config field 'algos': {list(self.algos)!r} must list distinct "
+                              f"learners, each one of {', '.join(known)}")
         _check_pair("mix_gaussian_ps", self.mix_gaussian_ps)
         _check_pair("mix_ou_ps", self.mix_ou_ps)
         for name in ("gaussian_variances", "ou_variances", "param_variances"):

@@ -103,7 +103,14 @@ class TargetRun:
 
 
 def _noise(cfg: StudyConfig, **fields) -> NoiseConfig:
-    """A NoiseConfig of the study, in the study's noise-scale basis (``cfg.noise_basis``)."""
+    """A NoiseConfig of the study, in the study's noise-scale basis (``cfg.noise_basis``).
+
+    For a learner that explores by itself (SAC: ``USES_NOISE`` False) no noise applies: every
+    run of the grid gets none, so its families differ by seed only (docs/study.md).
+    """
+    from hev_ems_agent.algos import get_algorithm
+    if not get_algorithm(cfg.algos[0]).learner.USES_NOISE:
+        return NoiseConfig(scale_basis=cfg.noise_basis, action="none", param="none")
     return NoiseConfig(scale_basis=cfg.noise_basis, **fields)
 
 

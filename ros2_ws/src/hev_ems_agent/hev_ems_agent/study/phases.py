@@ -39,6 +39,12 @@ def fingerprint(trainer_cfg, specs: Sequence) -> str:
     from hev_sim.envs.reward import RewardConfig
     if tdict.get("reward") == configtools.to_dict(RewardConfig()):
         tdict.pop("reward")  # the default reward: runs begun before TrainerConfig.reward resume
+    algo = tdict.pop("algo", "ddpg")
+    for section in ("td3", "sac"):      # only the learner's own section counts, and DDPG's
+        if section != algo:             # phases keep the fingerprint they had before TD3/SAC
+            tdict.pop(section, None)
+    if algo != "ddpg":
+        tdict["algo"] = algo
     agents = []
     for s in specs:
         d = configtools.to_dict(s)

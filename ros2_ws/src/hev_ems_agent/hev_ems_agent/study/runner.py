@@ -83,6 +83,7 @@ def trainer_configs(cfg: StudyConfig):
     common = dict(norm_cycles=tuple(cfg.source_cycles), soc_init=cfg.soc_init,
                   checkpoint_every=cfg.checkpoint_every, device=cfg.device, threads=cfg.threads,
                   progress=cfg.progress)
+    common["algo"] = cfg.algos[0]            # a study of several learners runs one per learner
     src = TrainerConfig(ddpg=ddpg, episodes=cfg.source_episodes, stop=src_stop,
                         cycles=tuple(cfg.source_cycles),
                         reward=phases.phase_reward(cfg, cfg.source_soc_reserve_share), **common)
@@ -154,12 +155,38 @@ def run_study(cfg: StudyConfig, log=print) -> Path:
     """
     from hev_ems_agent.checkpoint import clean_temp_files
     from hev_ems_agent.runlock import RunLock
+    if len(cfg.algos) > 1:
+        return _run_per_learner(cfg, log)
     check_cycles(cfg)  # every cycle file is read and checked before the first episode
     configure_runtime(import_torch=False)   # torch threads per phase: parallel.train_agents
     paths = StudyPaths(Path(cfg.runs_dir) / cfg.name)
     with RunLock(paths.root, "study"):
         clean_temp_files(paths.root)
         return _run_study_locked(cfg, paths, log)
+
+
+def learner_study(cfg: StudyConfig, algo: str) -> StudyConfig:
+    """The single-learner study of ``algo`` within ``cfg``: <runs_dir>/<name>/<algo>/."""
+    return replace(cfg, algos=(algo,), runs_dir=str(Path(cfg.runs_dir) / cfg.name), name=algo)
+
+
+def _run_per_learner(cfg: StudyConfig, log) -> Path:
+    """The algorithm axis: one whole study per learner, then an index REPORT.md linking them."""
+    root = Path(cfg.runs_dir) / cfg.name
+    reports = {}
+    for algo in cfg.algos:
+        log(f"[study] learner {algo}: {root / algo}")
+        reports[algo] = run_study(learner_study(cfg, algo), log)
+    _write_config(cfg, StudyPaths(root))
+    lines = [f"# Study `{cfg.name}`: {len(cfg.algos)} learners, one protocol", "",
+             "Each learner ran the whole protocol of `config.yaml` (its own source grid, "
+             "selection and target grid); action and parameter noise apply only where the "
+             "learner uses them (SAC explores with its own policy).", ""]
+    lines += [f"- **{algo}**: [{p.relative_to(root)}]({p.relative_to(root)})"
+              for algo, p in reports.items()]
+    index = root / "REPORT.md"
+    atomic_write_text(index, "\n".join(lines) + "\n")
+    return index
 
 
 def _run_study_locked(cfg: StudyConfig, paths: StudyPaths, log) -> Path:
