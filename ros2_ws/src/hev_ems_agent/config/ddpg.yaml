@@ -1,7 +1,9 @@
 # hev_ems_agent defaults: paper Table II (Xu et al.); `hev-ems train --config THIS_FILE`.
 # Mirrors hev_ems_agent.config (field docstrings as comments); command-line flags override it.
 trainer:
-  # DDPG hyper-parameters of this phase.
+  # Learner of every agent: ddpg (the paper's), td3 or sac (hev_ems_agent.algos).
+  algo: ddpg
+  # Off-policy hyper-parameters of this phase (DDPG's; the base of TD3 and SAC too).
   ddpg:
     # Hidden layer widths of actor and critic (paper: 200, 100, 50).
     hidden_sizes: [200, 100, 50]
@@ -27,6 +29,26 @@ trainer:
     actor_layer_norm: auto
     # Multiplier applied to rewards in the TD target (1 = paper).
     reward_scale: 1.0
+  # TD3's own hyper-parameters (used when algo is td3).
+  td3:
+    # Critic updates per actor (and target) update (Fujimoto et al.: 2).
+    policy_delay: 2
+    # Std of the target policy smoothing noise, action fraction units (SB3 0.2 on [−1, 1]).
+    target_noise_std: 0.1
+    # Clip of the smoothing noise, action fraction units (SB3 0.5 on [−1, 1]).
+    target_noise_clip: 0.25
+  # SAC's own hyper-parameters (used when algo is sac).
+  sac:
+    # Initial entropy temperature α (SB3: ent_coef 'auto' starts at 1).
+    init_temperature: 1.0
+    # Adam learning rate of log α.
+    lr_temperature: 0.001
+    # Entropy target, nats; None → −1 − ln 2, SB3's −dim(A) on [−1, 1] carried to [0, 1].
+    target_entropy: null
+    # Lower clamp of the actor's log σ (SB3 LOG_STD_MIN).
+    log_std_min: -20.0
+    # Upper clamp of the actor's log σ (SB3 LOG_STD_MAX).
+    log_std_max: 2.0
   # Episodes per agent (paper: 1000 source, 300 target).
   episodes: 1000
   # Default training cycles of every agent (cycle names, or a set: source, target, all).

@@ -2,8 +2,10 @@
 # each comment is the field's docstring). Use: ems_agent --ros-args --params-file config/ems_agent.yaml
 /**:
   ros__parameters:
-    # infer: act with the checkpoint's actor; train: online DDPG from the transitions seen.
+    # infer: act with the checkpoint's actor; train: learn online from the transitions seen.
     mode: infer
+    # Train mode: the online learner, ddpg, td3 or sac (hev_ems_agent.algos).
+    algo: ddpg
     # Checkpoint (.pt) to act with / start from; set it on the running node to transfer.
     policy_path: ''
     # How policy_path is loaded in train mode: every layer, or all but the output layers.
