@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Benchmark: agent-steps/s of the batched DDPG trainer vs a plain PyTorch loop vs SB3 DDPG.
+"""Benchmark: agent-steps/s of the batched trainer (DDPG, TD3, SAC) vs a plain loop vs SB3.
 
-Every figure is one full DDPG training step per agent on the real Prius env: act, env step,
+Every figure is one full training step per agent on the real Prius env: act, env step,
 store, one update (paper networks 3→200→100→50→1 / (4)→200→100→50→1, batch 64). Each case runs
 in its own subprocess (own peak RSS, same thread count). Printed per case: agent-steps/s, the
 speed-up over the plain loop and SB3, the achieved GFLOP/s (analytic FLOPs of the update, see
@@ -11,6 +11,11 @@ speed-up over the plain loop and SB3, the achieved GFLOP/s (analytic FLOPs of th
     .venv/bin/python scripts/bench_trainer.py --ks 1,8 --steps 200
     .venv/bin/python scripts/bench_trainer.py --baseline /tmp/old_pkg --rounds 3  # before/after
     .venv/bin/python scripts/bench_trainer.py --profile 25 --threads 1  # where the time goes
+    .venv/bin/python scripts/bench_trainer.py --algo ddpg,td3,sac --ks 25 --threads 1 --cases gemm,sb3
+
+With ``--algo`` every learner runs the batched case (rows ``k25``, ``td3-k25``, ``sac-k25``)
+and SB3's same algorithm (``sb3``, ``sb3-td3``, ``sb3-sac``); "× SB3" divides by the row's own
+algorithm. GFLOP/s and the roofs count DDPG's update FLOPs (TD3 and SAC do other work).
 
 Note: on a shared machine the absolute numbers move with the load; compare ratios in one run.
 """
@@ -56,16 +61,18 @@ def short_cycle(steps: int):
     return cycle_from_samples("US06_cut", np.arange(steps + 1, dtype=float), v)
 
 
-def run_batched(k: int, steps: int, warm: int) -> float:
-    """Agent-steps/s of BatchedTrainer with K agents (measured after ``warm`` steps)."""
-    from hev_ems_agent.config import AgentSpec, DDPGConfig, TrainerConfig
+def run_batched(k: int, steps: int, warm: int, algo: str = "ddpg") -> float:
+    """Agent-steps/s of BatchedTrainer with K agents of ``algo`` (after ``warm`` steps)."""
+    from hev_ems_agent.algos import get_algorithm
+    from hev_ems_agent.config import AgentSpec, DDPGConfig, NoiseConfig, TrainerConfig
     from hev_ems_agent.trainer import BatchedTrainer
     import tempfile
     cyc = short_cycle(warm + steps)
-    cfg = TrainerConfig(ddpg=DDPGConfig(learning_starts=BATCH), episodes=1, cycles=("cut",),
-                        progress=False)
+    cfg = TrainerConfig(algo=algo, ddpg=DDPGConfig(learning_starts=BATCH), episodes=1,
+                        cycles=("cut",), progress=False)
+    noise = NoiseConfig() if get_algorithm(algo).learner.USES_NOISE else NoiseConfig(action="none")
     with tempfile.TemporaryDirectory() as tmp:
-        tr = BatchedTrainer(cfg, [AgentSpec(f"a{i}", seed=i) for i in range(k)], tmp,
+        tr = BatchedTrainer(cfg, [AgentSpec(f"a{i}", seed=i, noise=noise) for i in range(k)], tmp,
                             cycle_lookup=lambda _n: cyc, resume=False)
         times: list[float] = []
         orig = tr.env.step
@@ -121,10 +128,11 @@ def run_plain(steps: int, warm: int) -> float:
     return steps / (CLOCK[0]() - t0)
 
 
-def run_sb3(steps: int, warm: int) -> float | None:
-    """SB3 DDPG on hev_sim.envs.hev_env.HevEnv with the paper's networks; None if SB3 is not installed."""
+def run_sb3(steps: int, warm: int, algo: str = "ddpg") -> float | None:
+    """SB3's ``algo`` (DDPG, TD3 or SAC, its defaults otherwise) on hev_sim.envs.hev_env.HevEnv
+    with the paper's networks and Table II settings; None if SB3 is not installed."""
     try:
-        from stable_baselines3 import DDPG
+        import stable_baselines3
         from stable_baselines3.common.callbacks import BaseCallback
     except ImportError:
         return None
@@ -136,7 +144,7 @@ def run_sb3(steps: int, warm: int) -> float | None:
         def _on_step(self) -> bool:
             stamps.append(CLOCK[0]())
             return True
-    model = DDPG("MlpPolicy", env, learning_rate=1e-3, buffer_size=50_000, learning_starts=BATCH,
+    model = getattr(stable_baselines3, algo.upper())("MlpPolicy", env, learning_rate=1e-3, buffer_size=50_000, learning_starts=BATCH,
                  batch_size=BATCH, tau=0.01, gamma=0.9, train_freq=1, gradient_steps=1, seed=0,
                  policy_kwargs={"net_arch": {"pi": list(HIDDEN), "qf": list(HIDDEN)}}, device="cpu")
     model.learn(total_timesteps=warm + steps, callback=Clock())
@@ -263,24 +271,36 @@ def print_update_breakdown(k: int) -> None:
           f" ({br['calls']} bmm calls); the same calls alone, warm: {br['matmul_alone_ms']:.2f} ms")
 
 
+def algo_of(case: str) -> str:
+    """The learner of a case name: ``td3-k25`` / ``sb3-td3`` → td3; ``k25`` / ``sb3`` → ddpg."""
+    head, _, tail = case.partition("-")
+    return tail if head == "sb3" and tail else (head if tail else "ddpg")
+
+
+def sb3_case(algo: str) -> str:
+    """The SB3 case of a learner (``sb3`` for DDPG, the row name it has always had)."""
+    return "sb3" if algo == "ddpg" else f"sb3-{algo}"
+
+
 def one(case: str, threads: int, steps: int, warm: int) -> None:
     """Run one case in this process and print a JSON line."""
     import torch
     from hev_ems_agent.runtime import configure_runtime
     configure_runtime(torch_threads=threads)   # threads, denormal flush: as the trainer runs
     torch.set_flush_denormal(True)
+    name, algo, case = case, algo_of(case), case.rpartition("-")[2]
     if case.startswith("k"):
-        sps = run_batched(int(case[1:]), steps, warm)
+        sps = run_batched(int(case[1:]), steps, warm, algo)
     elif case == "plain":
         sps = run_plain(steps, warm)
-    elif case == "sb3":
-        sps = run_sb3(steps, warm)
+    elif case in ("sb3", algo):
+        sps = run_sb3(steps, warm, algo)
     else:
         sps = None
         print(json.dumps({"case": case, **gemm_gflops(threads)}))
         return
     rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(json.dumps({"case": case, "steps_per_s": sps, "rss_mb": rss_mb}))
+    print(json.dumps({"case": name, "steps_per_s": sps, "rss_mb": rss_mb}))
 
 
 def schedule(ks: list[str], refs: list[str], baseline: bool, rounds: int) -> list[str]:
@@ -324,6 +344,7 @@ def main() -> int:
     """Run every case in a subprocess and print the table."""
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--ks", default="1,8,25,50", help="comma-separated K values")
+    p.add_argument("--algo", default="ddpg", help="comma-separated learners: ddpg,td3,sac")
     p.add_argument("--threads", type=int, default=2, help="torch threads per case")
     p.add_argument("--steps", type=int, default=300, help="timed steps per case")
     p.add_argument("--warm", type=int, default=80, help="untimed warm-up steps (≥ batch 64)")
@@ -358,8 +379,10 @@ def main() -> int:
     if a.one:
         one(a.one, a.threads, a.steps, a.warm)
         return 0
-    ks = [f"k{k}" for k in a.ks.split(",")]
-    refs = [c for c in ("plain", "sb3") if c in a.cases.split(",")]
+    algos = a.algo.split(",")
+    ks = [("" if al == "ddpg" else f"{al}-") + f"k{k}" for al in algos for k in a.ks.split(",")]
+    refs = ["plain"] if "plain" in a.cases.split(",") else []
+    refs += [sb3_case(al) for al in algos if "sb3" in a.cases.split(",")]
     runs: dict[str, list] = {}
     for case in schedule(ks, refs, bool(a.baseline), a.rounds):
         runs.setdefault(case, []).append(run_case(case, a))
@@ -367,11 +390,12 @@ def main() -> int:
     cases = list(runs)
     fl = update_flops()
     plain = (res.get("plain") or {}).get("steps_per_s") or float("nan")
-    sb3 = (res.get("sb3") or {}).get("steps_per_s")
+    sb3_of = {c: (res.get(sb3_case(algo_of(c))) or {}).get("steps_per_s") for c in cases}
     print(f"threads {a.threads} (OMP_WAIT_POLICY={a.omp_wait_policy}, {a.clock} clock); plain GEMM {res['gemm']['gemm_1024']:.1f} GFLOP/s, "
           f"bmm(50×64×200×100) {res['gemm']['bmm_50x64x200x100']:.1f} GFLOP/s; "
           f"{fl / 1e6:.2f} MFLOP per agent-step")
-    print("SB3: " + (f"stable-baselines3 DDPG {sb3:.1f} steps/s" if sb3 else
+    print("SB3: " + (", ".join(f"{c} {res[c]['steps_per_s']:.1f} steps/s" for c in cases
+                               if c.startswith("sb3") and res[c]["steps_per_s"]) or
                      "NOT INSTALLED — pip install stable-baselines3==2.9.2 to compare"))
     roof_bmm, roof_gemm = res["gemm"]["bmm_50x64x200x100"], res["gemm"]["gemm_1024"]
     print(f"{'case':>9} {'agent-steps/s':>14} {'× plain':>8} {'× SB3':>8} {'GFLOP/s':>8} "
@@ -382,7 +406,8 @@ def main() -> int:
             print(f"{case:>9} {'n/a':>14}")
             continue
         gf = sps * fl / 1e9
-        print(f"{case:>9} {sps:14.1f} {sps / plain:8.2f} {(sps / sb3) if sb3 else float('nan'):8.2f} "
+        ref = sb3_of.get(case)
+        print(f"{case:>9} {sps:14.1f} {sps / plain:8.2f} {(sps / ref) if ref else float('nan'):8.2f} "
               f"{gf:8.2f} {100 * gf / roof_bmm:6.1f} {100 * gf / roof_gemm:7.1f} "
               f"{res[case]['rss_mb']:8.0f}")
     for k in ks if a.baseline else []:
