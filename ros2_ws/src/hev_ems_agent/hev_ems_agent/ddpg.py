@@ -35,19 +35,6 @@ class StackedDDPG(StackedLearner):
         self.critic_t = self._add_target("critic")
         self.reset_optimizers()
 
-    def reset_optimizers(self) -> None:
-        """Fresh Adam moments for actor and critic."""
-        self.actor_opt = StackedAdam(self.actor.flat_params(), self.cfg.lr_actor, self.cfg.adam_eps)
-        self.critic_opt = StackedAdam(self.critic.flat_params(), self.cfg.lr_critic,
-                                      self.cfg.adam_eps)
-
-    def state_groups(self) -> dict[str, StackedAdam]:
-        """``oa`` actor Adam, ``oc`` critic Adam (the resume-file prefixes)."""
-        return {"oa": self.actor_opt, "oc": self.critic_opt}
-
-    def _net_groups(self) -> list[str]:
-        return ["oa", "oc"]
-
     def update(self, b: Batch, learners: torch.Tensor, rngs=None) -> tuple[torch.Tensor, torch.Tensor]:
         """One DDPG update of every agent where ``learners`` (K,) bool is True.
 

@@ -32,6 +32,8 @@ from hev_ems_agent.networks import StackedMLP, actor_spec, critic_spec, squash
 
 ADAM_BETAS = (0.9, 0.999)
 """Adam (β1, β2), the PyTorch/Kingma & Ba defaults."""
+OPT_GROUPS = {"actor": "oa", "critic": "oc", "critic2": "oc2"}
+"""Network → the resume-file prefix of its Adam state (``oa``/``oc``: as before TD3 and SAC)."""
 OUTPUT_LAYER = "out"
 """Name of the output layer of every network (never frozen, skipped by all-but-output)."""
 
@@ -166,13 +168,33 @@ class StackedLearner:
         if twin:
             self.critic2 = self._add_net("critic2", critic_spec(self.cfg.hidden_sizes))
 
+    def reset_optimizers(self) -> None:
+        """Fresh Adam (moments and step counts zero) for every network: ``oa`` the actor
+        (``lr_actor``), ``oc`` / ``oc2`` the critics (``lr_critic``); :meth:`_extra_optimizers`
+        adds a learner's own."""
+        c = self.cfg
+        self.opts = {OPT_GROUPS[name]: StackedAdam(
+            net.flat_params(), c.lr_actor if name == "actor" else c.lr_critic, c.adam_eps)
+            for name, net in self.nets.items()}
+        self.opts.update(self._extra_optimizers())
+
+    def _extra_optimizers(self) -> dict[str, StackedAdam]:
+        """Optimisers of a learner's own parameters (SAC's temperature), by group name."""
+        return {}
+
     def state_groups(self) -> dict[str, StackedAdam]:
         """Per-agent optimiser state by resume-file prefix (``oa`` actor, ``oc`` critic, …)."""
-        raise NotImplementedError
+        return self.opts
 
-    def reset_optimizers(self) -> None:
-        """Fresh optimisers (moments and step counts zero) over the current parameters."""
-        raise NotImplementedError
+    @property
+    def actor_opt(self) -> StackedAdam:
+        """The actor's Adam."""
+        return self.opts["oa"]
+
+    @property
+    def critic_opt(self) -> StackedAdam:
+        """The (first) critic's Adam."""
+        return self.opts["oc"]
 
     # -- acting ---------------------------------------------------------------------------
     def actor_params(self) -> list[torch.Tensor]:
@@ -245,14 +267,8 @@ class StackedLearner:
 
     def freeze_layers(self, k: int, layers: list[str]) -> None:
         """Stop gradient steps on ``layers`` of every network of agent k."""
-        opts = self.state_groups()
-        for group, net in zip(self._net_groups(), self.nets.values()):
-            opt = opts[group]
+        for opt, net in zip(self.opts.values(), self.nets.values()):
             for i, name in enumerate(net.spec.layer_names):
                 if name in layers:
                     opt.trainable[2 * i][k] = False
                     opt.trainable[2 * i + 1][k] = False
-
-    def _net_groups(self) -> list[str]:
-        """The optimiser group of each network of :attr:`nets`, in order."""
-        raise NotImplementedError

@@ -61,21 +61,10 @@ class StackedSAC(StackedLearner):
         self.log_alpha = torch.full((self.k, 1, 1), init, device=self.device)
         self.reset_optimizers()
 
-    def reset_optimizers(self) -> None:
-        """Fresh Adam moments for actor, critics and temperature."""
-        c = self.cfg
-        self.actor_opt = StackedAdam(self.actor.flat_params(), c.lr_actor, c.adam_eps)
-        self.critic_opt = StackedAdam(self.critic.flat_params(), c.lr_critic, c.adam_eps)
-        self.critic2_opt = StackedAdam(self.critic2.flat_params(), c.lr_critic, c.adam_eps)
-        self.alpha_opt = StackedAdam([self.log_alpha], self.algo_cfg.lr_temperature, c.adam_eps)
-
-    def state_groups(self) -> dict[str, StackedAdam]:
-        """``oa``, ``oc``, ``oc2`` as TD3, ``ot`` the temperature's Adam state."""
-        return {"oa": self.actor_opt, "oc": self.critic_opt, "oc2": self.critic2_opt,
-                "ot": self.alpha_opt}
-
-    def _net_groups(self) -> list[str]:
-        return ["oa", "oc", "oc2"]
+    def _extra_optimizers(self) -> dict[str, StackedAdam]:
+        """``ot``: the temperature's Adam (lr_temperature)."""
+        return {"ot": StackedAdam([self.log_alpha], self.algo_cfg.lr_temperature,
+                                  self.cfg.adam_eps)}
 
     # -- the policy -------------------------------------------------------------------------
     def _policy(self, params: list, obs: torch.Tensor, eps: torch.Tensor
@@ -113,7 +102,7 @@ class StackedSAC(StackedLearner):
         alpha_loss = -(log_alpha * (log_pi.detach() + acfg.entropy_target)).mean(dim=(1, 2))
         g_alpha, = torch.autograd.grad(alpha_loss.sum(), [log_alpha])
         alpha = self.log_alpha.exp()                        # before its step, as SB3
-        self.alpha_opt.step([g_alpha], learners)
+        self.opts["ot"].step([g_alpha], learners)
         with torch.no_grad():
             a_next, log_next = self._policy(self.actor.flat_params(), b.next_obs, eps[:, 1])
             q1_t, q2_t = self._critics((self.critic_t, self.critic2_t),
@@ -136,7 +125,7 @@ class StackedSAC(StackedLearner):
     def _critic_step(self, x: torch.Tensor, y: torch.Tensor, learners: torch.Tensor) -> torch.Tensor:
         """Both critics one Adam step on SB3's ½ Σᵢ MSEᵢ (per-agent means); returns that loss."""
         total = torch.zeros(self.k, device=self.device)
-        for net, opt in ((self.critic, self.critic_opt), (self.critic2, self.critic2_opt)):
+        for net, opt in ((self.critic, self.opts["oc"]), (self.critic2, self.opts["oc2"])):
             params = [p.detach().requires_grad_(True) for p in net.flat_params()]
             loss = 0.5 * (mlp_forward(params, x) - y).square().mean(dim=(1, 2))
             opt.step(list(torch.autograd.grad(loss.sum(), params)), learners)

@@ -50,19 +50,10 @@ class StackedTD3(StackedLearner):
         self.critic2_t = self._add_target("critic2")
         self.reset_optimizers()
 
-    def reset_optimizers(self) -> None:
-        """Fresh Adam moments for the actor and both critics."""
-        c = self.cfg
-        self.actor_opt = StackedAdam(self.actor.flat_params(), c.lr_actor, c.adam_eps)
-        self.critic_opt = StackedAdam(self.critic.flat_params(), c.lr_critic, c.adam_eps)
-        self.critic2_opt = StackedAdam(self.critic2.flat_params(), c.lr_critic, c.adam_eps)
-
-    def state_groups(self) -> dict[str, StackedAdam]:
-        """``oa`` actor, ``oc`` / ``oc2`` the twin critics' Adam state."""
-        return {"oa": self.actor_opt, "oc": self.critic_opt, "oc2": self.critic2_opt}
-
-    def _net_groups(self) -> list[str]:
-        return ["oa", "oc", "oc2"]
+    @property
+    def critic2_opt(self) -> StackedAdam:
+        """The twin critic's Adam."""
+        return self.opts["oc2"]
 
     def update(self, b: Batch, learners: torch.Tensor, rngs: list[np.random.Generator] | None = None
                ) -> tuple[torch.Tensor, torch.Tensor]:
