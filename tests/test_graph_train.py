@@ -1,19 +1,12 @@
 """Online DDPG training through the graph (three processes): the return improves; services work."""
 from __future__ import annotations
 
-import copy
-
 import numpy as np
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
-from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from hev_msgs_py import conversions as cv
-from hev_msgs_py import qos, topics
-from hev_sim.envs.reward import RewardConfig, paper_reward
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from helpers.graph import SIM, wait_graph_up
+from helpers.graph import returns_from_energy, save_through_service, train_through_graph
 
 pytestmark = pytest.mark.ros
 EPISODES = 4
@@ -45,39 +38,14 @@ def _flags() -> list[str]:
             for arg in ("--" + name.replace("_", "-"), str(value))]
 
 
-def _returns_from_energy(msgs) -> list[float]:
-    """Per-episode paper return recomputed by the test from the energy reports."""
-    by_ep: dict[int, list[float]] = {}
-    for m in msgs:
-        rep = cv.energy_from_msg(m)
-        r, _ = paper_reward(rep.fuel_g, rep.power_batt_w, rep.soc, 1.0, RewardConfig())
-        by_ep.setdefault(rep.episode, []).append(float(r))
-    return [float(np.sum(by_ep[e])) for e in sorted(by_ep)]
-
-
 def test_online_training_improves_return_and_saves(ros_domain, tmp_path):
     want_learned, want_frozen = _inprocess_returns(learn=True), _inprocess_returns(learn=False)
-    probe = ros_domain.node("probe")
-    deep = copy.copy(qos.STATE_QOS)
-    deep.depth = 5000
-    energy = ros_domain.collect(probe, DiagnosticArray, topics.VEHICLE_ENERGY, deep)
-    events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
     save = tmp_path / "online.pt"
-    agent = ros_domain.start(["-m", "hev_ems_agent.nodes.ems_agent", "--mode", "train",
-                              *_flags(), "--save-path", str(save)], name="ems_agent")
-    ros_domain.start(SIM, name="vehicle_sim")
-    wait_graph_up(ros_domain, probe)
-    ros_domain.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", "ECE15",
-                      "--loops", str(EPISODES)], name="player")
-
-    def ends():
-        return [e for e in map(cv.episode_event_from_msg, events.msgs)
-                if e.kind == "end" and e.info.get("source") == "vehicle_sim"]
-    ros_domain.spin_until(lambda: len(ends()) >= EPISODES, TIMEOUT_S, f"{EPISODES} episodes")
-    ros_domain.spin_until(lambda: len(energy) >= EPISODES * 195, 10.0, "all energy reports")
-    for e in ends():
+    probe, energy, ends, agent = train_through_graph(
+        ros_domain, [*_flags(), "--save-path", str(save)], EPISODES, TIMEOUT_S)
+    for e in ends:
         assert e.info["commands"]["ok"] == 195, f"episode {e.episode} used fallbacks"
-    returns = _returns_from_energy(energy.msgs)
+    returns = returns_from_energy(energy)
     assert len(returns) == EPISODES
     assert returns == pytest.approx(want_learned, rel=RETURN_RTOL), \
         "the graph must feed the learner the in-process loop's transitions, in order"
@@ -87,11 +55,7 @@ def test_online_training_improves_return_and_saves(ros_domain, tmp_path):
         f"learning did not pay: {returns} vs {frozen:.1f} with learning disabled"
     assert np.mean(returns[2:]) > returns[0], f"no lasting improvement over the first: {returns}"
 
-    client = probe.create_client(Trigger, "ems_agent/save_checkpoint")
-    assert client.wait_for_service(timeout_sec=10.0)
-    fut = client.call_async(Trigger.Request())
-    ros_domain.spin_until(fut.done, 10.0, "save_checkpoint reply")
-    assert fut.result().success, fut.result().message
+    save_through_service(ros_domain, probe)
     from hev_ems_agent.checkpoint import load_actor
     actor, meta = load_actor(save)
     assert meta["steps"] == EPISODES * 195

@@ -26,9 +26,9 @@ SIM = ["-m", "hev_sim.nodes.vehicle_sim", "--cmd-timeout-s", str(CMD_TIMEOUT_S)]
 
 
 EXACT_REL = 1e-8
-"""Graph (infer) vs in-process ``evaluate``: the same cores, so they agree to rounding (the node's
-numpy actor and evaluate's torch actor round float32 differently: 2.5e-9 relative measured on
-NEDC fuel); anything looser would hide a real divergence."""
+"""Graph (infer) vs in-process ``evaluate``: the same cores and the same greedy forward
+(``hev_ems_agent.networks.greedy_actor``), so they agree to rounding; anything looser would hide
+a real divergence."""
 
 
 def write_checkpoint(path: Path, seed: int, hidden: tuple = (200, 100, 50)) -> Path:
@@ -74,3 +74,58 @@ def wait_graph_up(dom, probe, timeout_s: float = 60.0) -> None:
 def launcher_cmd(*args: str) -> list[str]:
     """argv running the launcher with this interpreter."""
     return [sys.executable, str(LAUNCHER), *args]
+
+
+def train_through_graph(dom, agent_args: list[str], episodes: int, timeout_s: float):
+    """Start ems_agent (``agent_args`` after ``--mode train``), vehicle_sim and an ECE-15 player
+    for ``episodes`` loops; wait for every episode end and energy report.
+
+    Returns:
+        (probe node, energy messages, the vehicle_sim episode-end events, the agent process).
+    """
+    import copy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from std_msgs.msg import String
+    from hev_msgs_py import conversions as cv
+    from hev_msgs_py import qos, topics
+    probe = dom.node("probe")
+    deep = copy.copy(qos.STATE_QOS)
+    deep.depth = 5000
+    energy = dom.collect(probe, DiagnosticArray, topics.VEHICLE_ENERGY, deep)
+    events = dom.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
+    agent = dom.start(["-m", "hev_ems_agent.nodes.ems_agent", "--mode", "train", *agent_args],
+                      name="ems_agent")
+    dom.start(SIM, name="vehicle_sim")
+    wait_graph_up(dom, probe)
+    dom.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", "ECE15", "--loops", str(episodes)],
+              name="player")
+
+    def ends():
+        return [e for e in map(cv.episode_event_from_msg, events.msgs)
+                if e.kind == "end" and e.info.get("source") == "vehicle_sim"]
+    dom.spin_until(lambda: len(ends()) >= episodes, timeout_s, f"{episodes} episodes")
+    dom.spin_until(lambda: len(energy) >= episodes * 195, 10.0, "all energy reports")
+    return probe, energy.msgs, ends(), agent
+
+
+def save_through_service(dom, probe) -> None:
+    """Call ``ems_agent/save_checkpoint`` and assert it succeeded."""
+    from std_srvs.srv import Trigger
+    client = probe.create_client(Trigger, "ems_agent/save_checkpoint")
+    assert client.wait_for_service(timeout_sec=10.0)
+    fut = client.call_async(Trigger.Request())
+    dom.spin_until(fut.done, 10.0, "save_checkpoint reply")
+    assert fut.result().success, fut.result().message
+
+
+def returns_from_energy(msgs, reward=None) -> list[float]:
+    """Per-episode paper return (``reward``, default RewardConfig()) from the energy reports."""
+    from hev_msgs_py import conversions as cv
+    from hev_sim.envs.reward import RewardConfig, paper_reward
+    by_ep: dict[int, float] = {}
+    for m in msgs:
+        rep = cv.energy_from_msg(m)
+        r, _ = paper_reward(rep.fuel_g, rep.power_batt_w, rep.soc, 1.0, reward or RewardConfig())
+        by_ep[rep.episode] = by_ep.get(rep.episode, 0.0) + float(r)
+    return [by_ep[e] for e in sorted(by_ep)]
+
