@@ -32,7 +32,7 @@ class ActorPolicy:
 
     @classmethod
     def from_checkpoint(cls, path: str | os.PathLike) -> "ActorPolicy":
-        """Build from a checkpoint written by the trainer or OnlineDDPG."""
+        """Build from a checkpoint written by the trainer or OnlineLearner."""
         fn, meta = load_actor(path)
         policy = cls(fn, meta["obs_norm"], meta["power_eng_max_w"])
         policy.algo = str(meta.get("algo", "ddpg"))

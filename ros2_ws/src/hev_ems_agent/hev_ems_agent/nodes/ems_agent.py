@@ -1,9 +1,9 @@
-"""ems_agent node: the DDPG energy-management strategy as a ROS 2 node.
+"""ems_agent node: the learnt energy-management strategy (DDPG, TD3, SAC) as a ROS 2 node.
 
 Subscribes ``vehicle/step`` (state of step k + energy report of k−1, one record per step) and
 publishes one ``ems/engine_cmd`` per state; the reward is computed agent-side from the energy
 report (the episode's last one is read from ``vehicle/energy``); ``episode/events`` are logged. ``mode:=infer`` acts with the actor of
-``policy_path``; ``mode:=train`` learns online (OnlineDDPG) from the transitions it sees.
+``policy_path``; ``mode:=train`` learns online (OnlineLearner, ``algo`` ddpg | td3 | sac) from the transitions it sees.
 
 Transfer is a parameter reload: ``ros2 param set /ems_agent policy_path new.pt`` (with
 ``transfer_mode`` full | all-but-output) loads the checkpoint between two steps; a bad path or an
