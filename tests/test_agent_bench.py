@@ -27,6 +27,17 @@ def test_tiny_batched_case_reports_a_rate():
     assert math.isfinite(rate) and rate > 0
 
 
+def test_every_learner_has_a_batched_case_and_its_own_sb3_row():
+    bench = _load()
+    assert [bench.algo_of(c) for c in ("k25", "td3-k25", "sac-k8", "sb3", "sb3-td3", "plain")] \
+        == ["ddpg", "td3", "sac", "ddpg", "td3", "ddpg"]
+    assert [bench.sb3_case(a) for a in ("ddpg", "sac")] == ["sb3", "sb3-sac"]
+    with _one_thread():
+        for algo in ("td3", "sac"):
+            rate = bench.run_batched(2, steps=3, warm=bench.BATCH, algo=algo)
+            assert math.isfinite(rate) and rate > 0
+
+
 def test_profile_breakdown_adds_up():
     bench = _load()
     with _one_thread():

@@ -15,17 +15,20 @@ greedy forward and export reads a SAC actor like a DDPG one) and the log σ unit
 twin critics regress on ``r + γ (1 − done) (min Q'ᵢ(s', a') − α log π(a' | s'))``, then the
 actor descends ``α log π(a | s) − min Qᵢ(s, a)``, then Polyak targets of the critics. ε is
 drawn from agent k's own Generator (``rngs[k]``) only when agent k learns. Losses are sums over
-agents of per-agent means, so autograd gives each agent its own gradient.
+agents of per-agent means, so each agent gets its own gradient: the critics' by the hand-written
+passes of :mod:`hev_ems_agent.fast_update` (as DDPG's), the actor's and the temperature's by
+autograd.
 """
 from __future__ import annotations
 
 import numpy as np
 import torch
 
+from hev_ems_agent import fast_update
 from hev_ems_agent.config import DDPGConfig, SACConfig
 from hev_ems_agent.learner import OUTPUT_LAYER, StackedAdam, StackedLearner, polyak_update
 from hev_ems_agent.networks import mlp_forward, squash
-from hev_ems_agent.replay import Batch
+from hev_ems_agent.replay import Batch, feature_major_rows
 
 LOG_STD = "log_std"
 """Checkpoint layer name of the actor's log σ unit (``actor.log_std.weight`` / ``.bias``)."""
@@ -109,7 +112,7 @@ class StackedSAC(StackedLearner):
                                        torch.cat([b.next_obs, a_next], dim=-1))
             y = cfg.reward_scale * b.reward + cfg.gamma * (1.0 - b.done) * (
                 torch.minimum(q1_t, q2_t) - alpha * log_next)
-        critic_loss = self._critic_step(torch.cat([b.obs, b.action], dim=-1), y, learners)
+        critic_loss = self._critic_step(b, y, learners)
         critic_p = (self.critic.flat_params(), self.critic2.flat_params())
         q1, q2 = self._critics(tuple([p.detach() for p in ps] for ps in critic_p),
                                torch.cat([b.obs, a_pi], dim=-1))
@@ -122,14 +125,17 @@ class StackedSAC(StackedLearner):
             polyak_update(self.critic2_t, self.critic2.flat_params(), tau)
         return critic_loss.detach(), actor_loss.detach()
 
-    def _critic_step(self, x: torch.Tensor, y: torch.Tensor, learners: torch.Tensor) -> torch.Tensor:
-        """Both critics one Adam step on SB3's ½ Σᵢ MSEᵢ (per-agent means); returns that loss."""
+    def _critic_step(self, b: Batch, y: torch.Tensor, learners: torch.Tensor) -> torch.Tensor:
+        """Both critics one Adam step on SB3's ½ Σᵢ MSEᵢ (per-agent means), by the hand-written
+        passes of :mod:`hev_ems_agent.fast_update`; returns that loss (K,)."""
+        rows = b.rows_fm if b.rows_fm is not None else feature_major_rows(b)
+        y_fm = y.transpose(1, 2)
         total = torch.zeros(self.k, device=self.device)
-        for net, opt in ((self.critic, self.opts["oc"]), (self.critic2, self.opts["oc2"])):
-            params = [p.detach().requires_grad_(True) for p in net.flat_params()]
-            loss = 0.5 * (mlp_forward(params, x) - y).square().mean(dim=(1, 2))
-            opt.step(list(torch.autograd.grad(loss.sum(), params)), learners)
-            total += loss.detach()
+        with torch.no_grad():
+            for net, group in ((self.critic, "oc"), (self.critic2, "oc2")):
+                grads, loss = fast_update.critic_grads(net.flat_params(), rows, y_fm)
+                self.opts[group].step([g.mul_(0.5) for g in grads], learners)
+                total += 0.5 * loss
         return total
 
     # -- checkpoints: the mean unit is actor.out, the log σ unit actor.log_std -----------
