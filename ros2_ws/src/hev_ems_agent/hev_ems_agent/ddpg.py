@@ -1,4 +1,7 @@
-"""DDPG for K stacked agents: networks, a per-agent Adam, and the update step.
+"""DDPG for K stacked agents: the update step over the shared learner base.
+
+The networks, targets, per-agent Adam and state I/O are :class:`hev_ems_agent.learner.
+StackedLearner`'s (``StackedAdam`` and ``polyak_update`` are re-exported here for callers).
 
 The update (:meth:`StackedDDPG.update`) is the textbook DDPG of Lillicrap et al. 2016 as in the
 paper's Table II: critic regression on ``y = r + γ (1 − done) Q'(s', μ'(s'))``, then the actor
