@@ -137,3 +137,17 @@ def test_node_core_trains_td3_and_records_its_reward(tmp_path):
     assert meta["algo"] == "td3" and meta["reward"]["beta"] == 200.0
     infer = AgentCore(EmsAgentConfig(mode="infer", policy_path=str(tmp_path / "node.pt")))
     assert 0.0 <= infer.act(0, 0.6, 3.0, 0.5) <= infer.power_max_w
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "td3", "sac"])
+def test_the_one_greedy_forward_is_the_learners_greedy_action(algo):
+    from hev_ems_agent.networks import greedy_actor
+    learner = algos.build_learner(algo, SMALL, algos.get_algorithm(algo).config and
+                                  algos.get_algorithm(algo).config(), [7, 8], [False, True], "cpu")
+    obs = np.random.default_rng(0).normal(size=(2, 5, 3)).astype(np.float32)
+    want = learner.act(torch.from_numpy(obs)).numpy()[..., 0]
+    for k in range(2):
+        fn = greedy_actor(learner.export_actor(k), SMALL.hidden_sizes, bool(k))
+        np.testing.assert_allclose(fn(obs[k]), want[k], rtol=1e-5, atol=1e-6)
+    assert set(learner.export_actor(0)) == {f"actor.{n}.{p}" for n in ("fc1", "fc2", "out")
+                                            for p in ("weight", "bias")}

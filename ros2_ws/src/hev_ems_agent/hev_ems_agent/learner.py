@@ -14,7 +14,7 @@ stacked tensors and offers, to the batched trainer and the K = 1 online driver a
 ``state_groups()``         the per-agent optimiser state by name (resume files)
 ``transfer_layers(mode)``  the layers a transfer copies; ``load_agent_weights``,
                            ``freeze_layers`` apply it
-``actor``                  the actor exported to checkpoints: ``actor.*`` is its greedy head
+``export_actor(k)``        the greedy actor (``actor.*``) that checkpoints and exports carry
 =========================  ===================================================================
 
 The actor's output is always the engine-power *fraction* in [0, 1] (:func:`squash` of its first
@@ -230,6 +230,13 @@ class StackedLearner:
                 sd[f"{prefix}.{lname}.weight"] = w[k].t().contiguous().cpu().clone()
                 sd[f"{prefix}.{lname}.bias"] = bias[k, 0].cpu().clone()
         return sd
+
+    def export_actor(self, k: int) -> dict[str, torch.Tensor]:
+        """Agent k's greedy actor, ``actor.fc1 … actor.out`` (what
+        :func:`hev_ems_agent.networks.greedy_actor` and every export read)."""
+        names = {f"actor.{n}.{p}" for n in actor_spec(self.cfg.hidden_sizes).layer_names
+                 for p in ("weight", "bias")}
+        return {key: t for key, t in self.agent_weights(k).items() if key in names}
 
     def _group(self, sd: dict, name: str) -> str | None:
         """The group of ``sd`` that loads into ``name`` (itself, its fallback, or none)."""

@@ -295,7 +295,7 @@ class BatchedTrainer:
             acc = self.agents[k].acc
             acc["closs"] += float(closs[k])
             acc["n_upd"] += 1
-            if np.isfinite(aloss[k]) or self.cfg.algo == "ddpg":   # TD3: NaN = no actor step
+            if not np.isnan(aloss[k]):         # NaN: the actor did not step (TD3's delay)
                 acc["aloss"] += float(aloss[k])
                 acc["n_aupd"] += 1
 
