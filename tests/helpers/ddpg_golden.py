@@ -1,7 +1,8 @@
 """A short seeded DDPG run whose every action and final parameter is pinned in tests/data.
 
-``tests/data/ddpg_golden.pt`` was produced by running this file on main at 70d6d6a (before the
-learner protocol, issue 22), with one torch thread::
+``tests/data/ddpg_golden.pt`` was produced by running this file against the source of main at
+70d6d6a (this file and the data were the first commit of the issue-22 branch, 9f1d2af, before
+any source change), with one torch thread::
 
     PYTHONPATH=tests:ros2_ws/src/hev_msgs_py:ros2_ws/src/hev_sim:ros2_ws/src/hev_ems_agent \\
         python tests/helpers/ddpg_golden.py tests/data/ddpg_golden.pt
