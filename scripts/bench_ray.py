@@ -20,7 +20,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import signal
 import sys
 import tempfile
@@ -93,8 +92,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.ray_address:
             ray_s = on_ray(args.ray_address)
         else:
-            from hev_ems_agent.ray_local import LOOPBACK_ENV, local_head
-            os.environ.update(LOOPBACK_ENV)                  # before ray is imported
+            from hev_ems_agent.ray_local import local_head   # sets the loopback env and token
             with local_head(Path(tmp) / "r", num_cpus=args.workers) as address:
                 ray_s = on_ray(address)
         shards = json.loads((Path(tmp) / "ray" / "workers" / "ray_shards.json").read_text())

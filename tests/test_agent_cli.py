@@ -73,6 +73,15 @@ def test_cli_train_resume_transfer_evaluate(tmp_path, capsys):
     assert res[0]["cycle"] == "ECE15" and 0.0 < res[0]["soc_final"] < 1.0
 
 
+@pytest.mark.parametrize("path", ["", ".", "runs/"])
+def test_evaluate_an_empty_path_is_named(path, capsys):
+    """An empty or folder-like checkpoint path gets the same clear error as a missing file."""
+    assert cli.main(["evaluate", path, "--cycles", "ECE15"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"hev-ems: error: checkpoint path {path!r} names no file; give the path of a "
+                   ".pt written by hev-ems (its .json must sit beside it)")
+
+
 def test_cli_reports_bad_input(tmp_path, capsys):
     rc = cli.main(["transfer", "--name", "x", "--runs-dir", str(tmp_path), "--from",
                    str(tmp_path / "missing.pt")] + TINY)

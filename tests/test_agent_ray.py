@@ -26,7 +26,9 @@ from hev_ems_agent.config import AgentSpec, DDPGConfig, TrainerConfig
 from hev_ems_agent.ray_backend import (DEFAULT_CPU_RATE, RayUnavailableError, _slots,
                                        _task_options, agents_per_task, plan_shards)
 from hev_ems_agent.runlock import RunLock, RunLockedError
-from hev_ems_agent.ray_local import LOOPBACK_ENV, free_port, local_head
+from hev_ems_agent import ray_local
+from hev_ems_agent.ray_backend import TOKEN_PATH_ENV
+from hev_ems_agent.ray_local import LOOPBACK_ENV, free_port, local_head, write_token
 from hev_ems_agent.study.config import StudyConfig, profile
 
 pytestmark = pytest.mark.timeout(900)  # a guard for a loaded machine, not a speed goal
@@ -42,24 +44,17 @@ TABLES = ("table3", "fuel_target", "fuel_source", "generalisation")
 
 @pytest.fixture(scope="module")
 def ray_address(tmp_path_factory):
-    """host:port of a private Ray head on 127.0.0.1 (2 CPUs, no dashboard), this process
-    connected to it; stopped after the module (hev_ems_agent.ray_local)."""
-    saved = {name: os.environ.get(name) for name in LOOPBACK_ENV}
-    os.environ.update(LOOPBACK_ENV)           # before ray is imported; subprocesses inherit it
-    import ray
-    try:
-        with local_head(tmp_path_factory.mktemp("ray"), num_cpus=2) as address:
-            ray.init(address=address, log_to_driver=False)
-            try:
-                yield address
-            finally:
-                ray.shutdown()
-    finally:
-        for name, value in saved.items():
-            if value is None:
-                os.environ.pop(name, None)
-            else:
-                os.environ[name] = value
+    """host:port of a private Ray head on 127.0.0.1 (2 CPUs, no dashboard, its own token), this
+    process connected to it; stopped after the module (hev_ems_agent.ray_local). While it is
+    open the loopback settings and RAY_AUTH_TOKEN_PATH are in os.environ, so the hev-ems
+    subprocesses the tests start join with the head's token."""
+    with local_head(tmp_path_factory.mktemp("ray"), num_cpus=2) as address:
+        import ray                            # after local_head set the loopback environment
+        ray.init(address=address, log_to_driver=False)
+        try:
+            yield address
+        finally:
+            ray.shutdown()
 
 
 def _hev_ems(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
@@ -174,6 +169,36 @@ def test_unreachable_address_names_it(tmp_path):
                    timeout=120)
     assert out.returncode != 0
     assert address in out.stderr and "cannot reach the Ray cluster" in out.stderr
+
+
+@pytest.mark.parametrize("token", ["missing", "wrong"])
+def test_a_missing_or_wrong_token_is_one_line_naming_it(ray_address, tmp_path, token):
+    """A driver without the head's token (fresh machine, empty home) or with another one."""
+    env = {**os.environ, "HOME": str(tmp_path / "home")}
+    if token == "missing":
+        env.pop(TOKEN_PATH_ENV)
+    else:
+        env[TOKEN_PATH_ENV] = str(write_token(tmp_path / "other"))
+    out = subprocess.run([sys.executable, "-m", "hev_ems_agent.cli", "train", "--name", "r",
+                          "--runs-dir", str(tmp_path), "--agents", "1", "--episodes", "1",
+                          *TRAIN_FLAGS, "--backend", "ray", "--ray-address", ray_address],
+                         capture_output=True, text=True, timeout=300, env=env)
+    assert out.returncode == 2, out.stderr[-2000:]
+    errors = [line for line in out.stderr.splitlines() if "authentication token" in line]
+    assert len(errors) == 1 and "Traceback" not in out.stderr, out.stderr[-2000:]
+    assert ray_address in errors[0] and TOKEN_PATH_ENV in errors[0]
+    assert ("refused as wrong" if token == "wrong" else "is missing") in errors[0]
+    assert not (tmp_path / "home" / ".ray").exists()
+
+
+def test_a_head_that_exits_early_quotes_its_output(tmp_path):
+    """The head's own words reach the error (here: Ray refusing a token file that is not there)."""
+    env = {**os.environ, **LOOPBACK_ENV, TOKEN_PATH_ENV: str(tmp_path / "no_such_token"),
+           "HOME": str(tmp_path / "home")}
+    why = ray_local._start(tmp_path / "try0", 1, env)
+    assert isinstance(why, str) and why.startswith("exited with status")
+    assert "no_such_token" in why.split("\n", 1)[1]         # Ray's message, quoted from head.log
+    assert "no_such_token" in (tmp_path / "try0" / "head.log").read_text()
 
 
 def test_failing_task_is_retried_then_quoted(ray_address, tmp_path):

@@ -45,8 +45,15 @@ PENDING_SUFFIX = ".pending"
 
 
 def paths(path: str | os.PathLike) -> tuple[Path, Path]:
-    """(``.pt``, ``.json``) paths for a checkpoint given with or without a suffix."""
+    """(``.pt``, ``.json``) paths for a checkpoint given with or without a suffix.
+
+    Raises:
+        CheckpointError: the path names no file ('', '.', '..', '/', a path ending in '/').
+    """
     p = Path(path)
+    if str(path).endswith("/") or p.name in ("", ".", ".."):
+        raise CheckpointError(f"checkpoint path {str(path)!r} names no file; give the path of a "
+                              ".pt written by hev-ems (its .json must sit beside it)")
     stem = p.with_suffix("") if p.suffix in (".pt", ".json") else p
     return stem.with_suffix(".pt"), stem.with_suffix(".json")
 

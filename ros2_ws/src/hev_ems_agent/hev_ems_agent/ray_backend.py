@@ -40,6 +40,9 @@ RAY_REQUIREMENT = "ray==2.61.0"
 """The pinned Ray release (requirements.txt)."""
 POLL_S = 0.5
 """Seconds between checks of the running tasks."""
+TOKEN_PATH_ENV = "RAY_AUTH_TOKEN_PATH"
+"""Environment variable Ray reads its authentication token's file from (Ray ≥ 2.61 turns token
+authentication on by default; without it Ray reads ~/.ray/auth_token)."""
 CONNECT_TIMEOUT_S = 5.0
 """Seconds to wait for a TCP connection to a given head address before calling it unreachable."""
 CANCEL_WAIT_S = 10.0
@@ -100,10 +103,25 @@ def connect(address: str) -> Any:
         kw.update(include_dashboard=False, _node_ip_address="127.0.0.1")
     try:
         ray.init(address=address, **kw)
+    except ray.exceptions.AuthenticationError as exc:
+        raise RayUnavailableError(_token_message(address, exc)) from None
     except Exception as exc:  # noqa: BLE001 — Ray raises ConnectionError, RuntimeError, …
         raise RayUnavailableError(f"cannot join the Ray cluster at --ray-address {address!r}: "
                                   f"{type(exc).__name__}: {exc}") from None
     return ray
+
+
+def _token_message(address: str, exc: BaseException) -> str:
+    """One line for a refused token: which token this driver used and how to get the right one."""
+    path = os.environ.get(TOKEN_PATH_ENV)
+    where = (f"{TOKEN_PATH_ENV}={path}" if path else
+             f"none ({TOKEN_PATH_ENV} is unset and ~/.ray/auth_token is used)")
+    wrong = "incorrect" in str(exc).lower()
+    what = "was refused as wrong" if wrong else "is missing"
+    return (f"cannot join the Ray cluster at --ray-address {address!r}: its authentication token "
+            f"{what} here (token file: {where}); copy the head's token (`ray get-auth-token` on "
+            f"the head) to this machine and set {TOKEN_PATH_ENV} to that file "
+            "(docs/study.md \"On a Ray cluster\")")
 
 
 def measured_cpu_rate(run_dir: Path) -> float | None:
