@@ -104,5 +104,8 @@ def test_actor_policy_implements_policy(tmp_path):
                       soc=np.array([0.55, 0.65]))
     p_w = pol.act(inp)
     obs = (np.stack([inp.soc, inp.speed_mps, inp.accel_mps2], 1) - NORM["mean"]) / NORM["scale"]
-    expect = np.array([a.act(o, explore=False) for o in obs]) * 56e3
+    frac = np.array([a.act(o, explore=False) for o in obs]).reshape(-1)
+    on = frac >= 0.1                              # the default engine_off mapping (0.1 → 500 W)
+    expect = np.where(on, 500.0 + (frac - 0.1) / 0.9 * (56e3 - 500.0), 0.0)
+    assert pol.action_map.kind == "engine_off"
     assert p_w.shape == (2,) and np.allclose(p_w, expect, rtol=1e-5)

@@ -54,7 +54,8 @@ def test_reward_cost_is_the_negated_paper_reward(pt):
     k = 300
     cost, soc_next, fuel = model.stage(k, soc)
     r = model.outcomes(k, soc)
-    expected = -paper_reward(r["fuel_g"], r["power_batt_w"], r["soc_next"], cycle.dt_s)[0]
+    expected = -paper_reward(r["fuel_g"], r["power_batt_w"], r["soc_next"], cycle.dt_s,
+                             soc_start=soc[None, :])[0]
     ok = r["admissible"]
     np.testing.assert_allclose(cost[ok], expected[ok])
     assert np.isinf(cost[~ok]).all()

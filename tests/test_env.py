@@ -9,6 +9,7 @@ from gymnasium.utils.env_checker import check_env
 from hev_sim.cycles.library import cycle_set, get_cycle
 from hev_sim.envs.config import EnvConfig, ObsNorm
 from hev_sim.envs.hev_env import ENV_ID, HevEnv
+from hev_sim.envs.action import ActionConfig
 from hev_sim.envs.reward import RewardConfig, paper_reward
 from hev_sim.model.accounting import fuel_l_per_100km, soc_corrected_fuel_g
 from helpers.envs import FakePowertrain, short_cycle
@@ -57,12 +58,13 @@ def test_observation_is_normalised_state_of_the_next_step():
 
 def test_reward_action_applied_and_clipping():
     pt = FakePowertrain()
-    env = HevEnv(short_cycle(), powertrain=pt, config=EnvConfig(reward=RewardConfig(beta=100.0)))
+    env = HevEnv(short_cycle(), powertrain=pt, config=EnvConfig(reward=RewardConfig(beta=100.0),
+                                                                action=ActionConfig("linear")))
     env.reset(seed=3)
     _, r, _, _, info = env.step(np.array([1.7], np.float32))      # clipped to 1, engine caps at 0.8
     assert info["action_applied"] == pytest.approx(FakePowertrain.ENGINE_CAP)
     expect, elec = paper_reward(info["fuel_g"], info["power_batt_w"], info["soc"], 1.0,
-                                RewardConfig(beta=100.0))
+                                RewardConfig(beta=100.0), soc_start=0.6)
     assert r == pytest.approx(float(expect)) and info["elec_equiv_g"] == pytest.approx(float(elec))
     _, _, _, _, info = env.step(np.array([-0.2], np.float32))
     assert info["action_applied"] == 0.0 and info["fuel_g"] == 0.0

@@ -35,7 +35,8 @@ def test_result_matches_a_hand_rollout_and_accounting(pt, ece):
     soc, fuel, rew = 0.6, 0.0, []
     for k in range(ece.n_steps):
         r = pt.step(ece.speed_mps[k], ece.accel_mps2[k], cmds[k], soc, dt_s=ece.dt_s)
-        rew.append(float(paper_reward(r.fuel_g, r.power_batt_w, r.soc_next, ece.dt_s)[0]))
+        rew.append(float(paper_reward(r.fuel_g, r.power_batt_w, r.soc_next, ece.dt_s,
+                                      soc_start=soc)[0]))
         soc, fuel = float(r.soc_next), fuel + float(r.fuel_g)
     assert res.fuel_g == pytest.approx(fuel, rel=1e-9)
     assert res.soc_final == pytest.approx(soc, abs=1e-12)

@@ -162,7 +162,7 @@ def test_agent_core_transitions_in_any_message_order(energy_first):
     assert len(learner.seen) == 3
     obs0, act0, r0, next0, done0 = learner.seen[0]
     assert act0 == pytest.approx(14000.0 / core.power_max_w)
-    want, _ = paper_reward(0.2, 1000.0, 0.61, 1.0, cfg.reward)
+    want, _ = paper_reward(0.2, 1000.0, 0.61, 1.0, cfg.reward, soc_start=states[0][0])
     assert r0 == pytest.approx(float(want)) and not done0
     assert np.allclose(next0, core.obs_norm.normalise(*states[1]))
     assert learner.seen[2][4] is True and len(core.returns) == 1

@@ -12,6 +12,7 @@ from hev_sim.control.evaluate import rollout
 from hev_sim.control.policy import ConstantPolicy
 from hev_sim.cycles.library import get_cycle
 from hev_sim.envs.config import DEFAULT_NORM_CYCLES, EnvConfig, ObsNorm, normalise_rows
+from hev_sim.envs.action import ActionConfig
 from hev_sim.envs.reward import RewardConfig, paper_reward
 from hev_sim.envs.step import drive_step
 from hev_sim.envs.vec_env import VecHevEnv
@@ -33,7 +34,8 @@ def test_drive_step_is_the_powertrain_step_plus_the_paper_reward():
     cfg = RewardConfig(beta=100.0)
     r, reward, elec = drive_step(PT, v, a, cmd, soc, 1.0, cfg)
     ref = PT.step(v, a, cmd, soc, dt_s=1.0)
-    want, want_elec = paper_reward(ref.fuel_g, ref.power_batt_w, ref.soc_next, 1.0, cfg)
+    want, want_elec = paper_reward(ref.fuel_g, ref.power_batt_w, ref.soc_next, 1.0, cfg,
+                                   soc_start=soc)
     assert _same(r.soc_next, ref.soc_next) and _same(reward, want) and _same(elec, want_elec)
 
 
@@ -42,7 +44,7 @@ def test_every_loop_takes_the_same_step():
     cyc = get_cycle("ECE15")
     k, frac = 16, 0.4                       # accelerating at ~10 km/h
     assert cyc.speed_mps[k] > 0
-    cmd = frac * PT.params.engine.power_max_w
+    cmd = float(ActionConfig().for_powertrain(PT).to_power_w(frac))   # the one mapping
     _, want, _ = drive_step(PT, np.full(2, cyc.speed_mps[k]), np.full(2, cyc.accel_mps2[k]),
                             np.full(2, cmd), np.full(2, 0.6), 1.0, RewardConfig())
     env = VecHevEnv(2, [cyc], EnvConfig(cycles="ECE15"), powertrain=PT)

@@ -1,8 +1,10 @@
 """ActorPolicy: a trained DDPG actor behind the ``hev_sim.control.policy.Policy`` interface.
 
 ``act`` normalises (soc, speed_mps, accel_mps2) with the checkpoint's ObsNorm (it ignores
-``PolicyInput.obs``, which may come from another normalisation), runs the greedy actor and returns
-``fraction × power_eng_max_w`` in W. Works for any number of vehicles at once.
+``PolicyInput.obs``, which may come from another normalisation), runs the greedy actor and maps
+its fraction to W through the checkpoint's action mapping (hev_sim.envs.action; linear,
+``fraction × power_eng_max_w``, for checkpoints that record none). Works for any number of
+vehicles at once.
 """
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ from typing import Callable
 import numpy as np
 
 from hev_ems_agent.checkpoint import load_actor
+from hev_sim.envs.action import ActionMapping
 from hev_sim.envs.config import normalise_rows, stack_state
 
 
@@ -19,19 +22,30 @@ class ActorPolicy:
     """Greedy DDPG actor as a :class:`hev_sim.control.policy.Policy`."""
 
     def __init__(self, actor_fn: Callable[[np.ndarray], np.ndarray], obs_norm: dict,
-                 power_eng_max_w: float) -> None:
+                 power_eng_max_w: float, action_map: ActionMapping | None = None) -> None:
         """Args: actor_fn: normalised obs (N, 3) → fraction (N,); obs_norm: {"mean", "scale"};
-        power_eng_max_w: action scale, W."""
+        power_eng_max_w: action scale, W; action_map: fraction → W (None: linear)."""
         self.actor_fn = actor_fn
         self.mean = np.asarray(obs_norm["mean"], dtype=np.float64)
         self.scale = np.asarray(obs_norm["scale"], dtype=np.float64)
         self.power_eng_max_w = float(power_eng_max_w)
+        self.action_map = action_map if action_map is not None else \
+            ActionMapping.from_meta({"power_eng_max_w": self.power_eng_max_w})
+
+    @classmethod
+    def from_meta(cls, actor_fn: Callable[[np.ndarray], np.ndarray], meta: dict) -> "ActorPolicy":
+        """From an actor and its checkpoint metadata (normalisation, power, action mapping)."""
+        return cls(actor_fn, meta["obs_norm"], meta["power_eng_max_w"],
+                   ActionMapping.from_meta(meta))
 
     @classmethod
     def from_checkpoint(cls, path: str | os.PathLike) -> "ActorPolicy":
         """Build from a checkpoint written by the trainer or OnlineDDPG."""
-        fn, meta = load_actor(path)
-        return cls(fn, meta["obs_norm"], meta["power_eng_max_w"])
+        return cls.from_meta(*load_actor(path))
+
+    def to_power_w(self, frac) -> np.ndarray:
+        """Engine power command, W, of action fractions (the checkpoint's mapping)."""
+        return self.action_map.to_power_w(frac)
 
     def reset(self) -> None:
         """A feed-forward actor has no per-episode state."""
@@ -44,5 +58,4 @@ class ActorPolicy:
     def act(self, inp) -> np.ndarray:
         """Engine power command, W, shape ``inp.soc.shape``."""
         obs = self.normalise(inp.soc, inp.speed_mps, inp.accel_mps2)
-        frac = self.actor_fn(obs)
-        return (frac * self.power_eng_max_w).reshape(np.shape(inp.soc))
+        return self.to_power_w(self.actor_fn(obs)).reshape(np.shape(inp.soc))

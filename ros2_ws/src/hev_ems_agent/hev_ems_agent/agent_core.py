@@ -26,6 +26,7 @@ import numpy as np
 
 from hev_ems_agent.config import DDPGConfig, NoiseConfig
 from hev_ems_agent.errors import HevEmsAgentError
+from hev_sim.envs.action import ActionConfig, ActionMapping
 from hev_sim.envs.reward import RewardConfig, paper_reward
 
 
@@ -51,7 +52,10 @@ class EmsAgentConfig:
     dt_s: float = field(default=1.0, metadata={"range": (1e-3, 60.0)})
     """Step length used in the reward's electric term, s (the cycles' 1 s)."""
     reward: RewardConfig = field(default_factory=RewardConfig)
-    """Reward weights (paper: alpha 1, beta 350, n 2, soc_ref 0.6)."""
+    """Train mode: the reward (hev_sim.envs.reward; default the fuel-aligned basis)."""
+    action: ActionConfig = field(default_factory=ActionConfig)
+    """Train mode from scratch or all-but-output: the action mapping (hev_sim.envs.action); a
+    checkpoint acted with (infer) or continued (full) keeps its own recorded mapping."""
     ddpg: DDPGConfig = field(default_factory=DDPGConfig)
     """Train mode: DDPG hyper-parameters of the online learner (paper Table II)."""
     noise: NoiseConfig = field(default_factory=NoiseConfig)
@@ -116,12 +120,19 @@ class AgentCore:
         self.learner = learner
         self.obs_norm = None
         self.power_max_w = 0.0
+        self.action_map: ActionMapping | None = None
+        """Fraction → engine power of the policy acting now (set with the policy)."""
         from hev_sim.nodes.message_bounds import message_bounds
         self.bounds = message_bounds()         # the actor's inputs are clipped to this box
         self.clipped = 0                       # states clipped so far
         self.pending: dict[int, _Pending] = {}
         self.speed_mps = 0.0
         """Speed of the latest state, m/s (the kinetic-energy SoC reference needs it)."""
+        self.soc_start = math.nan
+        """SoC of the latest state (the aligned reward prices the step's SoC change)."""
+        self.step_states: dict[int, tuple[float, float]] = {}
+        """(SoC, speed m/s) at the start of the last few steps: a step's energy may arrive after
+        the next state, and its reward needs the state it started from."""
         self.ready: list[tuple] = []           # complete transitions awaiting learn()
         self.last_obs: np.ndarray | None = None
         self.episode_return, self.steps, self.returns = 0.0, 0, []
@@ -129,7 +140,8 @@ class AgentCore:
             from hev_ems_agent.online import OnlineDDPG
             from hev_sim.model.params import prius
             self.learner = OnlineDDPG(cfg.ddpg, cfg.noise, seed=cfg.seed,
-                                      power_eng_max_w=float(prius().engine.power_max_w))
+                                      power_eng_max_w=float(prius().engine.power_max_w),
+                                      reward=cfg.reward, action=cfg.action)
         if cfg.policy_path:
             self.load_policy(cfg.policy_path, cfg.transfer_mode)
         elif cfg.mode == "infer":
@@ -149,6 +161,7 @@ class AgentCore:
         elif not self.power_max_w:
             from hev_sim.model.params import prius
             self.power_max_w = float(prius().engine.power_max_w)
+        self.action_map = ActionMapping.from_meta({**meta, "power_eng_max_w": self.power_max_w})
 
     def load_policy(self, path: str, transfer_mode: str = "full") -> dict:
         """Swap in the checkpoint at ``path`` (train: ``transfer_mode`` into the learner).
@@ -180,7 +193,7 @@ class AgentCore:
             raise PolicyLoadError(f"policy_path {path!r} rejected: {exc}") from None
         if self.learner is None:
             self.actor_fn = fast or (lambda obs, fn=actor_fn: float(fn(obs[None, :])[0]))
-        self._adopt_meta(meta)
+        self._adopt_meta(meta if self.learner is None else self.learner.metadata())
         return meta
 
     def save(self, path: str) -> str:
@@ -218,6 +231,10 @@ class AgentCore:
         obs = self.observe_state(soc, speed_mps, accel_mps2)
         if math.isfinite(speed_mps):
             self.speed_mps = float(speed_mps)    # the step's speed, for on_energy's reward
+        if math.isfinite(soc):
+            self.soc_start = float(soc)
+        self.step_states = {k: v for k, v in self.step_states.items() if step - 2 <= k < step}
+        self.step_states[step] = (self.soc_start, self.speed_mps)
         if self.learner is None:
             frac = float(self.actor_fn(obs))
         else:
@@ -228,20 +245,21 @@ class AgentCore:
                 del self.pending[old]           # never completed (lost step) or a new episode
             self.pending[step] = _Pending(obs=obs, action_cmd=frac)
             self._flush(step - 1, next_obs=obs)
-        return frac * self.power_max_w
+        return float(self.action_map.to_power_w(frac))
 
     def on_energy(self, step: int, fuel_g: float, power_batt_w: float, soc_next: float,
                   power_eng_w: float, done: bool) -> float:
         """Record step ``step``'s outcome; returns the reward computed agent-side."""
+        soc_start, speed = self.step_states.get(step, (self.soc_start, self.speed_mps))
         reward, _ = paper_reward(fuel_g, power_batt_w, soc_next, self.cfg.dt_s, self.cfg.reward,
-                                 speed_mps=self.speed_mps)
+                                 speed_mps=speed, soc_start=soc_start)
         reward = float(reward)
         self.episode_return += reward
         self.steps += 1
         pend = self.pending.get(step)
         if pend is not None:
             pend.reward, pend.done = reward, done
-            pend.action_applied = min(max(power_eng_w / self.power_max_w, 0.0), 1.0)
+            pend.action_applied = float(self.action_map.to_frac(power_eng_w, pend.action_cmd))
             if done:
                 self._flush(step, next_obs=pend.obs)
             elif step + 1 in self.pending:

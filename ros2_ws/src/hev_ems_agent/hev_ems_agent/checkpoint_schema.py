@@ -13,6 +13,9 @@ Metadata (``<name>.json``, a JSON object):
                        "actor_layer_norm": bool, "state_dim": 3, "action_dim": 1}`` (dims optional)
 ``obs_norm``           ``{"mean": [3 finite numbers], "scale": [3 finite numbers > 0]}``
 ``power_eng_max_w``    finite number, 0 < p ≤ :data:`MAX_POWER_ENG_W` (W)
+``action_mapping``     optional: ``{"kind", "off_frac", "power_max_w", "power_on_min_w"}`` of
+                       ``hev_sim.envs.action.ActionMapping``, power_max_w = power_eng_max_w;
+                       absent = the linear mapping of every checkpoint before it
 ``weights_sha256``     optional: hex SHA-256 of the ``.pt`` file (written since the atomic pair)
 =====================  =========================================================================
 
@@ -83,6 +86,23 @@ def _show(value: Any, limit: int = 60) -> str:
     return text if len(text) <= limit else text[:limit] + "…"
 
 
+def _check_mapping(meta: dict, where: str) -> None:
+    """The recorded action mapping, if any, is a valid one on the recorded engine."""
+    if meta.get("action_mapping") is None:
+        return
+    from hev_sim.configtools import ConfigError
+    from hev_sim.envs.action import ActionMapping
+    try:
+        mapping = ActionMapping.from_meta(meta)
+    except (ConfigError, TypeError, ValueError) as exc:
+        raise _fail(where, "action_mapping", f"is {_show(meta['action_mapping'])} ({exc})",
+                    "re-save the checkpoint with hev-ems or remove the entry (linear)") from None
+    if not math.isclose(mapping.power_max_w, float(meta["power_eng_max_w"]), rel_tol=1e-9):
+        raise _fail(where, "action_mapping.power_max_w", f"is {mapping.power_max_w:g} but "
+                    f"power_eng_max_w is {meta['power_eng_max_w']:g}",
+                    "both are the engine's rated power; re-save the checkpoint with hev-ems")
+
+
 def validate_metadata(meta: Any, where: str) -> dict[str, Any]:
     """Return ``meta`` if it follows the schema above; else raise :class:`CheckpointError`."""
     if not isinstance(meta, dict):
@@ -121,6 +141,7 @@ def validate_metadata(meta: Any, where: str) -> dict[str, Any]:
     if not _is_number(p) or not math.isfinite(p) or not 0 < p <= MAX_POWER_ENG_W:
         raise _fail(where, "power_eng_max_w", f"is {_show(p)}",
                     f"it must be the engine's power limit in W, 0 < p ≤ {MAX_POWER_ENG_W:g}")
+    _check_mapping(meta, where)
     sha = meta.get("weights_sha256")
     if sha is not None and (not isinstance(sha, str) or len(sha) != 64):
         raise _fail(where, "weights_sha256", f"is {_show(sha)}", "it must be a hex SHA-256 digest")

@@ -1,4 +1,4 @@
-"""``hev-ems``: train | transfer | evaluate DDPG agents, list/plot cycles (and ``study``).
+"""``hev-ems``: train | transfer | evaluate DDPG agents, list/plot cycles, reward-ceiling, study.
 
 Every flag comes from the config dataclasses (``hev_sim.configtools``): ``--episodes``,
 ``--ddpg.lr-actor``, ``--noise.action ou`` …; ``--config FILE`` loads a YAML with sections
@@ -32,6 +32,8 @@ from hev_ems_agent.runlock import RunLockedError
 from hev_ems_agent.runtime import configure_runtime
 from hev_sim import configtools
 
+CEILING_MODULE = "hev_ems_agent.ceiling_cli"
+"""Module providing ``add_parser(sub)`` / ``run(args)`` for ``hev-ems reward-ceiling``."""
 STUDY_MODULE = "hev_ems_agent.study.cli"
 """Module providing ``add_arguments(parser)`` / ``run(args)`` for ``hev-ems study``."""
 
@@ -156,6 +158,7 @@ def build_parser(with_study: bool = False) -> argparse.ArgumentParser:
                                         "(killed recorder) into a new valid bag")
     rp.add_argument("bag", help="the damaged bag directory (or its .mcap file); left unchanged")
     rp.add_argument("out", nargs="?", default=None, help="new bag directory (default: BAG.repaired)")
+    importlib.import_module(CEILING_MODULE).add_parser(sub)
     st = sub.add_parser("study", help="the comparative study (provided by hev_ems_agent.study)",
                         add_help=with_study)
     if with_study:
@@ -188,6 +191,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_evaluate(args)
         if args.command == "cycles":
             return cmd_cycles(args)
+        if args.command == "reward-ceiling":
+            return importlib.import_module(CEILING_MODULE).run(args)
         if args.command == "bag":
             from hev_msgs_py.bag_recover import main as repair_main
             return repair_main([args.bag, *([args.out] if args.out else [])])

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Literal, Optional
 
 from hev_sim.configtools import ConfigError
+from hev_sim.envs.action import ActionConfig
 from hev_sim.envs.reward import RewardConfig
 from hev_ems_agent.convergence import StopRule
 from hev_sim.envs.config import DEFAULT_NORM_CYCLES
@@ -174,8 +175,11 @@ class TrainerConfig:
     soc_init: float = field(default=0.6, metadata={"range": (0.0, 1.0)})
     """State of charge at the start of each episode."""
     reward: RewardConfig = RewardConfig()
-    """Training reward (hev_sim.envs.reward: basis project or paper_code, weights); metrics.csv
-    logs the mean reward per step in both bases either way."""
+    """Training reward (hev_sim.envs.reward: basis aligned — the default —, project or
+    paper_code, and weights); metrics.csv logs the mean reward per step in every basis."""
+    action: ActionConfig = ActionConfig()
+    """Action mapping fraction → engine power (hev_sim.envs.action: engine_off — the default —
+    or the paper's linear); recorded in every checkpoint."""
     checkpoint_every: int = field(default=10, metadata={"range": (1, 10**7)})
     """Episodes per agent between checkpoints (all agents synchronise there)."""
     keep_checkpoint_every: int = field(default=100, metadata={"range": (1, 10**7)})

@@ -9,8 +9,8 @@ normalisation) and steps a *subset* of vehicles, so an agent waiting at a checkp
 does not advance. That is what makes resume exact and agent k independent of K.
 
 Observation at step t: ``((soc_t, v_t, a_t) − mean) / scale`` with the agent's ObsNorm; action:
-engine power fraction of ``power_max_w``; ``action_applied`` = applied engine power (after the
-simulator's projection) / ``power_max_w``. A cycle end is a time limit: ``terminated`` is always
+engine power fraction, mapped to watts by ``action_map`` (hev_sim.envs.action); ``action_applied``
+= the fraction standing for the applied engine power (after the simulator's projection). A cycle end is a time limit: ``terminated`` is always
 False, ``episode_end`` True after the last step, whose next observation is (final SoC, last
 trace speed, 0) — exactly ``VecHevEnv``'s ``final_obs``.
 
@@ -67,14 +67,17 @@ class PowertrainBatchEnv:
     """K vehicles on the real Prius model (see module docstring)."""
 
     def __init__(self, n: int, reward_cfg: Any = None, powertrain: Any = None,
-                 dt_s: float = 1.0) -> None:
-        """Args: n: vehicles; reward_cfg: hev_sim RewardConfig; powertrain: a Powertrain; dt_s: s."""
+                 dt_s: float = 1.0, action_cfg: Any = None) -> None:
+        """Args: n: vehicles; reward_cfg: hev_sim RewardConfig; powertrain: a Powertrain; dt_s: s;
+        action_cfg: hev_sim ActionConfig (the fraction → engine power mapping)."""
+        from hev_sim.envs.action import ActionConfig
         from hev_sim.envs.reward import RewardConfig
         from hev_sim.model.powertrain import Powertrain
         self.n, self.dt_s = n, dt_s
         self.pt = powertrain if powertrain is not None else Powertrain()
         self.reward_cfg = reward_cfg if reward_cfg is not None else RewardConfig()
         self.power_max_w = float(self.pt.params.engine.power_max_w)
+        self.action_map = (action_cfg if action_cfg is not None else ActionConfig()).for_powertrain(self.pt)
         self.cycles: list[Any] = [None] * n
         self.t = np.zeros(n, dtype=np.int64)
         self.soc = np.zeros(n)
@@ -121,21 +124,23 @@ class PowertrainBatchEnv:
     def step(self, action_frac: np.ndarray, active: np.ndarray) -> StepOut:
         """Advance the active vehicles one step (see :class:`BatchEnv`)."""
         v, a = self._speed_accel(self.t)
-        cmd_w = np.clip(np.asarray(action_frac, dtype=np.float64), 0.0, 1.0) * self.power_max_w
-        r, reward, _ = drive_step(self.pt, v, a, cmd_w, self.soc, self.dt_s, self.reward_cfg)
+        cmd_w = self.action_map.to_power_w(action_frac)
+        soc_start = self.soc
+        r, reward, _ = drive_step(self.pt, v, a, cmd_w, soc_start, self.dt_s, self.reward_cfg)
         act = np.asarray(active, dtype=bool)
         self.soc = np.where(act, r.soc_next, self.soc)
         self.fuel_g += np.where(act, r.fuel_g, 0.0)
         self.ret += np.where(act, reward, 0.0)
         for b, ret in self.ret_by_basis.items():
             rb = reward if self.basis_cfgs[b] == self.reward_cfg else \
-                paper_reward(r.fuel_g, r.power_batt_w, r.soc_next, self.dt_s, self.basis_cfgs[b])[0]
+                paper_reward(r.fuel_g, r.power_batt_w, r.soc_next, self.dt_s, self.basis_cfgs[b],
+                             soc_start=soc_start)[0]
             ret += np.where(act, rb, 0.0)
         self.t += act
         n_steps = np.array([c.n_steps if c is not None else 1 for c in self.cycles])
         end = act & (self.t >= n_steps)
         v2, a2 = self._speed_accel(self.t)
-        applied = np.asarray(r.power_eng_w, dtype=np.float64) / self.power_max_w
+        applied = self.action_map.to_frac(r.power_eng_w, action_frac)
         return StepOut(self._normalise(self.soc, v2, a2), np.asarray(reward, dtype=np.float64),
                        np.zeros(self.n, dtype=bool), end, applied)
 

@@ -24,7 +24,10 @@ from hev_ems_agent.param_noise import StackedParamNoise
 from hev_ems_agent.replay import StackedReplay
 from hev_ems_agent.transfer import apply_transfer, check_compatible
 from hev_sim import configtools
+from hev_sim.envs.action import ActionConfig, ActionMapping
 from hev_sim.envs.config import DEFAULT_NORM_CYCLES
+from hev_sim.envs.reward import RewardConfig
+from hev_sim.model.engine import EngineParams
 
 DEFAULT_POWER_MAX_W = 56e3
 """Prius engine maximum power, W (paper Table I) — used only when none is given."""
@@ -35,19 +38,26 @@ class OnlineDDPG:
 
     def __init__(self, ddpg: DDPGConfig = DDPGConfig(), noise: NoiseConfig = NoiseConfig(),
                  seed: int = 0, obs_norm: dict | None = None,
-                 power_eng_max_w: float = DEFAULT_POWER_MAX_W, device: str = "cpu") -> None:
+                 power_eng_max_w: float = DEFAULT_POWER_MAX_W, device: str = "cpu",
+                 reward: RewardConfig | None = None, action: ActionConfig | None = None) -> None:
         """Args:
             ddpg: hyper-parameters; noise: exploration; seed: RNG seed.
             obs_norm: ``{"mean": [3], "scale": [3]}``; default: over hev_sim's
                 ``DEFAULT_NORM_CYCLES`` (the project-wide default normalisation).
             power_eng_max_w: action scale, W (recorded in checkpoints).
             device: torch device.
+            reward: the reward the transitions carry (recorded in checkpoints; default basis).
+            action: the action mapping on a Prius engine of ``power_eng_max_w`` (default
+                engine_off); a ``full`` load adopts the checkpoint's own mapping.
         """
         if obs_norm is None:
             from hev_ems_agent.trainer import default_norm
             obs_norm = default_norm(DEFAULT_NORM_CYCLES)
         self.cfg, self.noise_cfg, self.seed = ddpg, noise, seed
         self.obs_norm, self.power_eng_max_w = obs_norm, float(power_eng_max_w)
+        self.reward = reward if reward is not None else RewardConfig()
+        self.action_map = (action if action is not None else ActionConfig()).for_engine(
+            self.power_eng_max_w, EngineParams().power_on_min_w)
         self.device = torch.device(device)
         ss = np.random.SeedSequence(seed)
         self.rng_noise, self.rng_replay, self.rng_param = (np.random.default_rng(s) for s in ss.spawn(3))
@@ -107,11 +117,11 @@ class OnlineDDPG:
 
     def metadata(self) -> dict[str, Any]:
         """Checkpoint metadata (same keys as the trainer's)."""
-        from hev_sim.envs.reward import RewardConfig
         return {"architecture": {"hidden_sizes": list(self.cfg.hidden_sizes),
                                  "actor_layer_norm": self.layer_norm, "state_dim": 3, "action_dim": 1},
                 "obs_norm": self.obs_norm, "power_eng_max_w": self.power_eng_max_w,
-                "reward": configtools.to_dict(RewardConfig()),
+                "action_mapping": self.action_map.to_dict(),
+                "reward": configtools.to_dict(self.reward),
                 "noise": configtools.to_dict(self.noise_cfg), "ddpg": configtools.to_dict(self.cfg),
                 "agent": "online", "cycles": [], "seed": self.seed, "episode": self.episodes,
                 "steps": self.steps, "metrics": {}}
@@ -147,5 +157,7 @@ class OnlineDDPG:
         self.net.critic_opt = StackedAdam(self.net.critic.flat_params(), self.cfg.lr_critic, self.cfg.adam_eps)
         self.obs_norm = meta["obs_norm"]
         self.power_eng_max_w = float(meta.get("power_eng_max_w", self.power_eng_max_w))
+        if transfer_mode == "full":            # the output layer keeps the checkpoint's meaning
+            self.action_map = ActionMapping.from_meta(meta)
         self._new_episode()
         return meta

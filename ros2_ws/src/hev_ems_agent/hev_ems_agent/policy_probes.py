@@ -42,7 +42,7 @@ def averaged_actor(paths: Sequence[str | os.PathLike]) -> ActorPolicy:
     mean = {k: torch.stack([w[k].double() for w, _ in loaded]).mean(0).float() for k in keys}
     arch = meta["architecture"]
     fn = actor_forward_fn(mean, tuple(arch["hidden_sizes"]), bool(arch["actor_layer_norm"]))
-    return ActorPolicy(fn, meta["obs_norm"], meta["power_eng_max_w"])
+    return ActorPolicy.from_meta(fn, meta)
 
 
 class CriticArgmaxPolicy:
@@ -88,7 +88,7 @@ class CriticArgmaxPolicy:
         for i in range(len(obs)):
             cand = np.append(self.grid, own[i])
             out[i] = cand[int(np.argmax(self.q(np.repeat(obs[i:i + 1], len(cand), 0), cand)))]
-        return (out * self.actor.power_eng_max_w).reshape(np.shape(inp.soc))
+        return self.actor.to_power_w(out).reshape(np.shape(inp.soc))
 
 
 class RowPolicies:

@@ -31,6 +31,7 @@ import torch
 
 from hev_ems_agent import runio
 from hev_ems_agent.checkpoint import load_checkpoint, save_checkpoint
+from hev_ems_agent.transfer import action_mapping_of, check_transfer_mapping
 from hev_ems_agent.config import AgentSpec, TrainerConfig
 from hev_ems_agent.ddpg import StackedDDPG
 from hev_ems_agent.envs import BatchEnv
@@ -129,7 +130,7 @@ class BatchedTrainer:
             env = env_factory(self.k)
         if env is None:
             from hev_ems_agent.envs import PowertrainBatchEnv
-            env = PowertrainBatchEnv(self.k, reward_cfg=cfg.reward)
+            env = PowertrainBatchEnv(self.k, reward_cfg=cfg.reward, action_cfg=cfg.action)
         if env.n != self.k:
             raise ValueError(f"env.n = {env.n} but {self.k} agents were given; one vehicle per agent")
         self.env = env
@@ -149,6 +150,7 @@ class BatchedTrainer:
         meta, ln = None, self.cfg.ddpg.actor_layer_norm
         if spec.init_checkpoint:
             _, meta = load_checkpoint(spec.init_checkpoint)
+            check_transfer_mapping(meta, spec, self.cfg.action)
             agent_norm, layer_norm = meta["obs_norm"], bool(meta["architecture"]["actor_layer_norm"])
         else:
             agent_norm = norm if norm is not None else default_norm(tuple(self.cfg.norm_cycles))
@@ -311,6 +313,7 @@ class BatchedTrainer:
         return {"architecture": {"hidden_sizes": list(self.cfg.ddpg.hidden_sizes),
                                  "actor_layer_norm": a.layer_norm, "state_dim": 3, "action_dim": 1},
                 "obs_norm": a.norm, "power_eng_max_w": float(self.env.power_max_w),
+                "action_mapping": action_mapping_of(self.env).to_dict(),
                 "reward": configtools.to_dict(reward), "noise": configtools.to_dict(a.spec.noise),
                 "ddpg": configtools.to_dict(self.cfg.ddpg), "agent": a.spec.name,
                 "cycles": [c.name for c in a.cycles], "seed": a.spec.seed, "episode": a.episode,

@@ -19,6 +19,8 @@ from typing import Sequence
 
 import numpy as np
 
+from hev_sim.model.accounting import pct_of_dp  # noqa: F401 — the study's name for it
+
 
 class StackedActorPolicy:
     """N DDPG actors (from checkpoints) acting on N vehicles, row i ↔ actor i."""
@@ -48,7 +50,7 @@ class StackedActorPolicy:
         out = np.empty(self.n)
         for i, p in enumerate(self.policies):
             obs = p.normalise(inp.soc[i], inp.speed_mps[i], inp.accel_mps2[i])
-            out[i] = float(p.actor_fn(obs)[0]) * p.power_eng_max_w
+            out[i] = float(p.to_power_w(p.actor_fn(obs)[0]))
         return out
 
 
@@ -88,16 +90,6 @@ def dp_reference(cycle, soc0: float, soc_step: float, power_step_w: float,
     config = DPConfig(soc_step=soc_step, power_step_w=power_step_w)
     sol = solve_cached(cycle, vehicle, soc0=soc0, config=config, cache_dir=cache_dir)
     return sol, evaluate(sol.policy(), cycle, vehicle, soc0=soc0, name="DP")
-
-
-def pct_of_dp(policy_l_per_100km: float, dp_l_per_100km: float) -> float:
-    """DP fuel economy as a percentage of the policy's: 100 · DP L/100 km / policy L/100 km.
-
-    100 % = as good as DP; lower = worse. NaN when either value is not positive and finite.
-    """
-    if not (math.isfinite(policy_l_per_100km) and math.isfinite(dp_l_per_100km)) or policy_l_per_100km <= 0:
-        return math.nan
-    return 100.0 * dp_l_per_100km / policy_l_per_100km
 
 
 def fuel_entry(res, dp_res, dp_feasible: bool = True, **keys) -> dict:

@@ -23,7 +23,7 @@ import numpy as np
 
 from hev_sim.control.policy import Policy, PolicyInput
 from hev_sim.control.usage import engine_starts
-from hev_sim.envs.reward import RewardConfig, paper_reward
+from hev_sim.envs.reward import RewardConfig
 from hev_sim.envs.step import drive_step
 from hev_sim.model import accounting
 from hev_sim.model.operating_point import Limit
@@ -146,20 +146,6 @@ class EvalResult:
 
 def _limit_members():
     return [m for m in Limit if m.name and m.value and (m.value & (m.value - 1)) == 0]
-
-
-def step_reward(r, dt_s: float, reward_config=None) -> np.ndarray:
-    """Paper reward of one simulator step, exactly as the env computes it (SoC at step end).
-
-    Args:
-        r: the ``StepResult`` of the step.
-        dt_s: step, s.
-        reward_config: ``hev_sim.envs.reward.RewardConfig``; None = paper defaults.
-    """
-    cfg = reward_config or RewardConfig()
-    reward, _ = paper_reward(np.asarray(r.fuel_g), np.asarray(r.power_batt_w),
-                             np.asarray(r.soc_next), dt_s, cfg)
-    return np.asarray(reward, dtype=float)
 
 
 _RECORDED = ("power_eng_w", "fuel_g", "power_batt_w", "power_wheel_w", "power_unmet_w",

@@ -13,6 +13,7 @@ import numpy as np
 from hev_sim.configtools import ConfigError
 from hev_sim.cycles.cycle import Cycle, CycleError
 from hev_sim.cycles.library import cycle_set
+from hev_sim.envs.action import ActionConfig
 from hev_sim.envs.reward import RewardConfig, check_ranges
 from hev_sim.model.accounting import fuel_l_per_100km, soc_corrected_fuel_g
 
@@ -45,7 +46,9 @@ class EnvConfig:
     end_of_cycle: Literal["truncate", "terminate"] = "truncate"
     """Cycle end sets truncated (time limit: obs has no time, so bootstrap) or terminated."""
     reward: RewardConfig = field(default_factory=RewardConfig)
-    """Reward weights (paper: alpha 1, beta 350, n 2, soc_ref 0.6)."""
+    """Reward basis and weights (hev_sim.envs.reward; default: the fuel-aligned basis)."""
+    action: ActionConfig = field(default_factory=ActionConfig)
+    """How the action fraction maps to engine power (hev_sim.envs.action; default: engine_off)."""
 
     def __post_init__(self) -> None:
         check_ranges(self)

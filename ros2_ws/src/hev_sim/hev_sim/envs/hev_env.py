@@ -14,11 +14,13 @@ is to burn little fuel while holding the state of charge near SoC_ref.
 
 | Num | Action | Min | Max | Unit |
 |-----|--------|-----|-----|------|
-| 0 | engine power command as a fraction of ``power_max_w`` (56 kW for the Prius) | 0 | 1 | – |
+| 0 | engine power command fraction (``config.action``, :mod:`hev_sim.envs.action`) | 0 | 1 | – |
 
-Values outside [0, 1] are clipped. The simulator projects the command onto what the engine, the
-machines and the battery allow; ``info["action_applied"]`` is the fraction actually applied
-(``power_eng_w / power_max_w``) — store that, not the raw action, in a replay buffer.
+By default (``ActionConfig(kind="engine_off")``) a < 0.1 switches the engine off and [0.1, 1]
+spans [500 W, 56 kW]; ``kind="linear"`` is the paper's a · 56 kW. Values outside [0, 1] are
+clipped. The simulator projects the command onto what the engine, the machines and the battery
+allow; ``info["action_applied"]`` is the fraction standing for the power actually applied
+(``env.action_map.to_frac``) — store that, not the raw action, in a replay buffer.
 
 ## Observation Space
 
@@ -38,11 +40,14 @@ cycles. After the last step the observation is (final SoC, last trace speed, 0).
 
 ## Rewards
 
-``r = −{α·[fuel_g + elec_equiv_g] + β·|SoC_ref − SoC|ⁿ}``
-(:func:`hev_sim.envs.reward.paper_reward`), with the step's fuel in g, the battery energy of the step valued in fuel-equivalent grams
-(``power_batt_w·dt_s/(η·LHV)``, + discharging, a credit when charging) and SoC at the end of the
-step. Defaults α = 1, β = 350, n = 2, SoC_ref = 0.6. Per 1 s step the reward lies roughly in
-[−130, +2]: fuel ≤ ~5 g, electric term ±~3 g, SoC term ≤ 350·0.6² = 126.
+:func:`hev_sim.envs.reward.paper_reward` in ``config.reward.basis``. The default, ``"aligned"``:
+``r = −{fuel_g + E_pack·(SoC₋ − SoC₊)/(η·LHV) + μ·[(SoC₊ − 0.6)² − (SoC₋ − 0.6)²] + w·d(SoC₊)²}``
+— fuel plus the stored-energy change valued in fuel, a charge-sustaining potential and a wall
+outside [0.40, 0.80]; the episode's return is minus the SoC-corrected fuel (g) minus
+μ·(SoC_N − 0.6)². Per 1 s step roughly [−10, +5]. The paper's text (``"project"``):
+``r = −{α·[fuel_g + elec_equiv_g] + β·|SoC_ref − SoC|ⁿ}`` with the battery's terminal energy in
+fuel-equivalent grams, α = 1, β = 350, n = 2, SoC_ref = 0.6, per step in [−130, +2]; and the
+paper's code (``"paper_code"``). See the reward module.
 
 ## Starting State
 

@@ -30,13 +30,13 @@ def drive_step(powertrain: Any, speed_mps, accel_mps2, power_eng_cmd_w, soc, dt_
         reward_cfg: reward weights; None = the paper's.
 
     Returns:
-        ``(result, reward, elec_equiv_g)``: the powertrain's ``StepResult``, the paper reward of
-        the step (SoC at its end) and its electric term in fuel-equivalent grams, as arrays of
+        ``(result, reward, elec_equiv_g)``: the powertrain's ``StepResult``, the reward of the
+        step (hev_sim.envs.reward.paper_reward, given the SoC at both ends) and its electric term in fuel-equivalent grams, as arrays of
         the inputs' shape.
     """
     r = powertrain.step(speed_mps, accel_mps2, power_eng_cmd_w, soc, dt_s=dt_s)
     reward, elec = paper_reward(np.asarray(r.fuel_g), np.asarray(r.power_batt_w),
                                 np.asarray(r.soc_next), dt_s,
                                 _DEFAULT_REWARD if reward_cfg is None else reward_cfg,
-                                speed_mps=speed_mps)
+                                speed_mps=speed_mps, soc_start=soc)
     return r, reward, elec

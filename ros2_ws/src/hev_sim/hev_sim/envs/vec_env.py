@@ -11,7 +11,8 @@ action, reward and episode end), with arrays:
 * ``reset(seed=None) -> (obs (N, 3) float32, info)``
 * ``step(actions (N,) or (N, 1) in [0, 1]) -> (obs, reward (N,), terminated (N,), truncated (N,), info)``
 
-``info`` always holds per-env arrays ``action_applied`` (applied engine power / power_max_w),
+``info`` always holds per-env arrays ``action_applied`` (the fraction standing for the applied engine
+power, ``env.action_map.to_frac``),
 ``fuel_g``, ``soc`` (after the step), ``power_batt_w`` (+ discharging), ``power_eng_w``,
 ``elec_equiv_g``, ``limit_flags``, ``power_unmet_w``, ``step`` (index of the step just taken),
 ``cycle_id`` (index into :attr:`VecHevEnv.cycle_names`), ``final_obs`` — the observation reached
@@ -71,6 +72,7 @@ class VecHevEnv:
             powertrain = Powertrain()
         self.powertrain = powertrain
         self.power_max_w = float(powertrain.params.engine.power_max_w)
+        self.action_map = self.config.action.for_powertrain(powertrain)
         self.obs_norm = obs_norm if obs_norm is not None else ObsNorm.default()
         self.autoreset = autoreset
         self._sampler = cycle_sampler
@@ -205,7 +207,7 @@ class VecHevEnv:
             raise RuntimeError("an env's episode has ended; call reset_env()/reset() before step()")
         cfg = self.config
         idx = self._base[self._cyc] + self._k
-        r, reward, elec = self._drive(self._v[idx], self._a[idx], np.clip(act, 0.0, 1.0) * self.power_max_w)
+        r, reward, elec = self._drive(self._v[idx], self._a[idx], self.action_map.to_power_w(act))
         soc = r["soc_next"]
         step_taken = self._k.copy()
         self._soc = soc.copy()
@@ -214,7 +216,7 @@ class VecHevEnv:
         self._fuel += r["fuel_g"]
         done = self._k >= self._n_steps[self._cyc]
         obs = self.obs_norm.normalise_1d(self._soc, self._v[idx + 1], self._a[idx + 1])
-        info = {"action_applied": r["power_eng_w"] / self.power_max_w, "soc": soc,
+        info = {"action_applied": self.action_map.to_frac(r["power_eng_w"], act), "soc": soc,
                 "elec_equiv_g": elec, **{k: r[k] for k in _INFO_FIELDS}, "step": step_taken,
                 "cycle_id": self._cyc.copy(), "final_obs": obs, "episodes": ()}
         if done.any():

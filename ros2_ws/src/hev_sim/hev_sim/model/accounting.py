@@ -24,6 +24,7 @@ it with no efficiency at all (η = 1). ``RewardConfig(elec_equiv_efficiency=1.0)
 """
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -123,3 +124,13 @@ def soc_corrected_l_per_100km(fuel_g, soc_start, soc_end, distance_m, battery_pa
     """SoC-corrected fuel consumption, L/100 km (see :func:`soc_corrected_fuel_g`)."""
     return fuel_l_per_100km(soc_corrected_fuel_g(fuel_g, soc_start, soc_end, battery_params,
                                                  **kwargs), distance_m)
+
+
+def pct_of_dp(policy_l_per_100km: float, dp_l_per_100km: float) -> float:
+    """DP fuel economy as a percentage of the policy's: 100 · DP L/100 km / policy L/100 km.
+
+    100 % = as good as DP; lower = worse. NaN when either value is not positive and finite.
+    """
+    if not (math.isfinite(policy_l_per_100km) and math.isfinite(dp_l_per_100km)) or policy_l_per_100km <= 0:
+        return math.nan
+    return 100.0 * dp_l_per_100km / policy_l_per_100km

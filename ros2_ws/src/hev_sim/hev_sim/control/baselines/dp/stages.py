@@ -194,7 +194,8 @@ class PowertrainStages:
         if self.cost_kind == "fuel":
             cost = fuel
         else:
-            cost = -paper_reward(fuel, r["power_batt_w"], soc_next, self.dt_s, self.reward_config)[0]
+            cost = -paper_reward(fuel, r["power_batt_w"], soc_next, self.dt_s, self.reward_config,
+                                 speed_mps=self.speed_mps[k], soc_start=soc[None, :])[0]
         unmet = r["power_unmet_w"]
         if self.unmet_penalty > 0 and np.any(unmet > 0):
             cost = cost + self.unmet_penalty * unmet * self.dt_s
