@@ -53,6 +53,14 @@ class DDPGConfig:
     uses adaptive parameter-space noise (Plappert et al. 2018)."""
     reward_scale: float = field(default=1.0, metadata={"range": (0.0, 1e6)})
     """Multiplier applied to rewards in the TD target (1 = paper)."""
+    bc_weight: float = field(default=0.0, metadata={"range": (0.0, 1e15)})
+    """Fine-tuning: w of a behaviour-cloning term holding each agent that starts from a
+    checkpoint near the actor it started from, μ₀ (TD3+BC-style, Fujimoto & Gu 2021): actor loss
+    (1 − ρ)·(−Q/mean|Q|) + ρ·mean(μ(s) − μ₀(s))², ρ = w/(1 + w); w = 0.4 is TD3+BC's α = 2.5;
+    w → ∞ keeps μ₀; 0 (default) = the plain DDPG actor loss (docs/algorithm.md)."""
+    critic_warmup_updates: int = field(default=0, metadata={"range": (0, 10**9)})
+    """Fine-tuning: an agent's first this many updates train its critic only (actor frozen), so
+    a transferred or cloned actor is not moved by a critic that has not yet learnt its values."""
 
     def __post_init__(self) -> None:
         try:

@@ -106,6 +106,21 @@ class StackedDDPG:
         self.actor_opt = StackedAdam(self.actor.flat_params(), cfg.lr_actor, cfg.adam_eps)
         self.critic_opt = StackedAdam(self.critic.flat_params(), cfg.lr_critic, cfg.adam_eps)
         self.device = torch.device(device)
+        self.bc_ref: list[torch.Tensor] | None = None
+        """Frozen actor μ₀ the behaviour-cloning term pulls towards (:meth:`set_bc_reference`)."""
+        self.bc_rho: torch.Tensor | None = None
+        """Per-agent ρ = w/(1 + w) of ``cfg.bc_weight`` (0 for agents without a reference)."""
+
+    @torch.no_grad()
+    def set_bc_reference(self, agents: list[int]) -> None:
+        """Hold ``agents`` near their actor as it is now (the checkpoint they start from) with
+        ``cfg.bc_weight`` (no-op when it is 0); every other agent keeps the plain DDPG loss."""
+        if self.cfg.bc_weight <= 0 or not agents:
+            self.bc_ref = self.bc_rho = None
+            return
+        self.bc_ref = [p.detach().clone() for p in self.actor.flat_params()]
+        self.bc_rho = torch.zeros(self.k, device=self.device)
+        self.bc_rho[list(agents)] = self.cfg.bc_weight / (1.0 + self.cfg.bc_weight)
 
     def act(self, obs: torch.Tensor) -> torch.Tensor:
         """Greedy action fractions (K, B, 1) in [0, 1] for states (K, B, 3)."""
@@ -117,7 +132,9 @@ class StackedDDPG:
 
         (1) TD target ``y = r + γ (1 − done) Q'(s', μ'(s'))`` from the target networks, (2) critic
         step on the per-agent mean squared TD error, (3) actor step on ``−mean Q(s, μ(s))``
-        through the freshly updated critic, (4) Polyak targets. Gradients by the hand-written
+        through the freshly updated critic (with the behaviour-cloning term of
+        ``cfg.bc_weight`` for agents holding a reference; skipped while an agent's critic has
+        made at most ``cfg.critic_warmup_updates`` steps), (4) Polyak targets. Gradients by the hand-written
         feature-major passes of :mod:`hev_ems_agent.fast_update` (equal to autograd's up to
         float32 rounding, tests/test_agent_fast_update.py).
 
@@ -132,8 +149,12 @@ class StackedDDPG:
             grads, critic_loss = fast_update.critic_step_grads(
                 critic_p, self.critic_t, self.actor_t, rows, cfg.gamma, cfg.reward_scale, ln)
             self.critic_opt.step(grads, learners)
-            grads, actor_loss = fast_update.actor_step_grads(actor_p, critic_p, rows, ln)
-            self.actor_opt.step(grads, learners)
+            bc = None if self.bc_ref is None else (self.bc_ref, self.bc_rho)
+            grads, actor_loss = fast_update.actor_step_grads(actor_p, critic_p, rows, ln, bc)
+            actors = learners
+            if cfg.critic_warmup_updates > 0:          # critic_opt.t: saved with the resume state
+                actors = learners & (self.critic_opt.t > cfg.critic_warmup_updates)
+            self.actor_opt.step(grads, actors)
             tau = cfg.tau * learners.to(torch.float32)
             polyak_update(self.actor_t, actor_p, tau)
             polyak_update(self.critic_t, critic_p, tau)

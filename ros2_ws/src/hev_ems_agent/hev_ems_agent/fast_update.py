@@ -145,6 +145,10 @@ def backward(params: list[torch.Tensor], saved: list, g_out: torch.Tensor,
     return (grads if weight_grads else None), g
 
 
+Q_SCALE_FLOOR = 1e-8
+"""Smallest mean|Q| the behaviour-cloning loss divides by (a critic at exactly zero)."""
+
+
 def critic_step_grads(critic: list, critic_t: list, actor_t: list, rows: torch.Tensor,
                       gamma: float, reward_scale: float, ln: LayerNormRows | None
                       ) -> tuple[list, torch.Tensor]:
@@ -165,15 +169,33 @@ def critic_step_grads(critic: list, critic_t: list, actor_t: list, rows: torch.T
 
 
 def actor_step_grads(actor: list, critic: list, rows: torch.Tensor,
-                     ln: LayerNormRows | None) -> tuple[list, torch.Tensor]:
-    """Actor gradients of −mean Q(s, μ(s)) through ``critic`` (not differentiated), and the loss."""
+                     ln: LayerNormRows | None, bc: tuple | None = None) -> tuple[list, torch.Tensor]:
+    """Actor gradients of −mean Q(s, μ(s)) through ``critic`` (not differentiated), and the loss.
+
+    ``bc = (reference actor params, rho (K,))`` adds the behaviour-cloning term of
+    ``DDPGConfig.bc_weight``: for agents with rho > 0 the loss is
+    (1 − rho)·(−mean Q / mean|Q|) + rho·mean(μ(s) − μ₀(s))² (|Q| detached, as TD3+BC); agents
+    with rho = 0 keep exactly the plain gradient.
+    """
     s = rows[:, ROW_OBS]
     pre, saved_a = forward(actor, s, ln, keep=True)
     a = torch.sigmoid(pre)
     q, saved_c = forward(critic, torch.cat([s, a], dim=1), keep=True)
-    loss = -q.mean(dim=(1, 2))
-    g_q = torch.full_like(q, -1.0 / q.shape[-1])
+    n = q.shape[-1]
+    if bc is None:
+        loss = -q.mean(dim=(1, 2))
+        g_q = torch.full_like(q, -1.0 / n)
+    else:
+        ref, rho = bc
+        rho = rho.view(-1, 1, 1)
+        q_scale = torch.where(rho > 0, (1.0 - rho) / q.abs().mean(dim=(1, 2), keepdim=True)
+                              .clamp_min(Q_SCALE_FLOOR), torch.ones_like(rho))
+        diff = a - torch.sigmoid(forward(ref, s, ln)[0])
+        loss = (-(q_scale * q).mean(dim=(1, 2)) + (rho * diff.square()).mean(dim=(1, 2)))
+        g_q = (-q_scale / n).expand_as(q).contiguous()
     _, g_a = backward(critic, saved_c, g_q, weight_grads=False, input_rows=ROW_ACTION)
+    if bc is not None:
+        g_a.add_(diff.mul_(rho * (2.0 / n)))
     g_pre = g_a.mul_(a).mul_(1.0 - a)
     grads, _ = backward(actor, saved_a, g_pre, ln)
     return grads, loss

@@ -159,5 +159,6 @@ class OnlineDDPG:
         self.power_eng_max_w = float(meta.get("power_eng_max_w", self.power_eng_max_w))
         if transfer_mode == "full":            # the output layer keeps the checkpoint's meaning
             self.action_map = ActionMapping.from_meta(meta)
+        self.net.set_bc_reference([0])         # cfg.bc_weight > 0: stay near what was loaded
         self._new_episode()
         return meta

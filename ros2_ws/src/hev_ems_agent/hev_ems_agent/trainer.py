@@ -123,6 +123,7 @@ class BatchedTrainer:
         for k, a in enumerate(self.agents):
             if a.spec.init_checkpoint:
                 apply_transfer(self.ddpg, k, a.spec.init_checkpoint, a.spec.transfer_mode, a.spec.freeze)
+        self.ddpg.set_bc_reference([k for k, a in enumerate(self.agents) if a.spec.init_checkpoint])
         self.replay = StackedReplay(self.k, cfg.ddpg.buffer_size, self.device)
         self.pnoise = StackedParamNoise([a.noise for a in agents],
                                         [a.rng_param for a in self.agents], self.ddpg.actor.flat_params())

@@ -60,10 +60,14 @@ class StudyConfig(BackendConfig):
     soc_init: float = field(default=0.6, metadata={"range": (0.0, 1.0)})
     """Initial state of charge of every episode (paper: 0.6 = SoC_ref; with reward_basis
     paper_code and no soc_init given, REWARD_BASIS_SOC_INIT's 0.65, the paper code's)."""
-    reward_basis: Literal["project", "paper_code"] = "project"
-    """Training reward basis (hev_sim.envs.reward.RewardConfig.basis): project (fuel + electric
-    term) or paper_code (engine fuel g/s, SoC term outside [0.6, 0.85]); Table III is reported
-    in both bases either way."""
+    reward_basis: Literal["project", "paper_code", "aligned"] = "project"
+    """Training reward basis (hev_sim.envs.reward.RewardConfig.basis): project (the paper's
+    text, this study's default: it reproduces the paper), paper_code (engine fuel g/s, SoC term
+    outside [0.6, 0.85]) or aligned (the fuel-aligned basis, the default of new train runs);
+    Table III is reported in the paper's two bases either way."""
+    action_kind: Literal["linear", "engine_off"] = "linear"
+    """Action mapping of every run (hev_sim.envs.action): linear (the paper's a·P_max, this
+    study's default) or engine_off (a < 0.1 is engine off; the default of new train runs)."""
     target_soc_reserve_share: float = field(default=0.0, metadata={"range": (0.0, 1.0)})
     """Variant, not the paper's method (0 = off): the target phase's reward uses the
     kinetic-energy SoC reference SoC_ref(v) = 0.6 − c·v² that leaves room for this share of the
@@ -192,7 +196,7 @@ def _check_pair(name: str, value: tuple) -> None:
 
 #: Reward basis → the initial SoC that goes with it when soc_init is not given explicitly
 #: (project: the paper's text, SoC₀ = SoC_ref = 0.6; paper_code: the paper code's SoC₀ = 0.65).
-REWARD_BASIS_SOC_INIT = {"project": 0.6, "paper_code": 0.65}
+REWARD_BASIS_SOC_INIT = {"project": 0.6, "paper_code": 0.65, "aligned": 0.6}
 
 
 def _with_basis_soc(data: dict[str, Any], explicit: Mapping[str, Any]) -> dict[str, Any]:

@@ -36,9 +36,7 @@ def fingerprint(trainer_cfg, specs: Sequence) -> str:
     tdict = configtools.to_dict(trainer_cfg)
     for volatile in ("progress", "threads", "device"):
         tdict.pop(volatile, None)
-    from hev_sim.envs.reward import RewardConfig
-    if tdict.get("reward") == configtools.to_dict(RewardConfig()):
-        tdict.pop("reward")  # the default reward: runs begun before TrainerConfig.reward resume
+    _drop_unset_fields(tdict)
     agents = []
     for s in specs:
         d = configtools.to_dict(s)
@@ -48,6 +46,38 @@ def fingerprint(trainer_cfg, specs: Sequence) -> str:
         agents.append(d)
     payload = json.dumps({"trainer": tdict, "agents": agents}, sort_keys=True)
     return hashlib.sha256(payload.encode()).hexdigest()[:20]
+
+
+ALIGNED_ONLY = ("sustain_weight_g", "window_low", "window_high", "window_weight_g",
+                "pack_energy_j")
+"""RewardConfig fields only the aligned basis reads (added with it)."""
+
+
+FINE_TUNING_OFF = {"bc_weight": 0.0, "critic_warmup_updates": 0}
+"""DDPGConfig fine-tuning fields (added with them) at their off values."""
+
+
+def _drop_unset_fields(tdict: dict) -> None:
+    """Leave out of a fingerprint what phases begun before a field existed did not have, so
+    they resume: the paper's default reward (before TrainerConfig.reward), the aligned basis's
+    fields at their defaults in another basis, the paper's linear action (before
+    TrainerConfig.action) and DDPG's fine-tuning terms when off."""
+    from hev_sim.envs.action import ActionConfig
+    from hev_sim.envs.reward import RewardConfig
+    reward, defaults = tdict.get("reward"), configtools.to_dict(RewardConfig())
+    if isinstance(reward, dict) and reward.get("basis") != "aligned":
+        for name in ALIGNED_ONLY:
+            if reward.get(name) == defaults[name]:
+                reward.pop(name)
+        if reward == {k: v for k, v in configtools.to_dict(RewardConfig(basis="project")).items()
+                      if k not in ALIGNED_ONLY}:
+            tdict.pop("reward")
+    if tdict.get("action") == configtools.to_dict(ActionConfig("linear")):
+        tdict.pop("action")
+    ddpg = tdict.get("ddpg")
+    for name, off in FINE_TUNING_OFF.items():
+        if isinstance(ddpg, dict) and ddpg.get(name) == off:
+            ddpg.pop(name)
 
 
 def target_reward(cfg):
@@ -60,7 +90,11 @@ def phase_reward(cfg, reserve_share: float):
     ``reserve_share`` > 0 (a labelled variant; the default Prius's mass and pack energy)."""
     from hev_sim.envs.reward import RewardConfig, kinetic_soc_drop_per_mps2
     from hev_sim.model.params import prius
-    if reserve_share == 0.0:
+    if reserve_share == 0.0 or cfg.reward_basis == "aligned":
+        if reserve_share:
+            raise ConfigError("config fields 'source_soc_reserve_share'/'target_soc_reserve_share':"
+                              " the kinetic SoC reference is a variant of the paper's bases; with "
+                              "reward_basis aligned set them to 0")
         return RewardConfig(basis=cfg.reward_basis)
     p = prius()
     drop = kinetic_soc_drop_per_mps2(p.body.mass_kg, p.battery.energy_nom_j, reserve_share)

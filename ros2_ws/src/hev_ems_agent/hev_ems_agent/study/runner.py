@@ -80,7 +80,9 @@ def trainer_configs(cfg: StudyConfig):
                         cfg.source_min_episodes)
     tgt_stop = StopRule(cfg.early_stop, cfg.ap_episodes, cfg.selection_converged_tol,
                         cfg.target_min_episodes)
+    from hev_sim.envs.action import ActionConfig
     common = dict(norm_cycles=tuple(cfg.source_cycles), soc_init=cfg.soc_init,
+                  action=ActionConfig(cfg.action_kind),
                   checkpoint_every=cfg.checkpoint_every, device=cfg.device, threads=cfg.threads,
                   progress=cfg.progress)
     src = TrainerConfig(ddpg=ddpg, episodes=cfg.source_episodes, stop=src_stop,
