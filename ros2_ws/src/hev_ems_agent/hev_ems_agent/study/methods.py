@@ -1,0 +1,135 @@
+"""``hev-ems methods``: run (or resume) the methods study (arms: :mod:`.methods_config`).
+
+Per arm and seed: DDPG arms train on the source cycles and transfer all-but-output to the target
+cycle; clone arms fit ``hev-ems clone`` on the source cycles; fine-tuning arms continue a clone
+on the target (full transfer, the behaviour-cloning term, critic warm-up). Every training phase
+goes through :func:`hev_ems_agent.study.phases.run_phase` (fingerprinted, resumable); clones are
+written once to ``clones/``. Then :mod:`.methods_eval` scores every final policy on the target and
+extra cycles against DP, ECMS and the rule, and :mod:`.methods_report` writes REPORT.md.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from hev_sim.configtools import atomic_write_text, dumps_json
+
+from .methods_config import ARMS, Arm, MethodsConfig
+
+
+def seeds(cfg: MethodsConfig) -> list[int]:
+    """The seeds of every arm."""
+    return [cfg.base_seed + i for i in range(cfg.seeds)]
+
+
+def _ddpg(cfg: MethodsConfig, **fine_tuning):
+    from hev_ems_agent.config import DDPGConfig
+    return DDPGConfig(hidden_sizes=cfg.hidden_sizes, learning_starts=cfg.learning_starts,
+                      buffer_size=cfg.buffer_size, **fine_tuning)
+
+
+def trainer_config(cfg: MethodsConfig, arm: Arm, phase: str):
+    """The TrainerConfig of an arm's ``phase`` (source or target)."""
+    from hev_ems_agent.config import TrainerConfig, target_domain_ddpg
+    from hev_sim.envs.action import ActionConfig
+    from hev_sim.envs.reward import RewardConfig
+    common = dict(norm_cycles=cfg.source_cycles, soc_init=cfg.soc_init, threads=cfg.threads,
+                  progress=cfg.progress, reward=RewardConfig(basis=arm.basis),
+                  action=ActionConfig(arm.action))
+    if phase == "source":
+        return TrainerConfig(ddpg=_ddpg(cfg), episodes=cfg.source_episodes,
+                             cycles=cfg.source_cycles, checkpoint_every=10, **common)
+    tuning = (dict(bc_weight=cfg.bc_weight, critic_warmup_updates=cfg.critic_warmup_updates)
+              if arm.kind == "finetune" else {})
+    return TrainerConfig(ddpg=target_domain_ddpg(_ddpg(cfg, **tuning)),
+                         episodes=cfg.target_episodes, cycles=(cfg.target_cycle,),
+                         checkpoint_every=cfg.checkpoint_every,
+                         keep_checkpoint_every=cfg.checkpoint_every, **common)
+
+
+def _noise(cfg: MethodsConfig, arm: Arm):
+    from hev_ems_agent.config import NoiseConfig
+    var = cfg.ft_noise_variance if arm.kind == "finetune" else cfg.ddpg_noise_variance
+    return NoiseConfig(action="gaussian", action_variance=var) if var > 0 else \
+        NoiseConfig(action="none")
+
+
+def clone_path(root: Path, expert: str, seed: int) -> Path:
+    """Where the clone of ``expert`` for ``seed`` lives."""
+    return root / "clones" / f"{expert}_s{seed}.pt"
+
+
+def make_clones(cfg: MethodsConfig, root: Path, log=print) -> None:
+    """Fit every clone an arm needs (skipping those already written)."""
+    from hev_ems_agent.clone import CloneConfig
+    from hev_ems_agent.clone_cli import run_clone
+    experts = sorted({ARMS[a].expert for a in cfg.arms if ARMS[a].expert})
+    for expert in experts:
+        for seed in seeds(cfg):
+            path = clone_path(root, expert, seed)
+            if path.exists() and path.with_suffix(".json").exists():
+                continue
+            base = CloneConfig(expert=expert, cycles=cfg.source_cycles, seed=seed,
+                               ddpg=_ddpg(cfg), soc_ref=cfg.soc_init,
+                               cache_dir=str(root.parent / "dp_cache"))
+            if cfg.clone_epochs:
+                base = replace(base, epochs=cfg.clone_epochs)
+            t0 = time.perf_counter()
+            run_clone(base, path, log=lambda *_: None)
+            log(f"[clones] {expert} seed {seed}: {time.perf_counter() - t0:.0f} s → {path}")
+
+
+def _phase(cfg: MethodsConfig, arm: Arm, phase: str, root: Path, log) -> dict:
+    from hev_ems_agent.config import AgentSpec
+    from .phases import final_checkpoint, run_phase
+    tcfg = trainer_config(cfg, arm, phase)
+    names = [f"s{s}" for s in seeds(cfg)]
+    if phase == "source":
+        specs = [AgentSpec(n, seed=s, noise=_noise(cfg, arm)) for n, s in zip(names, seeds(cfg))]
+    elif arm.kind == "ddpg":
+        src = root / arm.name / "source"
+        specs = [AgentSpec(n, seed=s + 1000, noise=_noise(cfg, arm),
+                           init_checkpoint=str(final_checkpoint(src, n)),
+                           transfer_mode="all-but-output") for n, s in zip(names, seeds(cfg))]
+    else:
+        specs = [AgentSpec(n, seed=s + 1000, noise=_noise(cfg, arm),
+                           init_checkpoint=str(clone_path(root, arm.expert, s)),
+                           transfer_mode="full") for n, s in zip(names, seeds(cfg))]
+    return run_phase(f"{arm.name}/{phase}", tcfg, specs, root / arm.name / phase, log,
+                     workers=cfg.workers)
+
+
+def run_training(cfg: MethodsConfig, root: Path, log=print) -> dict:
+    """Every arm's phases and clones; returns {phase: timing}."""
+    timings = {}
+    if any(ARMS[a].expert for a in cfg.arms):
+        t0 = time.perf_counter()
+        make_clones(cfg, root, log)
+        timings["clones"] = {"wall_s": time.perf_counter() - t0}
+    for name in cfg.arms:
+        arm = ARMS[name]
+        phases = {"ddpg": ("source", "target"), "finetune": ("target",)}.get(arm.kind, ())
+        for phase in phases:
+            timings[f"{name}/{phase}"] = _phase(cfg, arm, phase, root, log)
+    return timings
+
+
+def run_methods(cfg: MethodsConfig, log=print) -> Path:
+    """Run (or resume) the whole methods study; returns REPORT.md's path."""
+    from hev_ems_agent.checkpoint import clean_temp_files
+    from hev_ems_agent.runlock import RunLock
+    from hev_ems_agent.runtime import configure_runtime
+    from .methods_eval import check_cycles, evaluate_study
+    from .methods_report import write_report
+    cycles = check_cycles(cfg)
+    configure_runtime(import_torch=False)
+    root = Path(cfg.runs_dir) / cfg.name
+    with RunLock(root, "methods"):
+        clean_temp_files(root)
+        atomic_write_text(root / "config.json", dumps_json(cfg))
+        t0 = time.perf_counter()
+        timings = run_training(cfg, root, log)
+        results = evaluate_study(cfg, root, cycles, log)
+        results["timings"] = {**timings, "total_wall_s": time.perf_counter() - t0}
+        return write_report(cfg, root, results)
