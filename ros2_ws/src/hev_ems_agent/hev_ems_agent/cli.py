@@ -1,4 +1,4 @@
-"""``hev-ems``: train | transfer | evaluate DDPG agents, list/plot cycles, reward-ceiling, study.
+"""``hev-ems``: train | transfer | evaluate DDPG agents, list/plot cycles, reward-ceiling, clone, study.
 
 Every flag comes from the config dataclasses (``hev_sim.configtools``): ``--episodes``,
 ``--ddpg.lr-actor``, ``--noise.action ou`` …; ``--config FILE`` loads a YAML with sections
@@ -34,6 +34,8 @@ from hev_sim import configtools
 
 CEILING_MODULE = "hev_ems_agent.ceiling_cli"
 """Module providing ``add_parser(sub)`` / ``run(args)`` for ``hev-ems reward-ceiling``."""
+CLONE_MODULE = "hev_ems_agent.clone_cli"
+"""Module providing ``add_parser(sub)`` / ``run(args)`` for ``hev-ems clone``."""
 STUDY_MODULE = "hev_ems_agent.study.cli"
 """Module providing ``add_arguments(parser)`` / ``run(args)`` for ``hev-ems study``."""
 
@@ -159,6 +161,7 @@ def build_parser(with_study: bool = False) -> argparse.ArgumentParser:
     rp.add_argument("bag", help="the damaged bag directory (or its .mcap file); left unchanged")
     rp.add_argument("out", nargs="?", default=None, help="new bag directory (default: BAG.repaired)")
     importlib.import_module(CEILING_MODULE).add_parser(sub)
+    importlib.import_module(CLONE_MODULE).add_parser(sub)
     st = sub.add_parser("study", help="the comparative study (provided by hev_ems_agent.study)",
                         add_help=with_study)
     if with_study:
@@ -193,6 +196,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_cycles(args)
         if args.command == "reward-ceiling":
             return importlib.import_module(CEILING_MODULE).run(args)
+        if args.command == "clone":
+            return importlib.import_module(CLONE_MODULE).run(args)
         if args.command == "bag":
             from hev_msgs_py.bag_recover import main as repair_main
             return repair_main([args.bag, *([args.out] if args.out else [])])

@@ -1,0 +1,110 @@
+"""DP's feedback law u*(k, SoC): the optimal command at any SoC, from the backward cost-to-go.
+
+:func:`hev_sim.control.baselines.dp.solver.solve` returns one optimal trajectory (the forward
+pass from SoC₀). The backward recursion behind it holds more: the cost-to-go J_k(s) on the whole
+SoC grid, hence the optimal decision from *every* SoC at every step,
+
+    u*(k, s) = argmin_u [ c_k(s, u) + J_{k+1}(f_k(s, u)) ],
+
+evaluated exactly as ``solver.forward`` does for one SoC (the simulator's stage at the actual
+SoC, J_{k+1} interpolated). With the terminal target SoC_ref fixed, one backward pass serves every
+start SoC: a vehicle that starts (or is pushed) off the reference steers back to it by the end of
+the cycle, the SoC feedback DP itself implies (no hand-tuned gain). :class:`DPFeedbackPolicy`
+wraps the law as a :class:`hev_sim.control.policy.Policy` indexed by ``PolicyInput.step``, so
+``rollout`` from several SoC₀ at once gives DP's trajectories from each of them.
+
+The cost-to-go table is cached on disk beside the DP solutions (:func:`cost_to_go_cached`,
+keyed by :func:`hev_sim.control.baselines.dp.cache.cache_key`, written atomically).
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from hev_sim.control.baselines.dp.cache import DEFAULT_CACHE_DIR, cache_key
+from hev_sim.control.baselines.dp.grid import interp_uniform, terminal_cost
+from hev_sim.control.baselines.dp.solver import DPConfig, backward
+from hev_sim.control.baselines.dp.stages import build_stages
+from hev_sim.model.powertrain import Powertrain
+
+
+def cost_to_go_cached(cycle, vehicle=None, soc_end: float = 0.6, config: DPConfig | None = None,
+                      cache_dir: str | os.PathLike | None = None):
+    """(stage model, SoC grid, J) of ``cycle`` for the terminal target ``soc_end``.
+
+    J (shape (n_steps + 1, n_soc)) is read from ``<cache_dir>/<cycle>-<key>-J.npz`` when present,
+    else computed by ``solver.backward`` and written there (temp file + rename).
+    """
+    vehicle = vehicle if vehicle is not None else Powertrain()
+    config = config or DPConfig()
+    model, grid = build_stages(cycle, vehicle, config, None, soc0=soc_end)
+    folder = Path(cache_dir) if cache_dir is not None else DEFAULT_CACHE_DIR
+    key = cache_key(cycle, vehicle, soc_end, config, None, soc_end)
+    path = folder / f"{cycle.name}-{key}-J.npz"
+    if path.is_file():
+        with np.load(path) as data:
+            J = data["J"]
+        if J.shape == (model.n_steps + 1, grid.size):
+            return model, grid, J
+    J = backward(model, grid, terminal_cost(grid, soc_end, config.terminal_tol,
+                                             config.terminal_penalty_g_per_soc))
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
+    np.savez(tmp, J=J)
+    os.replace(tmp, path)
+    return model, grid, J
+
+
+def feedback_commands(model, grid: np.ndarray, J: np.ndarray, k: int, soc) -> np.ndarray:
+    """u*(k, s), W, for SoCs ``soc`` (any 1-D array) at step ``k``.
+
+    Where no command has a finite cost-to-go (a SoC the target can no longer be reached from),
+    the command with a finite stage cost whose next SoC lies nearest the band's centre is taken,
+    as ``solver.forward`` does.
+    """
+    soc = np.atleast_1d(np.asarray(soc, dtype=np.float64))
+    lo, step = float(grid[0]), float(grid[1] - grid[0])
+    cost, soc_next, _ = model.stage(k, soc)
+    total = cost + interp_uniform(J[k + 1], lo, step, soc_next)
+    stuck = ~np.isfinite(total).any(axis=0)
+    if stuck.any():
+        target = float(grid[np.argmin(J[-1])])
+        dist = np.where(np.isfinite(cost), np.abs(soc_next - target), np.inf)
+        total[:, stuck] = dist[:, stuck]
+    return np.asarray(model.commands(k))[np.argmin(total, axis=0)]
+
+
+class DPFeedbackPolicy:
+    """DP's feedback law on one cycle as a Policy (``PolicyInput.step`` indexes the cycle).
+
+    Args:
+        cycle: the cycle the law was solved for (the policy is valid only on it).
+        vehicle: the ``Powertrain``; None = the default Prius.
+        soc_end: terminal SoC target of the law.
+        config: DP grid and cost (the fuel cost for the fuel-optimal law).
+        cache_dir: where the cost-to-go is cached (None: ``runs/dp_cache``).
+    """
+
+    def __init__(self, cycle, vehicle=None, soc_end: float = 0.6, config: DPConfig | None = None,
+                 cache_dir: str | os.PathLike | None = None) -> None:
+        self.model, self.grid, self.J = cost_to_go_cached(cycle, vehicle, soc_end, config,
+                                                          cache_dir)
+        self.soc_end = float(soc_end)
+
+    def reset(self) -> None:
+        """Stateless: nothing to clear."""
+
+    def act(self, inp) -> np.ndarray:
+        """Engine power command, W, shape ``inp.soc.shape`` (every vehicle at one step)."""
+        steps = np.unique(np.asarray(inp.step))
+        if steps.size != 1:
+            raise ValueError("DPFeedbackPolicy.act: every vehicle must be at the same step, got "
+                             f"{steps.tolist()}")
+        k = int(steps[0])
+        if not 0 <= k < self.model.n_steps:
+            raise ValueError(f"DPFeedbackPolicy.act: step {k} is outside the cycle's "
+                             f"{self.model.n_steps} steps")
+        soc = np.asarray(inp.soc, dtype=np.float64)
+        return feedback_commands(self.model, self.grid, self.J, k, soc.reshape(-1)).reshape(soc.shape)
