@@ -103,15 +103,15 @@ def _phase(cfg: MethodsConfig, arm: Arm, phase: str, root: Path, log) -> dict:
 def run_training(cfg: MethodsConfig, root: Path, log=print) -> dict:
     """Every arm's phases and clones; returns {phase: timing}."""
     timings = {}
+    for name in (a for a in cfg.arms if ARMS[a].kind == "ddpg"):     # need no clone
+        for phase in ("source", "target"):
+            timings[f"{name}/{phase}"] = _phase(cfg, ARMS[name], phase, root, log)
     if any(ARMS[a].expert for a in cfg.arms):
         t0 = time.perf_counter()
         make_clones(cfg, root, log)
         timings["clones"] = {"wall_s": time.perf_counter() - t0}
-    for name in cfg.arms:
-        arm = ARMS[name]
-        phases = {"ddpg": ("source", "target"), "finetune": ("target",)}.get(arm.kind, ())
-        for phase in phases:
-            timings[f"{name}/{phase}"] = _phase(cfg, arm, phase, root, log)
+    for name in (a for a in cfg.arms if ARMS[a].kind == "finetune"):
+        timings[f"{name}/target"] = _phase(cfg, ARMS[name], "target", root, log)
     return timings
 
 

@@ -83,7 +83,8 @@ def score_cycle(cfg: MethodsConfig, cycle, checkpoints: dict[str, list[Path]], c
     entries = []
     for arm, i, r in rows:
         sol = sols[_grid_round(float(r.soc_final), cfg.dp_soc_step)]
-        dp_same = float(soc_corrected_fuel_g(sol.fuel_g, r.soc_final, sol.soc[-1], batt))
+        dp_same = (float(soc_corrected_fuel_g(sol.fuel_g, r.soc_final, sol.soc[-1], batt))
+                   if sol.feasible else math.nan)      # no DP to that SoC: no like-for-like
         entries.append({"arm": arm, "seed": i, "cycle": cycle.name, "soc_final": float(r.soc_final),
                         "pct": pct_of_dp(float(r.fuel_l_per_100km_corrected),
                                          float(dp_res.fuel_l_per_100km_corrected)),

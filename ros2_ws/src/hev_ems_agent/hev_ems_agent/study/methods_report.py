@@ -91,7 +91,8 @@ def _verdict_lines(cfg: MethodsConfig, v: dict) -> list[str]:
              f"- Stretch, ≥ {STRETCH_PCT:g} % of DP on every cycle — {yes[v['stretch']]} "
              f"(lowest cycle mean {v['lowest_pct_same']:.2f} %)."]
     for arm, fv in v["finetune"].items():
-        lines.append(f"- {ARMS[arm].label}: the NEDC curve stays within {CURVE_DROP_PTS} points "
+        lines.append(f"- {ARMS[arm].label}: the {cfg.target_cycle} curve stays within "
+                     f"{CURVE_DROP_PTS} points "
                      f"of the clone and ends above it — {yes[fv['kept']]} (largest drop "
                      f"{fv['max_drop_pts']:.2f} points; end − start "
                      f"{', '.join(f'{g:+.2f}' for g in fv['end_minus_start_pts'])}).")
