@@ -80,8 +80,12 @@ def test_figures_are_pngs(tiny_study):
 def test_report_ties_it_together(tiny_study):
     text = (tiny_study / "REPORT.md").read_text()
     for heading in ("## Protocol", "## Source selection", "## Tables", "## Figures",
-                    "## Conclusions", "## Deviations from the paper", "## Bags"):
+                    "## Conclusions", "## Deviations from the paper", "## Bags",
+                    "## The training reward's ceiling"):
         assert heading in text
+    # the project basis's own optimum on ECE15 and EUDC, held and free end: 4 rows
+    ceiling = text.split("## The training reward's ceiling")[1].split("## ")[0]
+    assert ceiling.count("| project | SoC₀ |") == 2 and ceiling.count("| project | free |") == 2
     assert "Reward basis of training: `project`" in text and "Noise-scale basis: `" in text
     assert "paper-code basis" in text and "paper (published)" in text
     assert "rule % of DP (final SoC)" in text and "ECMS % of DP (final SoC)" in text

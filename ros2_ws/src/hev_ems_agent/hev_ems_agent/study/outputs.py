@@ -20,6 +20,7 @@ from hev_ems_agent.metrics import AUC_MIN_BASELINE_SHARE
 from hev_sim.configtools import atomic_write_text
 
 from . import evaluation, figures, paper_compare, phases, tables
+from .ceiling_section import ceiling_lines
 from .conclusions import conclusions, tt_lines, tt_vs_tfs
 from .config import StudyConfig
 from .grid import EXPLORATION_LABELS
@@ -305,6 +306,7 @@ def write_outputs(cfg: StudyConfig, paths, facts: dict, paper_file: Path, log=pr
                        tables=table_files, figures=figure_files,
                        conclusions=_conclusions(cfg, facts, pct, paper_file),
                        bags=bag_dirs, paper_values_available=available,
+                       ceiling=ceiling_lines(cfg, evaluation.check_cycles(cfg), paths.dp_cache),
                        wall={**facts.get("wall", {}), "outputs_s": time.perf_counter() - t0})
     path = write_report(inp)
     log(f"[study] report: {path}")

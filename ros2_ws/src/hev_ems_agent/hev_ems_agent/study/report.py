@@ -69,6 +69,8 @@ class ReportInputs:
     """Whether any published Table III value was given."""
     wall: Mapping[str, float] | None = None
     """{previous_s, invocations, outputs_s} wall times of the study."""
+    ceiling: Sequence[str] = field(default_factory=list)
+    """The training reward's ceiling section (study.ceiling_section)."""
 
 
 def config_deviations(cfg: StudyConfig) -> list[str]:
@@ -235,6 +237,7 @@ def write_report(inp: ReportInputs) -> Path:
                   "is a source cycle or part of NEDC); pass cycle names or CSV files "
                   "(`time_s,speed_kmh` columns) to evaluate the final target policies on cycles "
                   "no agent trained on.", ""]
+    lines += list(inp.ceiling)
     lines += ["## Figures", ""]
     for caption, path in inp.figures.items():
         lines += [f"**{caption}**", "", f"![{caption}]({_rel(Path(path), out)})", ""]
