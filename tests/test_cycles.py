@@ -119,6 +119,8 @@ def test_cycle_sets_are_named_and_ordered():
     assert [c.name for c in cycle_set("target")] == ["NEDC"]
     assert [c.name for c in cycle_set("all")] == list(CYCLE_SETS["all"])
     assert [c.name for c in cycle_set("us06, nedc")] == ["US06", "NEDC"]
+    assert [c.name for c in cycle_set("NEDC,source")] == ["NEDC", "UDDS", "FTP75", "HWFET",
+                                                          "US06", "WLTC3b"]   # sets in a list
     with pytest.raises(CycleError):
         cycle_set("")
     with pytest.raises(CycleError, match="known cycles"):

@@ -227,17 +227,17 @@ CYCLE_SETS: dict[str, tuple[str, ...]] = {
 
 
 def cycle_set(name: str, dt_s: float = 1.0) -> tuple[Cycle, ...]:
-    """An ordered tuple of cycles: a set name from :data:`CYCLE_SETS` or comma-separated cycle names
-    or file paths (each as :func:`get_cycle` takes it).
+    """An ordered tuple of cycles: a set name from :data:`CYCLE_SETS` or comma-separated cycle names,
+    set names or file paths (each as :func:`get_cycle` takes it; ``NEDC,source`` is NEDC then the
+    source set).
 
     Raises:
         CycleError: for an unknown set or cycle name.
     """
     key = str(name).strip()
-    if key.lower() in CYCLE_SETS:
-        members = CYCLE_SETS[key.lower()]
-    elif key and all(part.strip() for part in key.split(",")):
-        members = tuple(part.strip() for part in key.split(","))
+    if key and all(part.strip() for part in key.split(",")):
+        members = tuple(m for part in key.split(",")
+                        for m in CYCLE_SETS.get(part.strip().lower(), (part.strip(),)))
     else:
         raise CycleError(f"unknown cycle set {name!r}; known sets: {sorted(CYCLE_SETS)} "
                          f"or a comma-separated list of {list(available_cycles())} or file paths")
