@@ -70,8 +70,7 @@ class Textbook:
         self.opt_c.zero_grad()
         closs.backward()
         self.opt_c.step()
-        aloss = -self._fwd(n["critic"], torch.cat([s, torch.sigmoid(
-            self._fwd(n["actor"], s, self.ln))], 1), False).mean()
+        aloss = self.actor_loss(s)
         self.opt_a.zero_grad()
         aloss.backward()
         self.opt_a.step()
@@ -79,6 +78,12 @@ class Textbook:
             for src, dst in (("actor", "target_actor"), ("critic", "target_critic")):
                 for p, t in zip(n[src].parameters(), n[dst].parameters()):
                     t.mul_(1 - c.tau).add_(c.tau * p)
+
+    def actor_loss(self, s):
+        """DDPG's actor loss −mean Q(s, μ(s))."""
+        n = self.nets
+        return -self._fwd(n["critic"], torch.cat([s, torch.sigmoid(
+            self._fwd(n["actor"], s, self.ln))], 1), False).mean()
 
     def state(self) -> dict:
         out = {}

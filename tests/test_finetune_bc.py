@@ -19,30 +19,15 @@ class TextbookBC(Textbook):
         super().__init__(d, k, ln)
         self.rho, self.ref = rho, self._mlp(d.agent_weights(k), "actor")
 
-    def update(self, s, a, r, s2, done) -> None:
+    def actor_loss(self, s):
         if self.rho == 0.0:
-            return super().update(s, a, r, s2, done)
-        n, c = self.nets, self.cfg
+            return super().actor_loss(s)
         with torch.no_grad():
-            a2 = torch.sigmoid(self._fwd(n["target_actor"], s2, self.ln))
-            y = c.reward_scale * r + c.gamma * (1 - done) * self._fwd(n["target_critic"],
-                                                                      torch.cat([s2, a2], 1), False)
             a_ref = torch.sigmoid(self._fwd(self.ref, s, self.ln))
-        closs = ((self._fwd(n["critic"], torch.cat([s, a], 1), False) - y) ** 2).mean()
-        self.opt_c.zero_grad()
-        closs.backward()
-        self.opt_c.step()
-        mu = torch.sigmoid(self._fwd(n["actor"], s, self.ln))
-        q = self._fwd(n["critic"], torch.cat([s, mu], 1), False)
-        aloss = (1 - self.rho) * (-q.mean() / q.abs().mean().detach()) \
+        mu = torch.sigmoid(self._fwd(self.nets["actor"], s, self.ln))
+        q = self._fwd(self.nets["critic"], torch.cat([s, mu], 1), False)
+        return (1 - self.rho) * (-q.mean() / q.abs().mean().detach()) \
             + self.rho * ((mu - a_ref) ** 2).mean()
-        self.opt_a.zero_grad()
-        aloss.backward()
-        self.opt_a.step()
-        with torch.no_grad():
-            for src, dst in (("actor", "target_actor"), ("critic", "target_critic")):
-                for p, t in zip(n[src].parameters(), n[dst].parameters()):
-                    t.mul_(1 - c.tau).add_(c.tau * p)
 
 
 def _stack(cfg: DDPGConfig, k: int = 2) -> StackedDDPG:
