@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Literal, Optional
 
 from hev_sim.configtools import ConfigError
+from hev_sim.envs.action import ActionConfig
 from hev_sim.envs.reward import RewardConfig
 from hev_ems_agent.convergence import StopRule
 from hev_sim.envs.config import DEFAULT_NORM_CYCLES
@@ -60,6 +61,14 @@ class DDPGConfig:
     uses adaptive parameter-space noise (Plappert et al. 2018)."""
     reward_scale: float = field(default=1.0, metadata={"range": (0.0, 1e6)})
     """Multiplier applied to rewards in the TD target (1 = paper)."""
+    bc_weight: float = field(default=0.0, metadata={"range": (0.0, 1e15)})
+    """Fine-tuning: w of a behaviour-cloning term holding each agent that starts from a
+    checkpoint near the actor it started from, μ₀ (TD3+BC-style, Fujimoto & Gu 2021): actor loss
+    (1 − ρ)·(−Q/mean|Q|) + ρ·mean(μ(s) − μ₀(s))², ρ = w/(1 + w); w = 0.4 is TD3+BC's α = 2.5;
+    w → ∞ keeps μ₀; 0 (default) = the plain DDPG actor loss (docs/algorithm.md)."""
+    critic_warmup_updates: int = field(default=0, metadata={"range": (0, 10**9)})
+    """Fine-tuning: an agent's first this many updates train its critic only (actor frozen), so
+    a transferred or cloned actor is not moved by a critic that has not yet learnt its values."""
 
     def __post_init__(self) -> None:
         try:
@@ -229,8 +238,11 @@ class TrainerConfig:
     soc_init: float = field(default=0.6, metadata={"range": (0.0, 1.0)})
     """State of charge at the start of each episode."""
     reward: RewardConfig = RewardConfig()
-    """Training reward (hev_sim.envs.reward: basis project or paper_code, weights); metrics.csv
-    logs the mean reward per step in both bases either way."""
+    """Training reward (hev_sim.envs.reward: basis aligned — the default —, project or
+    paper_code, and weights); metrics.csv logs the mean reward per step in every basis."""
+    action: ActionConfig = ActionConfig()
+    """Action mapping fraction → engine power (hev_sim.envs.action: engine_off — the default —
+    or the paper's linear); recorded in every checkpoint."""
     checkpoint_every: int = field(default=10, metadata={"range": (1, 10**7)})
     """Episodes per agent between checkpoints (all agents synchronise there)."""
     keep_checkpoint_every: int = field(default=100, metadata={"range": (1, 10**7)})

@@ -43,7 +43,9 @@ class StackedDDPG(StackedLearner):
 
         (1) TD target ``y = r + γ (1 − done) Q'(s', μ'(s'))`` from the target networks, (2) critic
         step on the per-agent mean squared TD error, (3) actor step on ``−mean Q(s, μ(s))``
-        through the freshly updated critic, (4) Polyak targets. Gradients by the hand-written
+        through the freshly updated critic (with the behaviour-cloning term of
+        ``cfg.bc_weight`` for agents holding a reference; skipped while an agent's critic has
+        made at most ``cfg.critic_warmup_updates`` steps), (4) Polyak targets. Gradients by the hand-written
         feature-major passes of :mod:`hev_ems_agent.fast_update` (equal to autograd's up to
         float32 rounding, tests/test_agent_fast_update.py).
 
@@ -58,8 +60,9 @@ class StackedDDPG(StackedLearner):
             grads, critic_loss = fast_update.critic_step_grads(
                 critic_p, self.critic_t, self.actor_t, rows, cfg.gamma, cfg.reward_scale, ln)
             self.critic_opt.step(grads, learners)
-            grads, actor_loss = fast_update.actor_step_grads(actor_p, critic_p, rows, ln)
-            self.actor_opt.step(grads, learners)
+            grads, actor_loss = fast_update.actor_step_grads(actor_p, critic_p, rows, ln,
+                                                             self.bc_term())
+            self.actor_opt.step(grads, self.actor_learners(learners))
             tau = cfg.tau * learners.to(torch.float32)
             polyak_update(self.actor_t, actor_p, tau)
             polyak_update(self.critic_t, critic_p, tau)

@@ -132,6 +132,8 @@ class StackedLearner:
     """Registry name (hev_ems_agent.algos)."""
     USES_NOISE = True
     """Whether action and parameter-space noise apply (False: the policy explores itself)."""
+    SUPPORTS_BC = True
+    """Whether ``DDPGConfig.bc_weight`` (behaviour cloning towards the start actor) applies."""
     TWIN_FALLBACK: dict[str, str] = {}
     """Group → the group it is loaded from when a checkpoint lacks it (a DDPG source's critic
     initialises both twins of TD3 and SAC)."""
@@ -146,6 +148,10 @@ class StackedLearner:
         self.nets: dict[str, StackedMLP] = {}
         self.targets: dict[str, tuple[str, list[torch.Tensor]]] = {}
         self.ln_mask = torch.tensor(ln_mask, dtype=torch.bool, device=device).view(-1, 1, 1)
+        self.bc_ref: list[torch.Tensor] | None = None
+        """Frozen actor μ₀ the behaviour-cloning term pulls towards (:meth:`set_bc_reference`)."""
+        self.bc_rho: torch.Tensor | None = None
+        """Per-agent ρ = w/(1 + w) of ``cfg.bc_weight`` (0 for agents without a reference)."""
 
     # -- construction ---------------------------------------------------------------------
     def _add_net(self, name: str, spec) -> StackedMLP:
@@ -181,6 +187,33 @@ class StackedLearner:
     def _extra_optimizers(self) -> dict[str, StackedAdam]:
         """Optimisers of a learner's own parameters (SAC's temperature), by group name."""
         return {}
+
+    # -- fine-tuning aids of DDPGConfig (behaviour cloning, critic warm-up) -----------------
+    @torch.no_grad()
+    def set_bc_reference(self, agents: list[int]) -> None:
+        """Hold ``agents`` near their actor as it is now (the checkpoint they start from) with
+        ``cfg.bc_weight`` (no-op when it is 0); every other agent keeps the plain actor loss."""
+        if self.cfg.bc_weight <= 0 or not agents:
+            self.bc_ref = self.bc_rho = None
+            return
+        if not self.SUPPORTS_BC:
+            from hev_sim.configtools import ConfigError
+            raise ConfigError(f"config field 'ddpg.bc_weight': {self.cfg.bc_weight} but learner "
+                              f"{self.NAME} has no behaviour-cloning term; set it to 0")
+        self.bc_ref = [p.detach().clone() for p in self.actor_params()]
+        self.bc_rho = torch.zeros(self.k, device=self.device)
+        self.bc_rho[list(agents)] = self.cfg.bc_weight / (1.0 + self.cfg.bc_weight)
+
+    def bc_term(self) -> tuple | None:
+        """``(reference actor, ρ (K,))`` for :func:`hev_ems_agent.fast_update.actor_step_grads`."""
+        return None if self.bc_ref is None else (self.bc_ref, self.bc_rho)
+
+    def actor_learners(self, learners: torch.Tensor) -> torch.Tensor:
+        """``learners`` less the agents whose critic has made at most
+        ``cfg.critic_warmup_updates`` steps (the critic Adam's count: saved with the resume)."""
+        if self.cfg.critic_warmup_updates <= 0:
+            return learners
+        return learners & (self.critic_opt.t > self.cfg.critic_warmup_updates)
 
     def state_groups(self) -> dict[str, StackedAdam]:
         """Per-agent optimiser state by resume-file prefix (``oa`` actor, ``oc`` critic, …)."""

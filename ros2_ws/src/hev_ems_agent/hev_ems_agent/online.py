@@ -26,7 +26,10 @@ from hev_ems_agent.noise import explore as noisy_fraction, make_action_noise
 from hev_ems_agent.param_noise import StackedParamNoise
 from hev_ems_agent.replay import StackedReplay
 from hev_ems_agent.transfer import apply_transfer, check_compatible
+from hev_sim.envs.action import ActionConfig, ActionMapping
 from hev_sim.envs.config import DEFAULT_NORM_CYCLES
+from hev_sim.envs.reward import RewardConfig
+from hev_sim.model.engine import EngineParams
 
 DEFAULT_POWER_MAX_W = 56e3
 """Prius engine maximum power, W (paper Table I) — used only when none is given."""
@@ -38,7 +41,8 @@ class OnlineLearner:
     def __init__(self, ddpg: DDPGConfig = DDPGConfig(), noise: NoiseConfig = NoiseConfig(),
                  seed: int = 0, obs_norm: dict | None = None,
                  power_eng_max_w: float = DEFAULT_POWER_MAX_W, device: str = "cpu",
-                 algo: str = "ddpg", algo_cfg: Any = None, reward: Any = None) -> None:
+                 algo: str = "ddpg", algo_cfg: Any = None, reward: RewardConfig | None = None,
+                 action: ActionConfig | None = None) -> None:
         """Args:
             ddpg: the off-policy hyper-parameters; noise: exploration; seed: RNG seed.
             obs_norm: ``{"mean": [3], "scale": [3]}``; default: over hev_sim's
@@ -46,19 +50,20 @@ class OnlineLearner:
             power_eng_max_w: action scale, W (recorded in checkpoints).
             device: torch device.
             algo: registered learner (hev_ems_agent.algos); algo_cfg: its own config section.
-            reward: the reward the transitions carry (recorded in checkpoints; default
-                ``RewardConfig()``).
+            reward: the reward the transitions carry (recorded in checkpoints; default basis).
+            action: the action mapping on a Prius engine of ``power_eng_max_w`` (default
+                engine_off); a ``full`` load adopts the checkpoint's own mapping.
         """
         if obs_norm is None:
             from hev_ems_agent.trainer import default_norm
             obs_norm = default_norm(DEFAULT_NORM_CYCLES)
-        if reward is None:
-            from hev_sim.envs.reward import RewardConfig
-            reward = RewardConfig()
         algos.check_noise(algo, noise, "online learner")
         self.cfg, self.noise_cfg, self.seed = ddpg, noise, seed
-        self.algo, self.algo_cfg, self.reward = algo, algo_cfg, reward
+        self.algo, self.algo_cfg = algo, algo_cfg
         self.obs_norm, self.power_eng_max_w = obs_norm, float(power_eng_max_w)
+        self.reward = reward if reward is not None else RewardConfig()
+        self.action_map = (action if action is not None else ActionConfig()).for_engine(
+            self.power_eng_max_w, EngineParams().power_on_min_w)
         self.device = torch.device(device)
         ss = np.random.SeedSequence(seed)
         self.rng_noise, self.rng_replay, self.rng_param, self.rng_algo = (
@@ -119,7 +124,8 @@ class OnlineLearner:
         """Checkpoint metadata (:func:`hev_ems_agent.algos.checkpoint_metadata`, as the trainer's)."""
         return algos.checkpoint_metadata(
             self.algo, self.cfg, self.algo_cfg, self.layer_norm, self.obs_norm,
-            self.power_eng_max_w, self.reward, self.noise_cfg, agent="online", cycles=[],
+            self.power_eng_max_w, self.reward, self.noise_cfg,
+            action_mapping=self.action_map.to_dict(), agent="online", cycles=[],
             seed=self.seed, episode=self.episodes, steps=self.steps, metrics={})
 
     def save(self, path: str | os.PathLike) -> str:
@@ -152,6 +158,9 @@ class OnlineLearner:
         self.net.reset_optimizers()
         self.obs_norm = meta["obs_norm"]
         self.power_eng_max_w = float(meta.get("power_eng_max_w", self.power_eng_max_w))
+        if transfer_mode == "full":            # the output layer keeps the checkpoint's meaning
+            self.action_map = ActionMapping.from_meta(meta)
+        self.net.set_bc_reference([0])         # cfg.bc_weight > 0: stay near what was loaded
         self._new_episode()
         return meta
 

@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from hev_ems_agent.config import NoiseConfig
-from hev_ems_agent.networks import mlp_forward
+from hev_ems_agent.networks import mlp_forward, squash
 
 
 class StackedParamNoise:
@@ -103,8 +103,8 @@ class StackedParamNoise:
         for k in due:
             for t, p, e in zip(trial, actor_params, self._eps(k, actor_params)):
                 t[k].copy_(p[k] + float(self.sigma[k]) * e)
-        a = torch.sigmoid(mlp_forward(actor_params, obs, ln_mask))
-        b = torch.sigmoid(mlp_forward(trial, obs, ln_mask))
+        a = squash(mlp_forward(actor_params, obs, ln_mask)[..., :1])
+        b = squash(mlp_forward(trial, obs, ln_mask)[..., :1])
         dist = torch.sqrt(((a - b) ** 2).mean(dim=(1, 2))).cpu().numpy()
         for k in due:
             cfg = self.cfgs[k]

@@ -50,6 +50,7 @@ class StackedSAC(StackedLearner):
 
     NAME = "sac"
     USES_NOISE = False
+    SUPPORTS_BC = False
     TWIN_FALLBACK = {"critic2": "critic", "target_critic2": "target_critic"}
 
     def __init__(self, cfg: DDPGConfig, gens: list[torch.Generator], ln_mask: list[bool],
@@ -118,7 +119,7 @@ class StackedSAC(StackedLearner):
                                torch.cat([b.obs, a_pi], dim=-1))
         actor_loss = (alpha * log_pi - torch.minimum(q1, q2)).mean(dim=(1, 2))
         grads = torch.autograd.grad(actor_loss.sum(), actor_p)
-        self.actor_opt.step(list(grads), learners)
+        self.actor_opt.step(list(grads), self.actor_learners(learners))
         with torch.no_grad():
             tau = cfg.tau * learners.to(torch.float32)
             polyak_update(self.critic_t, self.critic.flat_params(), tau)

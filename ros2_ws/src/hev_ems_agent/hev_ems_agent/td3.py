@@ -8,7 +8,8 @@
    updates of that agent (its critic Adam step count, so the schedule is per agent and resumes
    with the optimiser state).
 
-The actor step is DDPG's (through the first critic). Gradients come from the hand-written
+The actor step is DDPG's (through the first critic, with its behaviour-cloning term and critic
+warm-up when configured: TD3+BC). Gradients come from the hand-written
 feature-major passes of :mod:`hev_ems_agent.fast_update`; ``tests/test_algo_slot.py`` compares
 50 updates with a textbook single-agent TD3 (nn.Linear, autograd, torch.optim.Adam).
 """
@@ -80,12 +81,13 @@ class StackedTD3(StackedLearner):
             g2, loss2 = fast_update.critic_grads(self.critic2.flat_params(), rows, y)
             self.critic_opt.step(g1, learners)
             self.critic2_opt.step(g2, learners)
-            delayed = learners & (torch.remainder(self.critic_opt.t, acfg.policy_delay) == 0)
+            delayed = self.actor_learners(learners) & (
+                torch.remainder(self.critic_opt.t, acfg.policy_delay) == 0)
             actor_loss = torch.full((self.k,), float("nan"), device=self.device)
             if bool(delayed.any()):
                 actor_p = self.actor.flat_params()
                 grads, loss = fast_update.actor_step_grads(actor_p, self.critic.flat_params(),
-                                                           rows, ln)
+                                                           rows, ln, self.bc_term())
                 actor_loss = torch.where(delayed, loss, actor_loss)
                 self.actor_opt.step(grads, delayed)
                 tau = cfg.tau * delayed.to(torch.float32)

@@ -33,6 +33,7 @@ import torch
 
 from hev_ems_agent import algos, runio
 from hev_ems_agent.checkpoint import load_checkpoint, save_checkpoint
+from hev_ems_agent.transfer import action_mapping_of, check_transfer_mapping
 from hev_ems_agent.config import AgentSpec, TrainerConfig
 from hev_ems_agent.envs import BatchEnv
 from hev_ems_agent.noise import explore, make_action_noise
@@ -131,6 +132,8 @@ class BatchedTrainer:
             if a.spec.init_checkpoint:
                 apply_transfer(self.learner, k, a.spec.init_checkpoint, a.spec.transfer_mode,
                                a.spec.freeze)
+        self.learner.set_bc_reference([k for k, a in enumerate(self.agents)
+                                       if a.spec.init_checkpoint])
         self.replay = StackedReplay(self.k, cfg.ddpg.buffer_size, self.device)
         self.pnoise = StackedParamNoise([a.noise for a in agents],
                                         [a.rng_param for a in self.agents], self.learner.actor_params())
@@ -138,7 +141,7 @@ class BatchedTrainer:
             env = env_factory(self.k)
         if env is None:
             from hev_ems_agent.envs import PowertrainBatchEnv
-            env = PowertrainBatchEnv(self.k, reward_cfg=cfg.reward)
+            env = PowertrainBatchEnv(self.k, reward_cfg=cfg.reward, action_cfg=cfg.action)
         if env.n != self.k:
             raise ValueError(f"env.n = {env.n} but {self.k} agents were given; one vehicle per agent")
         self.env = env
@@ -164,6 +167,7 @@ class BatchedTrainer:
         meta = None
         if spec.init_checkpoint:
             _, meta = load_checkpoint(spec.init_checkpoint)
+            check_transfer_mapping(meta, spec, self.cfg.action)
             agent_norm, layer_norm = meta["obs_norm"], bool(meta["architecture"]["actor_layer_norm"])
         else:
             agent_norm = norm if norm is not None else default_norm(tuple(self.cfg.norm_cycles))
@@ -328,7 +332,8 @@ class BatchedTrainer:
         reward = getattr(self.env, "reward_cfg", None) or cfg.reward
         return algos.checkpoint_metadata(
             cfg.algo, cfg.ddpg, algos.algo_config(cfg, cfg.algo), a.layer_norm, a.norm,
-            self.env.power_max_w, reward, a.spec.noise, agent=a.spec.name,
+            self.env.power_max_w, reward, a.spec.noise,
+            action_mapping=action_mapping_of(self.env).to_dict(), agent=a.spec.name,
             cycles=[c.name for c in a.cycles], seed=a.spec.seed, episode=a.episode,
             init_checkpoint=a.spec.init_checkpoint, transfer_mode=a.spec.transfer_mode,
             stopped_early=a.stopped, metrics=a.rows[-1] if a.rows else {})
