@@ -34,7 +34,7 @@ from functools import lru_cache
 from typing import Any, Mapping
 
 __all__ = ["ParamSpec", "field_docs", "parameter_specs", "add_arguments", "flag_values",
-           "to_dict", "flatten", "base_type"]
+           "to_dict", "flatten", "base_type", "BOOL_SPELLINGS", "parse_bool"]
 
 
 @dataclass(frozen=True)
@@ -136,8 +136,30 @@ def flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
+BOOL_SPELLINGS: dict[str, bool] = {"true": True, "false": False, "1": True, "0": False,
+                                   "yes": True, "no": False, "on": True, "off": False}
+"""Every accepted spelling of a boolean flag or YAML/CLI text value (case-insensitive)."""
+
+
+def parse_bool(text: str, what: str = "value") -> bool:
+    """``"true"``/``"false"`` (or another :data:`BOOL_SPELLINGS` key, any case) → bool.
+
+    Raises:
+        ValueError: any other text (a typo such as ``maybe`` is refused, never read as false).
+    """
+    key = str(text).strip().lower()
+    if key not in BOOL_SPELLINGS:
+        raise ValueError(f"{what} {text!r} is not a boolean; use true or false "
+                         f"(or {'/'.join(k for k in BOOL_SPELLINGS if k not in ('true', 'false'))})")
+    return BOOL_SPELLINGS[key]
+
+
 def _parse_bool(text: str) -> bool:
-    return text.lower() in ("1", "true", "yes", "on")
+    """argparse ``type=`` of boolean flags: :func:`parse_bool`, refusals as usage errors."""
+    try:
+        return parse_bool(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def add_arguments(parser: argparse.ArgumentParser, cls: type, prefix: str = "",

@@ -38,6 +38,28 @@ class CycleError(HevSimError):
     """A cycle file or trace is invalid; the message names the problem and the fix."""
 
 
+def printable_text(text: str) -> str:
+    """``text`` safe to print, log, plot and encode as UTF-8, readable and reversible by eye.
+
+    A file name that is not UTF-8 reaches Python as lone surrogates (``b"\\xff.csv"`` →
+    ``"\\udcff.csv"``), which crash ``print``, ROS logging and matplotlib: its bytes are written
+    as ``\\xff`` escapes instead; other lone surrogates and control characters become their
+    ``\\u…``/``\\n`` escapes. Printable text is returned unchanged.
+    """
+    text = str(text)
+    if text.isprintable():
+        try:
+            text.encode("utf-8")
+            return text
+        except UnicodeEncodeError:
+            pass
+    try:
+        text = text.encode("utf-8", "surrogateescape").decode("utf-8", "backslashreplace")
+    except UnicodeEncodeError:
+        text = text.encode("utf-8", "backslashreplace").decode("utf-8")
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def _frozen(a: np.ndarray) -> np.ndarray:
     a = np.ascontiguousarray(a, dtype=np.float64)
     a.setflags(write=False)
@@ -49,7 +71,7 @@ class Cycle:
     """A driving cycle resampled to a fixed step (arrays are read-only)."""
 
     name: str
-    """Cycle name, e.g. ``"UDDS"``."""
+    """Cycle name, e.g. ``"UDDS"``; made printable (:func:`printable_text`) on construction."""
     dt_s: float
     """Step length in s."""
     trace_speed_mps: np.ndarray
@@ -64,6 +86,8 @@ class Cycle:
     """(N,) start time of step k, k·dt_s, s."""
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "name", printable_text(self.name))     # one safe name for all
+        object.__setattr__(self, "source", printable_text(self.source))
         v = _frozen(self.trace_speed_mps)
         if v.ndim != 1 or v.size < 2:
             raise CycleError(f"cycle {self.name!r}: trace_speed_mps needs ≥ 2 samples, "

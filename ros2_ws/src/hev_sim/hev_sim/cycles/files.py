@@ -300,16 +300,29 @@ def is_bag(path: Path) -> bool:
     return path.suffix.lower() == ".mcap" or (path.is_dir() and (path / "metadata.yaml").exists())
 
 
+def check_readable(path: Path) -> None:
+    """Refuse, before anything opens it, a cycle file (or a file of a rosbag2 folder) that is not
+    a regular file: reading a FIFO, socket or device blocks for ever or never ends."""
+    from hev_sim.configtools import check_regular_file
+    if path.is_dir():
+        for part in sorted(path.iterdir()):
+            if not part.is_dir():
+                check_regular_file(part, "bag file", CycleError)
+        return
+    check_regular_file(path, "cycle file", CycleError)
+
+
 def load_cycle_file(path: str | Path, name: str, **opts) -> Cycle:
     """Read a cycle file of any accepted form (see the module docstring); ``opts`` as load_cycle."""
     path = Path(path)
     limits = opts.pop("limits")
     if not path.exists():
         raise CycleError(f"cycle file {path} does not exist; check the path")
+    if path.is_dir() and not is_bag(path):
+        raise CycleError(f"cycle file {path} is a folder (not a rosbag2 bag: no metadata.yaml)")
+    check_readable(path)
     if is_bag(path):
         return read_mcap(path, name, limits=limits, **opts)
-    if path.is_dir():
-        raise CycleError(f"cycle file {path} is a folder (not a rosbag2 bag: no metadata.yaml)")
     size = path.stat().st_size
     if size > limits.max_file_bytes:
         raise CycleError(f"cycle file {path} is {size / 2**20:.1f} MiB, over the cap "

@@ -19,6 +19,7 @@ from __future__ import annotations
 from pathlib import Path
 from urllib.parse import parse_qsl
 
+from hev_msgs_py.config import parse_bool
 from hev_sim.cycles.cycle import Cycle, CycleError
 from hev_sim.cycles.checks import RESAMPLE_METHODS, CycleLimits, to_grid
 from hev_sim.cycles.files import FILE_SUFFIXES, load_cycle_file
@@ -38,7 +39,6 @@ OPTIONS: dict[str, str] = {
 }
 """Keyword overrides of :func:`load_cycle` (besides the CycleLimits fields)."""
 _FLOATS = ("dt_s", "sample_dt_s")
-_TRUE = ("1", "true", "yes", "on")
 
 
 def split_spec(spec: str) -> tuple[str, dict[str, str]]:
@@ -74,6 +74,16 @@ def file_cycle_name(path: str | Path, reserved: tuple[str, ...] = ()) -> str:
     return f"file:{stem}" if _key(stem) in {_key(r) for r in reserved} else stem
 
 
+def _check_own_name(spec, name, reserved: tuple[str, ...]) -> None:
+    """Refuse a ``name=`` that is a built-in's (compared as the library does): results, tables and
+    reports key rows by cycle name, so the file's figures would be printed as the built-in's."""
+    clash = next((r for r in reserved if name and _key(str(name)) == _key(r)), None)
+    if clash is not None:
+        raise CycleError(f"cycle spec {str(spec)!r}: name={name!r} is the built-in cycle "
+                         f"{clash!r}; a file's cycle may not take a built-in's name (its results "
+                         f"would be labelled {clash}); choose another, e.g. name=my_{clash}")
+
+
 def _typed(opts: dict) -> dict:
     out = dict(opts)
     for k in _FLOATS:
@@ -83,7 +93,10 @@ def _typed(opts: dict) -> dict:
             except ValueError:
                 raise CycleError(f"{k}={out[k]!r} is not a number of seconds") from None
     if isinstance(out.get("force"), str):
-        out["force"] = out["force"].strip().lower() in _TRUE
+        try:
+            out["force"] = parse_bool(out["force"], "force=")
+        except ValueError as exc:
+            raise CycleError(f"cycle option {exc}") from None
     for k in ("time_column", "speed_column"):
         if isinstance(out.get(k), str) and out[k].isdigit():
             out[k] = int(out[k])
@@ -124,7 +137,9 @@ def load_file(spec: str | Path, reserved: tuple[str, ...] = (), **overrides) -> 
         raise CycleError(f"{base!r} is a built-in cycle; the options {sorted(query)} after '?' "
                          f"apply to cycle files")
     opts = _typed({**query, **overrides})
-    name = opts.pop("name", None) or file_cycle_name(base, reserved)
+    name = opts.pop("name", None)
+    _check_own_name(spec, name, reserved)
+    name = name or file_cycle_name(base, reserved)
     opts, limits = _split_limits(opts)
     if opts.get("resample") is not None and opts["resample"] not in RESAMPLE_METHODS:
         raise CycleError(f"unknown resample method {opts['resample']!r}; use one of "

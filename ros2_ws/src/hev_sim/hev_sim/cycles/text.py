@@ -27,6 +27,9 @@ COMMENT_PREFIXES = ("#", "%", "//")
 """Lines starting with these (after blanks) are comments."""
 DELIMITERS = ("\t", ";", ",", "|")
 """Delimiters tried, in order, before falling back to runs of blanks."""
+MAX_LINE_CHARS = 65536
+"""Longest line read, characters: a cycle row is tens of characters and a wide header a few
+hundred; below the csv module's field limit (131072), so a longer line is refused here first."""
 _DECIMAL_COMMA = re.compile(r"^\s*[-+]?\d+,\d*(?:[eE][-+]?\d+)?\s*$")
 
 
@@ -78,6 +81,10 @@ def _content_lines(fh, path: Path) -> Iterator[tuple[int, str]]:
         for lineno, line in enumerate(fh, start=1):
             s = line.strip()
             if s and not s.startswith(COMMENT_PREFIXES):
+                if len(line) > MAX_LINE_CHARS:
+                    raise CycleError(f"cycle file {path}, line {lineno}: {len(line)} characters, "
+                                     f"over the limit of {MAX_LINE_CHARS}; a cycle file has one "
+                                     f"short row of numbers per sample")
                 if "\x00" in line:
                     raise CycleError(f"cycle file {path}, line {lineno}: NUL characters; the file "
                                      f"is binary or corrupt")
@@ -193,9 +200,13 @@ def read_text_columns(path: Path, choose, max_samples: int) -> tuple[list[array]
     Returns the float arrays of the chosen columns and ``info``.
     """
     with open_text(path) as fh:
-        tc = TextColumns(path, _content_lines(fh, path))
-        cols, info = choose(tc)
-        arrays = tc.read(cols, max_samples)
+        try:
+            tc = TextColumns(path, _content_lines(fh, path))
+            cols, info = choose(tc)
+            arrays = tc.read(cols, max_samples)
+        except csv.Error as exc:          # e.g. a quote never closed gathers lines into a field
+            raise CycleError(f"cycle file {path}: not readable as delimited text ({exc}); a quote "
+                             f"(\") never closed? remove it or close it on the same line") from None
     if len(arrays[0]) < 2:
         head = (f" after the header line {tc.header!r}" if tc.header is not None else "")
         raise CycleError(f"cycle file {path}: needs ≥ 2 data rows, found {len(arrays[0])}{head}")

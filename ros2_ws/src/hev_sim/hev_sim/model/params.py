@@ -55,12 +55,7 @@ def load_prius(path: str | Path = DEFAULT_YAML) -> PriusParams:
     Raises:
         ConfigError: missing file, bad YAML, unknown field, out-of-range value.
     """
-    import yaml
-
-    try:
-        data = yaml.safe_load(Path(path).read_text()) or {}
-    except FileNotFoundError:
-        raise configtools.ConfigError(f"Prius parameter file {path} does not exist; check the path") from None
+    data = configtools.read_yaml(path, what="Prius parameter file")
     if isinstance(data, dict) and "prius" in data:
         data = data["prius"] or {}
     return configtools.from_dict(PriusParams, data)

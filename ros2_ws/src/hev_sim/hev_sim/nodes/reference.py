@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hev_sim.cycles.cycle import CycleError, cycle_from_samples
+from hev_sim.cycles.cycle import CycleError, cycle_from_samples, printable_text
+from hev_sim.cycles.files import check_readable
 from hev_sim.cycles.library import get_cycle
 from hev_sim.errors import HevSimError
 
@@ -61,6 +62,7 @@ def load_reference(source: str, bag_topic: str = "cycle/speed_ref",
     path = Path(source)
     try:
         if path.suffix.lower() == ".mcap" or (path / "metadata.yaml").exists():
+            check_readable(path)                        # a FIFO would block the node for ever
             return _reference_from_bag(path, bag_topic, bag_accel_topic)
         return Reference.from_cycle(get_cycle(source))  # a name or any cycle file
     except CycleError as exc:
@@ -95,9 +97,10 @@ def _reference_from_bag(path: Path, topic: str, accel_topic: str) -> Reference:
         raise ReferenceLoadError(f"bag {path}: topic '{topic}' has {len(speeds)} samples "
                                  f"(need ≥ 2); topics in the bag: {topics}")
     dt_s = round(float(np.median(np.diff(stamps))), 6) or 1.0
+    name = printable_text(f"bag:{path.name}")
     if len(accels) == len(speeds):
-        return Reference(f"bag:{path.name}", dt_s, np.asarray(speeds), np.asarray(accels))
+        return Reference(name, dt_s, np.asarray(speeds), np.asarray(accels))
     t_s = np.asarray(stamps) - stamps[0]
-    cyc = cycle_from_samples(f"bag:{path.name}", t_s, np.asarray(speeds), dt_s=dt_s,
+    cyc = cycle_from_samples(name, t_s, np.asarray(speeds), dt_s=dt_s,
                              source=f"bag {path} topic {topic}")
     return Reference.from_cycle(cyc)
