@@ -85,6 +85,8 @@ META_CASES = {
     "power_zero": _meta(_set("power_eng_max_w", 0.0)),
     "power_string": _meta(_set("power_eng_max_w", "56000")),
     "power_inf": _meta(_set("power_eng_max_w", math.inf)),
+    "power_tiny": _meta(_set("power_eng_max_w", 1e-300)),       # issue 24 #12: fuel 0, SoC drains
+    "power_1mw": _meta(_set("power_eng_max_w", 1e6)),          # a 1 MW scale on a 56 kW engine
     "no_format_version": _meta(_drop("format_version")),
 }
 WEIGHT_CASES = {
@@ -97,8 +99,8 @@ WEIGHT_CASES = {
     "weight_missing": _weights(lambda w: w.pop("actor.out.weight")),
     "weights_list": lambda m, w: (m, list(w.values())),
 }
-FILE_CASES = ("json_truncated", "json_binary", "pt_truncated", "pt_empty", "pt_pickle_code",
-              "pt_missing", "json_missing", "pair_mismatch")
+FILE_CASES = ("json_truncated", "json_binary", "json_deep", "pt_truncated", "pt_empty",
+              "pt_pickle_code", "pt_missing", "json_missing", "pair_mismatch")
 CASES = (*META_CASES, *WEIGHT_CASES, *FILE_CASES)
 """Every corruption, by name."""
 
@@ -119,6 +121,8 @@ def _file_case(name: str, good_pt: Path, pt: Path, js: Path) -> None:
         js.write_text(js.read_text()[: len(js.read_text()) // 2])
     elif name == "json_binary":
         js.write_bytes(b"\xff\xfe\x00\x01" * 64)
+    elif name == "json_deep":                       # issue 24 #15: RecursionError in json.loads
+        js.write_text("[" * 200_000 + "]" * 200_000)
     elif name == "pt_truncated":
         pt.write_bytes(good_pt.read_bytes()[: pt.stat().st_size // 2])
     elif name == "pt_empty":

@@ -11,7 +11,8 @@ from typing import Callable
 
 import numpy as np
 
-from hev_ems_agent.checkpoint import load_actor
+from hev_ems_agent.checkpoint import CheckpointError, load_actor
+from hev_ems_agent.policy_check import PolicyCheckError, check_action_scale
 from hev_sim.envs.config import normalise_rows, stack_state
 
 
@@ -28,10 +29,21 @@ class ActorPolicy:
         self.power_eng_max_w = float(power_eng_max_w)
 
     @classmethod
-    def from_checkpoint(cls, path: str | os.PathLike) -> "ActorPolicy":
-        """Build from a checkpoint written by the trainer or OnlineDDPG."""
+    def from_checkpoint(cls, path: str | os.PathLike,
+                        vehicle_power_w: float | None = None) -> "ActorPolicy":
+        """Build from a checkpoint written by the trainer or OnlineDDPG.
+
+        Raises:
+            CheckpointError: an unreadable or malformed checkpoint, or one whose
+                ``power_eng_max_w`` is not ``vehicle_power_w`` (default: the Prius engine's
+                rating) within ``policy_check.ACTION_SCALE_REL_TOL``.
+        """
         fn, meta = load_actor(path)
-        return cls(fn, meta["obs_norm"], meta["power_eng_max_w"])
+        try:
+            power = check_action_scale(meta["power_eng_max_w"], str(path), vehicle_power_w)
+        except PolicyCheckError as exc:
+            raise CheckpointError(str(exc)) from None
+        return cls(fn, meta["obs_norm"], power)
 
     def reset(self) -> None:
         """A feed-forward actor has no per-episode state."""

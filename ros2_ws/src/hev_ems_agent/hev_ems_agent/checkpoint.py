@@ -23,6 +23,7 @@ import io
 import json
 import os
 import platform
+import sys
 from pathlib import Path
 from typing import Any, Callable
 
@@ -151,6 +152,10 @@ def _read_json(js: Path) -> Any:
                               f"{MAX_METADATA_BYTES}); this is not an hev-ems checkpoint")
     try:
         return json.loads(js.read_bytes().decode("utf-8"))
+    except RecursionError:             # the parse is bounded by the interpreter's depth limit
+        raise CheckpointError(f"checkpoint {js}: metadata nests deeper than "
+                              f"{sys.getrecursionlimit()} levels; this is not an hev-ems "
+                              "checkpoint (its metadata nests 3 levels)") from None
     except (UnicodeDecodeError, ValueError) as exc:
         raise CheckpointError(f"checkpoint {js}: metadata is not valid JSON ({exc}); it may be "
                               "truncated or not an hev-ems checkpoint") from None

@@ -30,7 +30,7 @@ from hev_ems_agent.backend import BackendConfig
 from hev_ems_agent.config import AgentSpec, NoiseConfig, TrainerConfig, target_domain_ddpg
 from hev_ems_agent.runlock import RunLockedError
 from hev_ems_agent.runtime import configure_runtime
-from hev_sim import configtools
+from hev_sim import clichecks, configtools
 
 STUDY_MODULE = "hev_ems_agent.study.cli"
 """Module providing ``add_arguments(parser)`` / ``run(args)`` for ``hev-ems study``."""
@@ -68,6 +68,9 @@ def _run(args: argparse.Namespace, base: TrainerConfig, init: str = "", mode: st
     backend = configtools.from_namespace(BackendConfig, args)
     if args.agents < 1 or args.workers < 1:
         raise configtools.ConfigError("--agents and --workers must be ≥ 1")
+    clichecks.run_name(args.name)
+    clichecks.torch_device(cfg.device)
+    clichecks.writable_dir(args.runs_dir, "--runs-dir")
     specs = [AgentSpec(name=f"seed{args.seed + i}", seed=args.seed + i, noise=noise,
                        init_checkpoint=init, transfer_mode=mode, freeze=freeze)
              for i in range(args.agents)]
@@ -92,6 +95,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from hev_ems_agent.actor_policy import ActorPolicy
     from hev_sim.control.evaluate import evaluate, infeasible_warning
     from hev_sim.cycles.library import cycle_set
+    if args.out:
+        clichecks.writable_file(args.out, "--out")
     policy = ActorPolicy.from_checkpoint(args.checkpoint)
     out = []
     for cyc in cycle_set(args.cycles):
@@ -121,10 +126,11 @@ def cmd_cycles(args: argparse.Namespace) -> int:
     if args.action != "show" or not args.spec:
         raise configtools.ConfigError("usage: hev-ems cycles [show NAME_OR_FILE [--out PNG]]")
     cyc = load_cycle(args.spec)
+    target = clichecks.writable_file(cycle_show.plot_path(args.out, cyc.name), "--out")
     row = cycle_show.summary(cyc)
     print(cycle_show.table([row]))
     print(f"step {row['dt_s']:g} s; source: {row['source']}")
-    png = cycle_show.plot_cycle(cyc, args.out or cycle_show.png_name(cyc.name))
+    png = cycle_show.plot_cycle(cyc, target)
     print(f"wrote {png}")
     return 0
 
@@ -149,7 +155,8 @@ def build_parser(with_study: bool = False) -> argparse.ArgumentParser:
     cy = sub.add_parser("cycles", help="list the built-in cycles; 'cycles show X' plots one")
     cy.add_argument("action", nargs="?", choices=["show"], help="show one cycle")
     cy.add_argument("spec", nargs="?", help="built-in name or cycle file (with ?options)")
-    cy.add_argument("--out", default=None, help="PNG path (default: <cycle name>.png here)")
+    cy.add_argument("--out", default=None, help="PNG path, or a folder for <cycle name>.png "
+                    "(default: <cycle name>.png here)")
     bg = sub.add_parser("bag", help="bag tools (hev_msgs_py.bag_recover)")
     bsub = bg.add_subparsers(dest="bag_command", required=True)
     rp = bsub.add_parser("repair", help="rewrite the readable messages of an unfinished bag "
@@ -199,6 +206,9 @@ def main(argv: list[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())   # so the interpreter's final flush stays quiet
         return 128 + signal.SIGPIPE     # the status of a shell tool killed by the pipe
+    except OSError as exc:             # a full disk or a folder gone read-only mid-run
+        print(f"hev-ems: error: {clichecks.describe_os_error(exc)}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -5,7 +5,11 @@ this module judges the loaded *values*, the way the agent will use them:
 
 1. every tensor is floating point and finite (a NaN weight makes every command NaN);
 2. the observation normalisation has finite means and finite, positive scales;
-3. ``power_eng_max_w`` (the action scale) is finite and > 0;
+3. ``power_eng_max_w`` (the action scale) is the vehicle's engine rating within
+   :data:`ACTION_SCALE_REL_TOL` (:func:`check_action_scale`, also run by
+   :meth:`hev_ems_agent.actor_policy.ActorPolicy.from_checkpoint`, so ``evaluate`` and the study
+   refuse what the agent node refuses): a 1e-300 W scale commands no fuel at all, a 1 MW one
+   saturates a 56 kW engine;
 4. the actor maps 3 inputs to 1 output, and a forward pass on probe states — the corners and
    centre of the state box the agent will clip its inputs to (SoC 0–1, speed 0–v_max,
    acceleration ±a_max) — gives finite fractions in [0, 1].
@@ -23,7 +27,15 @@ import numpy as np
 
 from hev_ems_agent.errors import HevEmsAgentError
 
-__all__ = ["PolicyCheckError", "check_policy", "probe_states"]
+__all__ = ["PolicyCheckError", "check_policy", "check_action_scale", "probe_states",
+           "ACTION_SCALE_REL_TOL"]
+
+ACTION_SCALE_REL_TOL = 1e-6
+"""Largest relative difference between a checkpoint's ``power_eng_max_w`` and the vehicle's
+engine rating. Trainers store the vehicle's own float64 and JSON round-trips it exactly, so a
+genuine checkpoint differs by 0; 1e-6 still admits a value that went through float32 (relative
+rounding ≤ 6e-8) or was written with 7 significant digits, and refuses any other engine (ratings
+differ by whole kW, ≥ 1e-3 relative at 56 kW)."""
 
 
 class PolicyCheckError(HevEmsAgentError):
@@ -47,7 +59,29 @@ def _check_tensors(weights: dict, where: str) -> None:
             raise PolicyCheckError(f"{where}: weight {name!r} has {bad} NaN/inf value(s)")
 
 
-def check_policy(weights: dict, meta: dict, where: str, bounds: Any = None):
+def check_action_scale(power: Any, where: str, vehicle_power_w: float | None = None) -> float:
+    """``power`` (a checkpoint's ``power_eng_max_w``, W) if it is the vehicle's engine rating
+    within :data:`ACTION_SCALE_REL_TOL`; else :class:`PolicyCheckError`.
+
+    Args:
+        power: the checkpoint's action scale, W.
+        where: what to name in the error (the path).
+        vehicle_power_w: the engine rating the policy will command, W (default: the Prius's).
+    """
+    if vehicle_power_w is None:
+        from hev_sim.model.params import prius
+        vehicle_power_w = float(prius().engine.power_max_w)
+    if isinstance(power, bool) or not isinstance(power, (int, float)) or not math.isfinite(power) \
+            or abs(power - vehicle_power_w) > ACTION_SCALE_REL_TOL * vehicle_power_w:
+        raise PolicyCheckError(f"checkpoint {where}: power_eng_max_w = {power!r} W, but this "
+                               f"vehicle's engine is rated {vehicle_power_w:g} W (tolerance "
+                               f"{ACTION_SCALE_REL_TOL:g} relative); the checkpoint was made for "
+                               "another engine or edited: use one trained for this vehicle")
+    return float(power)
+
+
+def check_policy(weights: dict, meta: dict, where: str, bounds: Any = None,
+                 vehicle_power_w: float | None = None):
     """Validate a loaded checkpoint; returns its :class:`hev_sim.envs.config.ObsNorm`.
 
     Args:
@@ -55,6 +89,7 @@ def check_policy(weights: dict, meta: dict, where: str, bounds: Any = None):
         meta: the checkpoint metadata (``architecture``, ``obs_norm``, ``power_eng_max_w``).
         where: what to name in errors (the path).
         bounds: :class:`hev_msgs_py.bounds.Bounds` of the probe box (default: the Prius's).
+        vehicle_power_w: engine rating the action scale must match, W (default: the Prius's).
 
     Raises:
         PolicyCheckError: the first failed check, with the value.
@@ -68,11 +103,7 @@ def check_policy(weights: dict, meta: dict, where: str, bounds: Any = None):
     except (KeyError, TypeError, ValueError) as exc:
         raise PolicyCheckError(f"{where}: obs_norm unusable ({exc}); scales must be finite "
                                "and > 0") from None
-    power = meta.get("power_eng_max_w")
-    if isinstance(power, bool) or not isinstance(power, (int, float)) \
-            or not math.isfinite(power) or power <= 0:
-        raise PolicyCheckError(f"{where}: power_eng_max_w = {power!r}; the action scale must be "
-                               "a finite power > 0 W")
+    check_action_scale(meta.get("power_eng_max_w"), where, vehicle_power_w)
     arch = meta.get("architecture", {})
     dims = (arch.get("state_dim", 3), arch.get("action_dim", 1))
     if dims != (3, 1):

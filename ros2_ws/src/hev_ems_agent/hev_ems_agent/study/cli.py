@@ -15,7 +15,7 @@ import sys
 from dataclasses import replace
 
 from hev_ems_agent.runtime import configure_runtime
-from hev_sim import configtools
+from hev_sim import clichecks, configtools
 from hev_sim.configtools import ConfigError
 
 from .config import (PROFILE_OVERRIDES, REWARD_BASIS_SOC_INIT, StudyConfig, load_study_config,
@@ -46,6 +46,9 @@ def run(args: argparse.Namespace) -> int:
     """Run (or resume) the study; returns the process exit code."""
     try:
         cfg = resolve_config(args)
+        clichecks.run_name(cfg.name)
+        clichecks.torch_device(cfg.device)
+        clichecks.writable_dir(cfg.runs_dir, "--runs-dir")
     except ConfigError as exc:
         print(f"hev-ems study: {exc}", file=sys.stderr)
         return 2
@@ -56,6 +59,9 @@ def run(args: argparse.Namespace) -> int:
         report = run_study(cfg)
     except (ConfigError, CheckpointError, RunLockedError) as exc:
         print(f"hev-ems study: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:                        # a disk that fills up during the study
+        print(f"hev-ems study: {clichecks.describe_os_error(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("hev-ems study: interrupted — rerun the same command to resume (finished "

@@ -3,7 +3,7 @@
 :func:`summary` gives duration, distance, top and mean speed, largest acceleration and
 deceleration, and the share of standstill; :func:`table` formats rows for a terminal;
 :func:`plot_cycle` draws speed (km/h) and acceleration over time, with the figures in the title,
-so a person can check a cycle by looking at it.
+so a person can check a cycle by looking at it; :func:`plot_path` says where ``--out`` puts it.
 """
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hev_sim.cycles.cycle import Cycle
+from hev_sim.cycles.cycle import Cycle, CycleError
 from hev_sim.units import KMH_PER_MPS
 
 STANDSTILL_MPS = 0.1
@@ -49,6 +49,30 @@ def table(rows: list[dict]) -> str:
 def png_name(name: str) -> str:
     """A file name for a cycle's plot (``file:US06`` → ``file_US06.png``)."""
     return re.sub(r"[^A-Za-z0-9._-]+", "_", name) + ".png"
+
+
+def plot_path(out: str | Path | None, name: str) -> Path:
+    """Where ``cycles show --out OUT`` writes a cycle's plot, said before anything is drawn.
+
+    None: ``<name>.png`` here; an existing folder: ``OUT/<name>.png`` inside it; a path without
+    a suffix: ``OUT.png`` (matplotlib adds it anyway); else OUT, if matplotlib writes that format.
+
+    Raises:
+        CycleError: a suffix matplotlib cannot write.
+    """
+    if out is None:
+        return Path(png_name(name))
+    path = Path(out)
+    if path.is_dir():
+        return path / png_name(name)
+    if not path.suffix:
+        return path.with_suffix(".png")
+    from matplotlib.backend_bases import FigureCanvasBase
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if path.suffix.lower().lstrip(".") not in formats:
+        raise CycleError(f"--out {path}: matplotlib cannot write {path.suffix!r} files; use "
+                         f"one of {sorted('.' + f for f in formats)} (e.g. .png)")
+    return path
 
 
 def plot_cycle(c: Cycle, path: str | Path) -> Path:

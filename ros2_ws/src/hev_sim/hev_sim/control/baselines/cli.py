@@ -16,7 +16,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hev_sim import configtools
+from hev_sim import clichecks, configtools
 from hev_sim.control.baselines import report
 from hev_sim.control.baselines.dp.cache import solve_cached
 from hev_sim.control.baselines.dp.solver import DPConfig, solve
@@ -143,10 +143,17 @@ def main(argv: list[str] | None = None) -> int:
         cfg = configtools.from_namespace(BaselinesConfig, args, base=base)
         _check_cycles(cfg.cycles)
         check_unique_names((n, get_cycle(n)) for n in cfg.cycles)   # results keyed by name
+        clichecks.writable_dir(cfg.out_dir, "--out-dir")
+        if cfg.cache_dir:
+            clichecks.writable_dir(cfg.cache_dir, "--cache-dir")
     except (configtools.ConfigError, ValueError) as exc:     # CycleError is a ValueError
         print(f"hev-baselines: error: {exc}", file=sys.stderr)
         return 2
-    rows, _ = run(cfg)
+    try:
+        rows, _ = run(cfg)
+    except OSError as exc:                                   # e.g. the disk filled up
+        print(f"hev-baselines: error: {clichecks.describe_os_error(exc)}", file=sys.stderr)
+        return 2
     print(to_markdown(rows))
     print(f"written to {cfg.out_dir}/ (baselines.csv, baselines.md, <cycle>.png)")
     return 0
