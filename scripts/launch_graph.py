@@ -86,7 +86,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: env)")
     p.add_argument("--log-dir", default="", help="ROS_LOG_DIR (default: a temp folder)")
     p.add_argument("--timeout-s", type=float, default=0.0, help="stop after this long (0 = none)")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    from hev_msgs_py.errors import ParamError
+    from hev_msgs_py.topics import check_namespace
+    try:                               # once here, not as a traceback in each of the nodes
+        args.namespace = check_namespace(args.namespace)
+    except ParamError as exc:
+        p.exit(2, f"{p.prog}: error: --namespace: {exc}\n")
+    return args
 
 
 def graph_env(args: argparse.Namespace) -> dict[str, str]:

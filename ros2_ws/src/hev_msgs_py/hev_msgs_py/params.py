@@ -164,10 +164,30 @@ class _NameOnly:
     name: str
 
 
+def _not_utf8(value: Any) -> str | None:
+    """The first text of ``value`` (a str or a sequence of them) that is not UTF-8, escaped."""
+    for text in (value if isinstance(value, (list, tuple)) else (value,)):
+        if not isinstance(text, str):
+            continue
+        try:
+            text.encode("utf-8")
+        except UnicodeEncodeError:
+            try:                   # a file name's undecodable bytes (os.fsdecode's surrogates)
+                raw = text.encode("utf-8", "surrogateescape")
+            except UnicodeEncodeError:
+                raw = text.encode("utf-8", "backslashreplace")
+            return raw.decode("utf-8", "backslashreplace")
+    return None
+
+
 def check_value(spec: Any, value: Any) -> str | None:
     """Return why ``value`` is not acceptable for ``spec`` (None when it is)."""
     if value is None:
         return None
+    bad_text = _not_utf8(value)
+    if bad_text is not None:      # e.g. a file name in another encoding: rclpy cannot send it
+        return (f"parameter '{spec.name}' = '{bad_text}' is not UTF-8 text, which every ROS "
+                "string parameter must be; rename the file (or link it) to a UTF-8 name")
     if isinstance(value, float) and not math.isfinite(value):
         return f"parameter '{spec.name}' = {value!r} is not finite; give a finite number"
     if spec.range is not None and isinstance(value, (int, float)) and not isinstance(value, bool):

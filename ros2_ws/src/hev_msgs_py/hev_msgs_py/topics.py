@@ -32,12 +32,16 @@ first two values are the step and the sim time.
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
+
+from .errors import ParamError
 
 __all__ = ["TopicSpec", "CYCLE_SPEED_REF", "CYCLE_ACCEL_REF", "VEHICLE_SPEED", "VEHICLE_ACCEL",
            "VEHICLE_BATTERY", "VEHICLE_ENERGY", "VEHICLE_STEP", "EMS_ENGINE_CMD", "EPISODE_EVENTS",
            "DIAGNOSTICS", "CLOCK",
-           "TOPICS", "STEP_TOPICS", "topic", "topic_contract_table"]
+           "TOPICS", "STEP_TOPICS", "topic", "topic_contract_table", "check_namespace",
+           "NAMESPACE_MAX_CHARS", "FULL_TOPIC_MAX_CHARS"]
 
 CYCLE_SPEED_REF = "cycle/speed_ref"
 """Reference speed of the drive cycle at a step (TwistStamped, twist.linear.x in m/s)."""
@@ -148,3 +152,43 @@ def topic_contract_table() -> str:
         rows.append(f"| `{t.name}` | `{t.type_name}` | `{t.qos.upper()}_QOS` | {t.publisher} "
                     f"| {t.content} |")
     return "\n".join(rows) + "\n"
+
+
+NAMESPACE_MAX_CHARS = 245
+"""Longest ROS namespace: ``RMW_NAMESPACE_MAX_LENGTH`` (rmw/validate_namespace.h: the topic limit − 2)."""
+FULL_TOPIC_MAX_CHARS = 247
+"""Longest fully qualified topic name: ``RMW_TOPIC_MAX_NAME_LENGTH`` (rmw/validate_full_topic_name.h)."""
+_NS_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def check_namespace(namespace: str) -> str:
+    """A namespace every node of the graph accepts, checked once before any node starts.
+
+    ``""`` (none) is returned as is; ``car2`` becomes ``/car2`` (launch's reading of a relative
+    namespace). The rules are rmw's (``rmw_validate_namespace``): ``/``-separated tokens of
+    letters, digits and ``_`` not starting with a digit, no empty token, no trailing ``/``, at
+    most :data:`NAMESPACE_MAX_CHARS`, and every contract topic under it at most
+    :data:`FULL_TOPIC_MAX_CHARS`.
+
+    Raises:
+        ParamError: naming the rule broken and the fix.
+    """
+    text = str(namespace)
+    if text == "":
+        return text
+    ns = text if text.startswith("/") else "/" + text
+    fix = "use / and tokens of letters, digits and _ (e.g. /car2)"
+    if ns != "/":
+        for token in ns[1:].split("/"):
+            if not _NS_TOKEN.fullmatch(token):
+                problem = ("an empty token (a repeated or trailing '/')" if not token else
+                           f"the token {token!r}" + (", which starts with a digit"
+                                                     if token[:1].isdigit() else ""))
+                raise ParamError(f"namespace {text!r} is not a ROS namespace: it has {problem}; "
+                                 f"{fix}")
+    longest = max(len(t.name) for t in TOPICS)
+    if len(ns) > NAMESPACE_MAX_CHARS or len(ns.rstrip("/")) + 1 + longest > FULL_TOPIC_MAX_CHARS:
+        raise ParamError(f"namespace {text!r} is {len(ns)} characters; with the graph's topics "
+                         f"(up to {longest} more) it must stay within "
+                         f"{min(NAMESPACE_MAX_CHARS, FULL_TOPIC_MAX_CHARS - 1 - longest)}")
+    return ns

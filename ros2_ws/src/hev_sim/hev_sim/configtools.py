@@ -275,7 +275,10 @@ def load_yaml(cls: type, path: str | os.PathLike, section: str | None = None) ->
         (only,) = data.values()
         if isinstance(only, dict) and "ros__parameters" in only:
             data = only["ros__parameters"]
-    return from_dict(cls, data)
+    try:
+        return from_dict(cls, data)
+    except ConfigError as exc:
+        raise ConfigError(f"config file {path}: {exc}") from None
 
 
 def dumps_json(cfg: Any) -> str:

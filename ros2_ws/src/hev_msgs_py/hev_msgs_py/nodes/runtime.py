@@ -78,7 +78,9 @@ def parse_node_flags(argv: Sequence[str], cls: type, prog: str, doc: str | None,
     add_arguments(parser, cls)
     values = flag_values(parser.parse_args(own), cls, split_tuples=True)
     try:
-        (check or _check_ranges)(cls, values)
+        _check_ranges(cls, values)             # what ROS itself needs: ranges, choices, UTF-8
+        if check is not None:
+            check(cls, values)
     except ValueError as exc:
         parser.error(str(exc))
     return values, list(argv[:1]) + ros
