@@ -176,11 +176,13 @@ def to_grid(name: str, time_s, speed_mps, *, dt_s: float | None = None,
 def trace_stats(trace_mps: np.ndarray, dt_s: float) -> dict[str, float]:
     """Top speed (km/h), mean speed (km/h), max accel/decel (m/s²), max a·v (W/kg) of a trace."""
     v = np.asarray(trace_mps, dtype=np.float64)
-    a = np.diff(v) / dt_s
-    vm = 0.5 * (v[1:] + v[:-1])
+    with np.errstate(over="ignore"):          # a 1e300 m/s trace: inf figures, refused as such
+        a = np.diff(v) / dt_s
+        vm = 0.5 * (v[1:] + v[:-1])
+        power = float((a * vm).max(initial=0.0))
     return {"top_kmh": float(v.max() * KMH_PER_MPS), "mean_kmh": float(vm.mean() * KMH_PER_MPS),
             "max_accel_mps2": float(a.max(initial=0.0)), "max_decel_mps2": float(-a.min(initial=0.0)),
-            "max_specific_power_w_kg": float((a * vm).max(initial=0.0))}
+            "max_specific_power_w_kg": power}
 
 
 def _problems(stats: dict[str, float], limits: CycleLimits) -> list[str]:
