@@ -262,3 +262,38 @@ def test_any_sidecar_file_loads_or_is_a_checkpoint_error(tmp_path, good_pair, ed
     except CheckpointError:
         return
     assert loaded["power_eng_max_w"] > 0 and weights
+
+
+# ---------------------------------------------------------------------------- ROS namespace
+@FUZZ
+@given(ns=st.text(alphabet="/ab_1 é~{}", max_size=14)
+       | st.builds(lambda n: "/car/" + "a" * n, st.integers(190, 250)))
+def test_check_namespace_agrees_with_rmw(ns):
+    """launch_graph's one check accepts only what rcl accepts, for the namespace and for every
+    contract topic under it, and refuses nothing short that rcl would take."""
+    from rclpy.exceptions import InvalidNamespaceException, InvalidTopicNameException
+    from rclpy.validate_full_topic_name import validate_full_topic_name
+    from rclpy.validate_namespace import validate_namespace
+    from hev_msgs_py.topics import TOPICS, check_namespace
+    try:
+        mine = check_namespace(ns)
+    except ParamError:
+        mine = None
+    if ns == "":
+        assert mine == ""
+        return
+    absolute = ns if ns.startswith("/") else "/" + ns
+    try:
+        validate_namespace(absolute)
+        theirs = True
+    except InvalidNamespaceException:
+        theirs = False
+    if mine is not None:
+        assert theirs and mine == absolute
+        for t in (t for t in TOPICS if not t.name.startswith("/")):     # /clock is global
+            try:
+                validate_full_topic_name(mine.rstrip("/") + "/" + t.name)
+            except InvalidTopicNameException as exc:
+                raise AssertionError(f"{mine}: topic {t.name} refused by rcl: {exc}") from None
+    elif theirs:
+        assert len(absolute) > 200, absolute            # refused only for the topics' length

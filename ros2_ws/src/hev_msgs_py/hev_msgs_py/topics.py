@@ -186,7 +186,7 @@ def check_namespace(namespace: str) -> str:
                                                      if token[:1].isdigit() else ""))
                 raise ParamError(f"namespace {text!r} is not a ROS namespace: it has {problem}; "
                                  f"{fix}")
-    longest = max(len(t.name) for t in TOPICS)
+    longest = max(len(t.name) for t in TOPICS if not t.name.startswith("/"))   # relative ones
     if len(ns) > NAMESPACE_MAX_CHARS or len(ns.rstrip("/")) + 1 + longest > FULL_TOPIC_MAX_CHARS:
         raise ParamError(f"namespace {text!r} is {len(ns)} characters; with the graph's topics "
                          f"(up to {longest} more) it must stay within "
