@@ -30,7 +30,8 @@ from hev_ems_agent.backend import BackendConfig
 from hev_ems_agent.config import AgentSpec, NoiseConfig, TrainerConfig, target_domain_ddpg
 from hev_ems_agent.runlock import RunLockedError
 from hev_ems_agent.runtime import configure_runtime
-from hev_sim import clichecks, configtools
+from hev_sim import configtools
+from hev_sim.control import clichecks
 
 STUDY_MODULE = "hev_ems_agent.study.cli"
 """Module providing ``add_arguments(parser)`` / ``run(args)`` for ``hev-ems study``."""

@@ -15,8 +15,9 @@ import sys
 from dataclasses import replace
 
 from hev_ems_agent.runtime import configure_runtime
-from hev_sim import clichecks, configtools
+from hev_sim import configtools
 from hev_sim.configtools import ConfigError
+from hev_sim.control import clichecks
 
 from .config import (PROFILE_OVERRIDES, REWARD_BASIS_SOC_INIT, StudyConfig, load_study_config,
                      profile)

@@ -16,7 +16,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hev_sim import clichecks, configtools
+from hev_sim import configtools
+from hev_sim.control import clichecks
 from hev_sim.control.baselines import report
 from hev_sim.control.baselines.dp.cache import solve_cached
 from hev_sim.control.baselines.dp.solver import DPConfig, solve
