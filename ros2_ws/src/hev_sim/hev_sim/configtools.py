@@ -55,6 +55,8 @@ _SCALARS = (bool, int, float, str)
 
 def _convert(value: Any, base: Any) -> Any:
     """``value`` as the field's base type; ValueError/TypeError/OverflowError when it is not one."""
+    if type(value).__module__ == "numpy" and hasattr(value, "tolist"):
+        value = value.tolist()                  # numpy scalars and arrays as plain Python
     if base is bool:
         if isinstance(value, str):
             return parse_bool(value)
