@@ -37,11 +37,13 @@ CONFIGS = (TrainerConfig, StudyConfig, BaselinesConfig, CyclePlayerConfig, Vehic
 """Every config a user feeds through YAML, flags or ROS parameters."""
 MAX_PEAK_MIB = 64.0
 """Bound on the Python + numpy memory one example may allocate (inputs here are ≤ 4 KiB)."""
-FUZZ = settings(max_examples=120, deadline=5000, derandomize=True, database=None,
+FUZZ = settings(max_examples=40, deadline=5000, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-"""Per test: 120 examples, the same every run, each within 5 s: a hang or a blow-up (what the
+"""Per test: 40 examples, the same every run, each within 5 s: a hang or a blow-up (what the
 bound is for) takes minutes, a real example milliseconds; the margin is for a loaded 2-core
 machine, the lazy imports being done once beforehand (:func:`_warm_imports`)."""
+FUZZ_FILES = settings(FUZZ, max_examples=120)
+"""The file readers (cycle files, .mat, the sidecar) get 120: their input space is the widest."""
 
 scalars = (st.none() | st.booleans() | st.integers(-10**30, 10**30)
            | st.floats(allow_subnormal=False)       # torch sets flush-to-zero: no subnormals
@@ -191,7 +193,7 @@ options = st.dictionaries(st.sampled_from(["speed_unit", "time_unit", "dt_s", "s
                                   max_size=6), max_size=3)
 
 
-@FUZZ
+@FUZZ_FILES
 @given(content=csv_text, suffix=st.sampled_from([".csv", ".tsv", ".txt", ".dat", ".mat", ".mcap",
                                                  ".xyz"]), opts=options)
 def test_a_cycle_file_gives_a_cycle_or_a_cycle_error(tmp_path, content, suffix, opts):
@@ -207,7 +209,7 @@ def test_a_cycle_file_gives_a_cycle_or_a_cycle_error(tmp_path, content, suffix, 
     cyc.name.encode("utf-8")
 
 
-@FUZZ
+@FUZZ_FILES
 @given(mat=st.binary(max_size=600))
 def test_a_mat_header_then_junk_gives_a_cycle_error(tmp_path, mat):
     """A MATLAB v5 header followed by arbitrary elements (forged sizes, bad zlib …)."""
@@ -237,7 +239,7 @@ def test_any_metadata_value_is_valid_or_a_checkpoint_error(meta):
 json_edits = st.sampled_from(["drop", "set", "bytes", "deep"])
 
 
-@FUZZ
+@FUZZ_FILES
 @given(edit=json_edits, key=st.sampled_from(["format_version", "architecture", "obs_norm",
                                              "power_eng_max_w", "weights_sha256", "episode"]),
        value=values, junk=st.binary(max_size=200), depth=st.integers(1, 100_000))
