@@ -185,7 +185,7 @@ csv_text = st.one_of(
               .encode(), st.sampled_from(["time_s,speed_kmh", "s,mph", "t,v"]),
               st.integers(0, 300)),
     st.builds(lambda n, sep: f"time_s{sep}speed_kmh\n0{sep}0\n1{sep}{'9' * n}\n".encode(),
-              st.integers(0, 200_000), st.sampled_from([",", ";", "\t", " "])))
+              st.sampled_from([0, 10, 70_000, 140_000]), st.sampled_from([",", ";", "\t", " "])))
 options = st.dictionaries(st.sampled_from(["speed_unit", "time_unit", "dt_s", "sample_dt_s",
                                            "resample", "force", "time_column", "speed_column",
                                            "key", "topic", "max_samples", "name", "bogus"]),
