@@ -295,3 +295,13 @@ def test_20_launch_graph_refuses_a_bad_namespace_before_any_node():
     from hev_msgs_py.topics import check_namespace
     assert [check_namespace(n) for n in ("", "/", "car2", "/a/b_1")] == ["", "/", "/car2",
                                                                           "/a/b_1"]
+
+
+@pytest.mark.parametrize("text", ["5\n", "values: [1]\n", "values: {none: 3}\n",
+                                  "values: {none: {TFS: {JP: x}}}\n", "a: &a [1]\nvalues: *a\n"])
+def test_17_a_bad_paper_values_file_is_a_config_error(tmp_path, text):
+    from hev_ems_agent.study.tables import load_paper_values
+    path = tmp_path / "paper.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match="paper.yaml"):
+        load_paper_values(path)

@@ -19,6 +19,7 @@ import math
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
+from hev_sim import configtools
 from hev_sim.configtools import ConfigError, atomic_write_text
 
 from .config import EXPLORATIONS, INITIALISATIONS
@@ -68,21 +69,31 @@ def load_paper_values(path: str | Path | None) -> dict[tuple[str, str], dict[str
     out = {(e, i): {m: None for m in TABLE3_METRICS} for e in EXPLORATIONS for i in INITIALISATIONS}
     if path is None or not Path(path).is_file():
         return out
-    import yaml
-    data = (yaml.safe_load(Path(path).read_text()) or {}).get("values") or {}
-    for expl, inits in data.items():
+    data = configtools.read_yaml(path, what="paper values file")      # bounded, no aliases
+    data = (data.get("values") if isinstance(data, dict) else data) or {}
+    for expl, inits in _mapping(path, "values", data).items():
         if expl not in EXPLORATIONS:
             raise ConfigError(f"{path}: unknown exploration {expl!r}; use one of {EXPLORATIONS}")
-        for init, metrics in (inits or {}).items():
+        for init, metrics in _mapping(path, expl, inits or {}).items():
             if init not in INITIALISATIONS:
                 raise ConfigError(f"{path}: unknown initialisation {init!r} under {expl}; "
                                   f"use one of {INITIALISATIONS}")
-            for m, v in (metrics or {}).items():
+            for m, v in _mapping(path, f"{expl}/{init}", metrics or {}).items():
                 if m not in TABLE3_METRICS:
                     raise ConfigError(f"{path}: unknown metric {m!r} under {expl}/{init}; "
                                       f"use one of {list(TABLE3_METRICS)}")
+                if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+                    raise ConfigError(f"{path}: {expl}/{init}/{m} is {v!r}; give a number or null")
                 out[(expl, init)][m] = None if v is None else float(v)
     return out
+
+
+def _mapping(path, where: str, value):
+    """``value`` if it is a mapping; else the ConfigError naming the file and the section."""
+    if not isinstance(value, dict):
+        raise ConfigError(f"{path}: {where} is {value!r:.60}, not a mapping; see "
+                          "hev_ems_agent/config/study_paper_table3.yaml for the layout")
+    return value
 
 
 def _paper_cell(v: float | None) -> str:
