@@ -13,7 +13,8 @@ from typing import Callable
 
 import numpy as np
 
-from hev_ems_agent.checkpoint import load_actor
+from hev_ems_agent.checkpoint import CheckpointError, load_actor
+from hev_ems_agent.policy_check import PolicyCheckError, check_action_scale
 from hev_sim.envs.action import ActionMapping
 from hev_sim.envs.config import normalise_rows, stack_state
 
@@ -39,9 +40,21 @@ class ActorPolicy:
                    ActionMapping.from_meta(meta))
 
     @classmethod
-    def from_checkpoint(cls, path: str | os.PathLike) -> "ActorPolicy":
-        """Build from a checkpoint written by the trainer or OnlineDDPG."""
-        return cls.from_meta(*load_actor(path))
+    def from_checkpoint(cls, path: str | os.PathLike,
+                        vehicle_power_w: float | None = None) -> "ActorPolicy":
+        """Build from a checkpoint written by the trainer or OnlineDDPG.
+
+        Raises:
+            CheckpointError: an unreadable or malformed checkpoint, or one whose
+                ``power_eng_max_w`` is not ``vehicle_power_w`` (default: the Prius engine's
+                rating) within ``policy_check.ACTION_SCALE_REL_TOL``.
+        """
+        fn, meta = load_actor(path)
+        try:
+            check_action_scale(meta["power_eng_max_w"], str(path), vehicle_power_w)
+        except PolicyCheckError as exc:
+            raise CheckpointError(str(exc)) from None
+        return cls.from_meta(fn, meta)
 
     def to_power_w(self, frac) -> np.ndarray:
         """Engine power command, W, of action fractions (the checkpoint's mapping)."""
