@@ -15,12 +15,7 @@ from pathlib import Path
 
 from hev_sim.configtools import atomic_write_text, dumps_json
 
-from .methods_config import ARMS, Arm, MethodsConfig
-
-
-def seeds(cfg: MethodsConfig) -> list[int]:
-    """The seeds of every arm."""
-    return [cfg.base_seed + i for i in range(cfg.seeds)]
+from .methods_config import ARMS, Arm, MethodsConfig, clone_path, seeds
 
 
 def _ddpg(cfg: MethodsConfig, **fine_tuning):
@@ -53,11 +48,6 @@ def _noise(cfg: MethodsConfig, arm: Arm):
     var = cfg.ft_noise_variance if arm.kind == "finetune" else cfg.ddpg_noise_variance
     return NoiseConfig(action="gaussian", action_variance=var) if var > 0 else \
         NoiseConfig(action="none")
-
-
-def clone_path(root: Path, expert: str, seed: int) -> Path:
-    """Where the clone of ``expert`` for ``seed`` lives."""
-    return root / "clones" / f"{expert}_s{seed}.pt"
 
 
 def make_clones(cfg: MethodsConfig, root: Path, log=print) -> None:

@@ -20,6 +20,7 @@ config the ``hev-ems methods`` flags come from. Imports neither rclpy nor torch.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 from hev_sim import configtools
@@ -140,3 +141,13 @@ def methods_profile(name: str, /, **changes: Any) -> MethodsConfig:
     if name not in PROFILES:
         raise ConfigError(f"unknown methods profile {name!r}; choose one of {sorted(PROFILES)}")
     return configtools.from_dict(MethodsConfig, {**PROFILES[name], **changes})
+
+
+def seeds(cfg: MethodsConfig) -> list[int]:
+    """The seeds of every arm."""
+    return [cfg.base_seed + i for i in range(cfg.seeds)]
+
+
+def clone_path(root: Path, expert: str, seed: int) -> Path:
+    """Where the clone of ``expert`` for ``seed`` lives (under the study folder ``root``)."""
+    return root / "clones" / f"{expert}_s{seed}.pt"

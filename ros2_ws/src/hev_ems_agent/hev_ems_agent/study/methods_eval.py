@@ -20,7 +20,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from .evaluation import check_cycles  # noqa: F401 — re-exported for methods.run_methods
-from .methods_config import ARMS, MethodsConfig
+from .methods_config import ARMS, MethodsConfig, clone_path, seeds
 
 YARDSTICKS = ("ECMS", "rule")
 """The training-free policies every arm is compared with."""
@@ -47,7 +47,6 @@ def _pool_map(fn, jobs: list, workers: int) -> list:
 
 def policy_checkpoints(cfg: MethodsConfig, root: Path) -> dict[str, list[Path]]:
     """{arm: its final policy per seed} (a clone arm's policy is the clone itself)."""
-    from .methods import clone_path, seeds
     from .phases import final_checkpoint
     out = {}
     for name in cfg.arms:
@@ -98,7 +97,6 @@ def finetune_curves(cfg: MethodsConfig, root: Path, cycle, dp_res) -> dict[str, 
     first point is the clone it started from (episode 0)."""
     from hev_sim.model.accounting import pct_of_dp
     from .evaluation import evaluate_checkpoints
-    from .methods import clone_path, seeds
     from .phases import kept_checkpoints
     out = {}
     for name in cfg.arms:
