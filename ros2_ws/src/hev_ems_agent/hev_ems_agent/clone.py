@@ -64,24 +64,28 @@ class CloneConfig:
     dp_soc_step: float = field(default=0.002, metadata={"range": (1e-4, 0.05)})
     """dp: SoC grid step of the DP behind the labels."""
     cache_dir: str = "runs/dp_cache"
-    """dp: folder of the cached cost-to-go tables."""
+    """Cache folder: the clone data (every expert) and DP's cost-to-go tables."""
     loss: Literal["bce", "mse"] = "bce"
     """Actor loss on the fraction: bce (respects engine-off: pushes 'off' far below off_frac) or mse."""
-    epochs: int = field(default=30, metadata={"range": (1, 10**5)})
+    epochs: int = field(default=20, metadata={"range": (1, 10**5)})
     """Passes of the actor over the data."""
-    batch_size: int = field(default=512, metadata={"range": (8, 10**6)})
-    """Minibatch size of actor and critic fits."""
-    lr: float = field(default=1e-3, metadata={"range": (1e-6, 1.0)})
+    batch_size: int = field(default=2048, metadata={"range": (8, 10**6)})
+    """Minibatch size of actor and critic fits (large: CPU time per sample falls with it)."""
+    lr: float = field(default=2e-3, metadata={"range": (1e-6, 1.0)})
     """Adam learning rate of the actor fit (halved at 1/2 and 3/4 of the epochs)."""
     critic_rounds: int = field(default=15, metadata={"range": (0, 10**4)})
     """Fitted-Q rounds of the critic's policy evaluation (0 = random critic); γ^rounds is what
     the bootstrap has not yet reached."""
     critic_epochs: int = field(default=1, metadata={"range": (1, 1000)})
     """Passes over the transitions per fitted-Q round."""
+    critic_max_transitions: int = field(default=120_000, metadata={"range": (1000, 10**8)})
+    """Transitions the critic is fitted on (a seeded random subset when there are more)."""
     critic_lr: float = field(default=1e-3, metadata={"range": (1e-6, 1.0)})
     """Adam learning rate of the critic fit."""
     critic_action_noise: float = field(default=0.1, metadata={"range": (0.0, 1.0)})
     """Std of the perturbed actions (fraction units) the critic also sees."""
+    threads: int = field(default=1, metadata={"range": (0, 1024)})
+    """torch threads during the fit (0 = torch's default; 1 is fastest on a shared machine)."""
     ddpg: DDPGConfig = DDPGConfig()
     """Networks (hidden_sizes), γ and reward scale; recorded for fine-tuning."""
     reward: RewardConfig = RewardConfig()
@@ -186,9 +190,14 @@ def critic_transitions(cfg: CloneConfig, data: CloneData, actor: StackedMLP, nor
         rews.append(reward)
         nexts.append(nxt)
     f32 = lambda x: torch.from_numpy(np.concatenate(x).astype(np.float32))   # noqa: E731
-    return {"s": torch.cat([s] * 3), "a": f32(acts)[:, None],
-            "r": f32(rews)[:, None] * float(cfg.ddpg.reward_scale),
-            "s_next": normalised(np.concatenate(nexts), norm), "done": f32([data.done] * 3)[:, None]}
+    out = {"s": torch.cat([s] * 3), "a": f32(acts)[:, None],
+           "r": f32(rews)[:, None] * float(cfg.ddpg.reward_scale),
+           "s_next": normalised(np.concatenate(nexts), norm), "done": f32([data.done] * 3)[:, None]}
+    n = out["s"].shape[0]
+    if n > cfg.critic_max_transitions:
+        keep = torch.from_numpy(np.sort(rng.choice(n, cfg.critic_max_transitions, replace=False)))
+        out = {k: v[keep] for k, v in out.items()}
+    return out
 
 
 @torch.no_grad()

@@ -57,18 +57,29 @@ def clone_weights(actor, critic) -> dict:
 def run_clone(cfg: CloneConfig, out: str | Path, log=print) -> tuple[Path, dict[str, Any]]:
     """Build the data, fit actor and critic, write the checkpoint; returns (.pt path, metadata)."""
     import torch
-    from hev_ems_agent.checkpoint import save_checkpoint
-    from hev_ems_agent.clone import critic_transitions, fit_actor, fit_critic, fit_stats, td_residual
-    from hev_ems_agent.clone_data import build_data
-    from hev_ems_agent.trainer import default_norm, resolve_cycles
+    from hev_ems_agent.trainer import resolve_cycles
     from hev_sim.cycles.library import get_cycle
-    from hev_sim.envs.config import DEFAULT_NORM_CYCLES
-    from hev_sim.model.powertrain import Powertrain
     cycles = resolve_cycles(tuple(cfg.cycles), get_cycle)
     dts = {float(c.dt_s) for c in cycles}
     if len(dts) != 1:
         raise configtools.ConfigError(f"--cycles: the cycles have different steps {sorted(dts)} s; "
                                       "clone from cycles of one step")
+    threads = torch.get_num_threads()
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    try:
+        return _fit_and_save(cfg, cycles, dts.pop(), out, log)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _fit_and_save(cfg: CloneConfig, cycles: list, dt_s: float, out, log):
+    from hev_ems_agent.checkpoint import save_checkpoint
+    from hev_ems_agent.clone import critic_transitions, fit_actor, fit_critic, fit_stats, td_residual
+    from hev_ems_agent.clone_data import build_data
+    from hev_ems_agent.trainer import default_norm
+    from hev_sim.envs.config import DEFAULT_NORM_CYCLES
+    from hev_sim.model.powertrain import Powertrain
     vehicle, norm = Powertrain(), default_norm(DEFAULT_NORM_CYCLES)
     mapping = cfg.action.for_powertrain(vehicle)
     t0 = time.perf_counter()
@@ -77,7 +88,7 @@ def run_clone(cfg: CloneConfig, out: str | Path, log=print) -> tuple[Path, dict[
     actor = fit_actor(cfg, data, norm, log=log)
     stats = {"fit": fit_stats(actor, data, norm, mapping.off_frac), "data_s": round(t_data, 1)}
     log(f"actor fit on {len(data)} states: {json.dumps(stats['fit'])}")
-    tr = critic_transitions(cfg, data, actor, norm, vehicle, mapping, cfg.reward, dts.pop())
+    tr = critic_transitions(cfg, data, actor, norm, vehicle, mapping, cfg.reward, dt_s)
     if cfg.critic_rounds > 0:
         critic = fit_critic(cfg, tr, actor, log=log)
     else:
@@ -86,9 +97,7 @@ def run_clone(cfg: CloneConfig, out: str | Path, log=print) -> tuple[Path, dict[
     stats["fit_s"] = round(time.perf_counter() - t0 - t_data, 1)
     log(f"critic: RMS TD residual {stats['critic_td_rms']:.4f} on {tr['s'].shape[0]} transitions")
     meta = clone_metadata(cfg, cycles, norm, mapping, stats)
-    with torch.no_grad():
-        pt = save_checkpoint(out, clone_weights(actor, critic), meta)
-    return pt, meta
+    return save_checkpoint(out, clone_weights(actor, critic), meta), meta
 
 
 def _random_critic(cfg: CloneConfig):

@@ -25,7 +25,11 @@ engine power; an off engine → 0).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+import json
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -51,11 +55,13 @@ class CloneData:
     kind: np.ndarray
     """(N,) 0 = on an expert trajectory, 1 = a DAgger-style (grid / offset) state."""
 
+    FIELDS = ("state", "frac", "reward", "next_state", "done", "kind")
+
     @staticmethod
     def concat(parts: list["CloneData"]) -> "CloneData":
         """One CloneData of several, in order."""
         return CloneData(*(np.concatenate([getattr(p, f) for p in parts])
-                           for f in ("state", "frac", "reward", "next_state", "done", "kind")))
+                           for f in CloneData.FIELDS))
 
     def __len__(self) -> int:
         return int(self.frac.shape[0])
@@ -164,8 +170,43 @@ def extra_points(cfg, traj: CloneData, t_len: int) -> np.ndarray:
     return np.repeat(grid[:, None], t_len, axis=1)
 
 
+DATA_FIELDS = ("expert", "soc_ref", "soc0s", "soc_grid_low", "soc_grid_high", "soc_grid_step",
+               "dp_soc_offsets", "dp_power_step_w", "dp_soc_step")
+"""CloneConfig fields the data depend on (with the cycles, vehicle, reward and mapping)."""
+DATA_VERSION = 1
+"""Bumped when the data's construction changes (old cache entries are then ignored)."""
+
+
+def data_key(cfg, cycles, vehicle, reward_cfg, mapping) -> str:
+    """Hex digest of everything the data depend on (the cache entry's name)."""
+    h = hashlib.sha256(f"clone-data-v{DATA_VERSION}".encode())
+    fields = {f: getattr(cfg, f) for f in DATA_FIELDS}
+    h.update(json.dumps([fields, asdict(reward_cfg), mapping.to_dict(), repr(vehicle.params)],
+                        sort_keys=True, default=str).encode())
+    for c in cycles:
+        h.update(f"{c.name}|{float(c.dt_s)!r}|".encode())
+        h.update(np.ascontiguousarray(c.trace_speed_mps, dtype=np.float64).tobytes())
+    return h.hexdigest()[:20]
+
+
 def build_data(cfg, cycles, vehicle, reward_cfg, mapping, log=print) -> CloneData:
-    """Trajectories + DAgger-style states of ``cfg.expert`` over ``cycles`` (module docstring)."""
+    """Trajectories + DAgger-style states of ``cfg.expert`` over ``cycles`` (module docstring),
+    cached under ``cfg.cache_dir`` as ``clone-data-<expert>-<key>.npz`` (temp file + rename)."""
+    path = Path(cfg.cache_dir) / f"clone-data-{cfg.expert}-{data_key(cfg, cycles, vehicle, reward_cfg, mapping)}.npz"
+    if path.is_file():
+        with np.load(path) as z:
+            data = CloneData(*(z[f] for f in CloneData.FIELDS))
+        log(f"clone data: {len(data)} states from {path}")
+        return data
+    data = _build(cfg, cycles, vehicle, reward_cfg, mapping, log)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
+    np.savez(tmp, **{f: getattr(data, f) for f in CloneData.FIELDS})
+    os.replace(tmp, path)
+    return data
+
+
+def _build(cfg, cycles, vehicle, reward_cfg, mapping, log) -> CloneData:
     parts = []
     for cycle in cycles:
         expert = make_expert(cfg, cycle, vehicle)
