@@ -63,6 +63,9 @@ class CloneConfig:
     """dp: engine power grid step of the DP behind the labels, W (coarse: bounded time)."""
     dp_soc_step: float = field(default=0.002, metadata={"range": (1e-4, 0.05)})
     """dp: SoC grid step of the DP behind the labels."""
+    dp_horizon_s: float = field(default=0.0, metadata={"range": (0.0, 1e5)})
+    """dp: 0 = DP over the whole cycle, back at soc_ref at its end; T > 0 = windows of about T s,
+    each back at soc_ref at its end (receding horizon: more SoC feedback mid-cycle)."""
     cache_dir: str = "runs/dp_cache"
     """Cache folder: the clone data (every expert) and DP's cost-to-go tables."""
     loss: Literal["bce", "mse"] = "bce"
@@ -70,16 +73,22 @@ class CloneConfig:
     epochs: int = field(default=20, metadata={"range": (1, 10**5)})
     """Passes of the actor over the data."""
     batch_size: int = field(default=2048, metadata={"range": (8, 10**6)})
-    """Minibatch size of actor and critic fits (large: CPU time per sample falls with it)."""
+    """Minibatch size of the actor fit (large: CPU time per sample falls with it)."""
     lr: float = field(default=2e-3, metadata={"range": (1e-6, 1.0)})
     """Adam learning rate of the actor fit (halved at 1/2 and 3/4 of the epochs)."""
-    critic_rounds: int = field(default=15, metadata={"range": (0, 10**4)})
+    critic_rounds: int = field(default=20, metadata={"range": (0, 10**4)})
     """Fitted-Q rounds of the critic's policy evaluation (0 = random critic); γ^rounds is what
     the bootstrap has not yet reached."""
-    critic_epochs: int = field(default=1, metadata={"range": (1, 1000)})
+    critic_epochs: int = field(default=3, metadata={"range": (1, 1000)})
     """Passes over the transitions per fitted-Q round."""
-    critic_max_transitions: int = field(default=120_000, metadata={"range": (1000, 10**8)})
+    critic_batch_size: int = field(default=1024, metadata={"range": (8, 10**6)})
+    """Minibatch size of the critic fit."""
+    critic_max_transitions: int = field(default=60_000, metadata={"range": (1000, 10**8)})
     """Transitions the critic is fitted on (a seeded random subset when there are more)."""
+    critic_soc_band: float = field(default=0.1, metadata={"range": (0.0, 1.0)})
+    """The critic is fitted on states within SoC_ref ± this (0 = all): where fine-tuning runs.
+    Far-off states carry rewards ~20× larger (the charge-sustaining potential) that swamp the
+    fit near SoC_ref (return correlation 0.39 with all states, 0.75 with ±0.1: docs/algorithm.md)."""
     critic_lr: float = field(default=1e-3, metadata={"range": (1e-6, 1.0)})
     """Adam learning rate of the critic fit."""
     critic_action_noise: float = field(default=0.1, metadata={"range": (0.0, 1.0)})
@@ -178,7 +187,11 @@ def _stepped(data: CloneData, frac: np.ndarray, vehicle, mapping, reward_cfg, dt
 
 def critic_transitions(cfg: CloneConfig, data: CloneData, actor: StackedMLP, norm: dict, vehicle,
                        mapping, reward_cfg, dt_s: float) -> dict[str, torch.Tensor]:
-    """(s, a, r, s′, done) of the expert's, π's and perturbed π's actions, normalised tensors."""
+    """(s, a, r, s′, done) of the expert's, π's and perturbed π's actions, normalised tensors,
+    for the states within ``critic_soc_band`` of SoC_ref."""
+    if cfg.critic_soc_band > 0:
+        near = np.abs(data.state[:, 0] - cfg.soc_ref) <= cfg.critic_soc_band
+        data = CloneData(*(getattr(data, f)[near] for f in CloneData.FIELDS))
     s = normalised(data.state, norm)
     a_pi = actor_frac(actor, s)[:, 0].numpy().astype(np.float64)
     rng = np.random.default_rng(cfg.seed + 2)
@@ -221,7 +234,7 @@ def fit_critic(cfg: CloneConfig, tr: dict[str, torch.Tensor], actor: StackedMLP,
         y = tr["r"] + gamma * (1.0 - tr["done"]) * _q(critic, tr["s_next"], a_next)
         total = 0.0
         for _ in range(cfg.critic_epochs):
-            for idx in _batches(x.shape[0], cfg.batch_size, gen):
+            for idx in _batches(x.shape[0], cfg.critic_batch_size, gen):
                 loss = torch.nn.functional.mse_loss(critic(x[idx][None])[0], y[idx])
                 opt.zero_grad()
                 loss.backward()
@@ -234,8 +247,10 @@ def fit_critic(cfg: CloneConfig, tr: dict[str, torch.Tensor], actor: StackedMLP,
 
 
 def td_residual(critic: StackedMLP, actor: StackedMLP, tr: dict[str, torch.Tensor],
-                gamma: float) -> float:
-    """RMS Bellman residual of the fitted critic under π on the transitions (a fit diagnostic)."""
+                gamma: float) -> dict[str, float]:
+    """Fit diagnostic: RMS Bellman residual of the critic under π on the transitions, beside
+    the spread (std) of its own targets (a critic that knows nothing has residual ≈ spread)."""
     a_next = actor_frac(actor, tr["s_next"])
     y = tr["r"] + gamma * (1.0 - tr["done"]) * _q(critic, tr["s_next"], a_next)
-    return float(torch.sqrt(torch.mean((_q(critic, tr["s"], tr["a"]) - y) ** 2)))
+    return {"critic_td_rms": float(torch.sqrt(torch.mean((_q(critic, tr["s"], tr["a"]) - y) ** 2))),
+            "critic_target_std": float(y.std())}

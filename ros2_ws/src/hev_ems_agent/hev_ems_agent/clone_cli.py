@@ -93,9 +93,10 @@ def _fit_and_save(cfg: CloneConfig, cycles: list, dt_s: float, out, log):
         critic = fit_critic(cfg, tr, actor, log=log)
     else:
         critic = _random_critic(cfg)
-    stats["critic_td_rms"] = td_residual(critic, actor, tr, float(cfg.ddpg.gamma))
+    stats.update(td_residual(critic, actor, tr, float(cfg.ddpg.gamma)))
     stats["fit_s"] = round(time.perf_counter() - t0 - t_data, 1)
-    log(f"critic: RMS TD residual {stats['critic_td_rms']:.4f} on {tr['s'].shape[0]} transitions")
+    log(f"critic: RMS TD residual {stats['critic_td_rms']:.4f} (targets' std "
+        f"{stats['critic_target_std']:.4f}) on {tr['s'].shape[0]} transitions")
     meta = clone_metadata(cfg, cycles, norm, mapping, stats)
     return save_checkpoint(out, clone_weights(actor, critic), meta), meta
 

@@ -74,7 +74,8 @@ def make_expert(cfg, cycle, vehicle):
         from hev_sim.control.baselines.dp.feedback import DPFeedbackPolicy
         dp = DPConfig(power_step_w=cfg.dp_power_step_w, soc_step=cfg.dp_soc_step, cost="fuel")
         return DPFeedbackPolicy(cycle, vehicle, soc_end=cfg.soc_ref, config=dp,
-                                cache_dir=cfg.cache_dir)
+                                cache_dir=cfg.cache_dir,
+                                horizon_steps=int(round(cfg.dp_horizon_s / cycle.dt_s)))
     if cfg.expert == "ecms":
         from hev_sim.control.baselines.ecms import EcmsConfig, EcmsPolicy
         return EcmsPolicy(vehicle, EcmsConfig(soc_target=cfg.soc_ref), dt_s=cycle.dt_s)
@@ -171,7 +172,7 @@ def extra_points(cfg, traj: CloneData, t_len: int) -> np.ndarray:
 
 
 DATA_FIELDS = ("expert", "soc_ref", "soc0s", "soc_grid_low", "soc_grid_high", "soc_grid_step",
-               "dp_soc_offsets", "dp_power_step_w", "dp_soc_step")
+               "dp_soc_offsets", "dp_power_step_w", "dp_soc_step", "dp_horizon_s")
 """CloneConfig fields the data depend on (with the cycles, vehicle, reward and mapping)."""
 DATA_VERSION = 1
 """Bumped when the data's construction changes (old cache entries are then ignored)."""

@@ -76,6 +76,17 @@ def feedback_commands(model, grid: np.ndarray, J: np.ndarray, k: int, soc) -> np
     return np.asarray(model.commands(k))[np.argmin(total, axis=0)]
 
 
+def windows(n_steps: int, horizon_steps: int) -> list[tuple[int, int]]:
+    """[start, end) step windows of about ``horizon_steps`` covering ``n_steps`` (0 = one window);
+    a last window shorter than half the horizon joins the one before."""
+    if horizon_steps <= 0 or horizon_steps >= n_steps:
+        return [(0, n_steps)]
+    starts = list(range(0, n_steps, horizon_steps))
+    if len(starts) > 1 and n_steps - starts[-1] < horizon_steps / 2:
+        starts.pop()
+    return list(zip(starts, starts[1:] + [n_steps]))
+
+
 class DPFeedbackPolicy:
     """DP's feedback law on one cycle as a Policy (``PolicyInput.step`` indexes the cycle).
 
@@ -85,13 +96,20 @@ class DPFeedbackPolicy:
         soc_end: terminal SoC target of the law.
         config: DP grid and cost (the fuel cost for the fuel-optimal law).
         cache_dir: where the cost-to-go is cached (None: ``runs/dp_cache``).
+        horizon_steps: 0 = one law for the whole cycle (back at ``soc_end`` at its end); N > 0 =
+            the cycle cut into windows of about N steps, each solved to end at ``soc_end`` (a
+            receding-horizon DP: its decisions depend more on SoC mid-cycle, at some fuel cost).
     """
 
     def __init__(self, cycle, vehicle=None, soc_end: float = 0.6, config: DPConfig | None = None,
-                 cache_dir: str | os.PathLike | None = None) -> None:
-        self.model, self.grid, self.J = cost_to_go_cached(cycle, vehicle, soc_end, config,
-                                                          cache_dir)
-        self.soc_end = float(soc_end)
+                 cache_dir: str | os.PathLike | None = None, horizon_steps: int = 0) -> None:
+        from hev_sim.cycles.cycle import Cycle
+        self.soc_end, self.n_steps = float(soc_end), int(cycle.n_steps)
+        self.laws = []
+        for a, b in windows(self.n_steps, int(horizon_steps)):
+            part = cycle if (a, b) == (0, self.n_steps) else Cycle(
+                f"{cycle.name}[{a}:{b}]", cycle.dt_s, cycle.trace_speed_mps[a:b + 1], cycle.source)
+            self.laws.append((a, b, *cost_to_go_cached(part, vehicle, soc_end, config, cache_dir)))
 
     def reset(self) -> None:
         """Stateless: nothing to clear."""
@@ -103,8 +121,9 @@ class DPFeedbackPolicy:
             raise ValueError("DPFeedbackPolicy.act: every vehicle must be at the same step, got "
                              f"{steps.tolist()}")
         k = int(steps[0])
-        if not 0 <= k < self.model.n_steps:
+        if not 0 <= k < self.n_steps:
             raise ValueError(f"DPFeedbackPolicy.act: step {k} is outside the cycle's "
-                             f"{self.model.n_steps} steps")
+                             f"{self.n_steps} steps")
+        a, _, model, grid, J = next(law for law in self.laws if law[0] <= k < law[1])
         soc = np.asarray(inp.soc, dtype=np.float64)
-        return feedback_commands(self.model, self.grid, self.J, k, soc.reshape(-1)).reshape(soc.shape)
+        return feedback_commands(model, grid, J, k - a, soc.reshape(-1)).reshape(soc.shape)
