@@ -78,7 +78,7 @@ class MethodsConfig:
     """Unseen cycles (names or files, ``FILE?name=X``): only evaluated on."""
     soc_init: float = field(default=0.6, metadata={"range": (0.3, 0.8)})
     """SoC at the start of every training and evaluation episode."""
-    source_episodes: int = field(default=50, metadata={"range": (1, 10**6)})
+    source_episodes: int = field(default=30, metadata={"range": (1, 10**6)})
     """Episodes of each DDPG arm's source run."""
     target_episodes: int = field(default=20, metadata={"range": (1, 10**6)})
     """Target episodes of every transfer and fine-tuning run (the issue's ≤ 20)."""
@@ -102,6 +102,9 @@ class MethodsConfig:
     """DP SoC grid step of the yardstick and like-for-like solves."""
     dp_power_step_w: float = field(default=1000.0, metadata={"range": (10.0, 56e3)})
     """DP power grid step, W."""
+    same_soc_step: float = field(default=0.005, metadata={"range": (1e-5, 0.1)})
+    """Like-for-like: DP is steered to each policy's final SoC rounded to this step (the rest is
+    corrected like DP's own terminal miss; bounds the number of DP solves)."""
     checkpoint_every: int = field(default=1, metadata={"range": (1, 10**6)})
     """Episodes between checkpoints of target runs (every kept one is on the learning curves)."""
     workers: int = field(default=2, metadata={"range": (1, 256)})

@@ -8,8 +8,8 @@ Per cycle (the target, then every extra cycle) and policy:
 * ``soc_final``.
 
 DP solves go through the shared on-disk cache (``runs_dir/dp_cache``) and run in
-``cfg.workers`` processes; the like-for-like targets are the policies' final SoCs rounded to the
-DP grid (what is left is corrected like DP's own terminal miss). The fine-tuning arms also get a
+``cfg.workers`` processes; the like-for-like targets are the policies' final SoCs rounded to
+``cfg.same_soc_step`` (what is left is corrected like DP's own terminal miss). The fine-tuning arms also get a
 learning curve: every kept checkpoint's greedy ``pct`` on the target cycle, episode 0 being the
 clone they started from. Imports neither rclpy nor torch at module level.
 """
@@ -75,13 +75,13 @@ def score_cycle(cfg: MethodsConfig, cycle, checkpoints: dict[str, list[Path]], c
     rows = [(arm, i, r) for (arm, i, _), r in zip(flat, results)]
     for name, pol in yardstick_policies(None, cycle.dt_s).items():
         rows.append((name, 0, evaluate(pol, cycle, soc0=cfg.soc_init, name=name)))
-    ends = sorted({_grid_round(float(r.soc_final), cfg.dp_soc_step) for _, _, r in rows})
+    ends = sorted({_grid_round(float(r.soc_final), cfg.same_soc_step) for _, _, r in rows})
     sols = dict(zip(ends, _pool_map(_solve, [(cycle, cfg.soc_init, _dp_config(cfg), cache, e)
                                              for e in ends], cfg.workers)))
     batt = prius().battery
     entries = []
     for arm, i, r in rows:
-        sol = sols[_grid_round(float(r.soc_final), cfg.dp_soc_step)]
+        sol = sols[_grid_round(float(r.soc_final), cfg.same_soc_step)]
         dp_same = (float(soc_corrected_fuel_g(sol.fuel_g, r.soc_final, sol.soc[-1], batt))
                    if sol.feasible else math.nan)      # no DP to that SoC: no like-for-like
         entries.append({"arm": arm, "seed": i, "cycle": cycle.name, "soc_final": float(r.soc_final),
