@@ -36,7 +36,8 @@ class EmsAgentConfig:
     mode: Literal["infer", "train"] = "infer"
     """infer: act with the checkpoint's actor; train: online DDPG from the transitions seen."""
     policy_path: str = ""
-    """Checkpoint (.pt) to act with / start from; set it on the running node to transfer."""
+    """Checkpoint (.pt) to act with / start from, or (infer) an .onnx export
+    (``hev-ems export``, run without torch); set it on the running node to transfer."""
     transfer_mode: Literal["full", "all-but-output"] = "full"
     """How policy_path is loaded in train mode: every layer, or all but the output layers."""
     save_path: str = "ems_agent_checkpoint.pt"
@@ -113,6 +114,8 @@ class AgentCore:
     def __init__(self, cfg: EmsAgentConfig, learner: Any = None) -> None:
         self.cfg = cfg
         self.actor_fn = None
+        self.power_fn = None
+        """Infer mode with an .onnx policy: clipped (soc, v, a) → W (else None)."""
         self.learner = learner
         self.obs_norm = None
         self.power_max_w = 0.0
@@ -124,6 +127,7 @@ class AgentCore:
         """Speed of the latest state, m/s (the kinetic-energy SoC reference needs it)."""
         self.ready: list[tuple] = []           # complete transitions awaiting learn()
         self.last_obs: np.ndarray | None = None
+        self.last_state: tuple | None = None   # the clipped (soc, v, a) behind last_obs
         self.episode_return, self.steps, self.returns = 0.0, 0, []
         if cfg.mode == "train" and learner is None:
             from hev_ems_agent.online import OnlineDDPG
@@ -133,7 +137,8 @@ class AgentCore:
         if cfg.policy_path:
             self.load_policy(cfg.policy_path, cfg.transfer_mode)
         elif cfg.mode == "infer":
-            raise PolicyLoadError("ems_agent mode 'infer' needs policy_path (a .pt checkpoint); "
+            raise PolicyLoadError("ems_agent mode 'infer' needs policy_path (a .pt checkpoint or "
+                                  "an .onnx export); "
                                   "set -p policy_path:=... or use mode:=train")
         if self.learner is not None and self.obs_norm is None:
             meta = getattr(self.learner, "metadata", None)
@@ -162,7 +167,10 @@ class AgentCore:
                 a failed check; the current policy is left untouched.
         """
         if not str(path).strip():
-            raise PolicyLoadError("policy_path is empty; give the path of a .pt checkpoint")
+            raise PolicyLoadError("policy_path is empty; give the path of a .pt checkpoint "
+                                  "or an .onnx export")
+        if Path(path).suffix == ".onnx":
+            return self._load_onnx(str(path))
         if not Path(path).with_suffix(".pt").exists() and not Path(path).exists():
             raise PolicyLoadError(f"policy_path {path!r} does not exist; give a .pt checkpoint")
         try:
@@ -180,8 +188,25 @@ class AgentCore:
             raise PolicyLoadError(f"policy_path {path!r} rejected: {exc}") from None
         if self.learner is None:
             self.actor_fn = fast or (lambda obs, fn=actor_fn: float(fn(obs[None, :])[0]))
+            self.power_fn = None
         self._adopt_meta(meta)
         return meta
+
+    def _load_onnx(self, path: str) -> dict:
+        """Infer mode: swap in an exported ONNX policy (:mod:`hev_ems_agent.onnx_policy`; no
+        torch). It maps the clipped physical state to watts itself; its ``obs_norm`` is adopted
+        for :attr:`last_obs` only."""
+        if self.learner is not None:
+            raise PolicyLoadError(f"policy_path {path!r} is an ONNX export, which has no critic "
+                                  "to learn with; mode 'train' needs a .pt checkpoint")
+        from hev_ems_agent.onnx_policy import OnnxPolicyError, load_onnx_policy
+        try:
+            policy = load_onnx_policy(path, self.bounds)
+        except OnnxPolicyError as exc:
+            raise PolicyLoadError(f"policy_path {path!r} rejected: {exc}") from None
+        self.power_fn, self.actor_fn = policy, None
+        self._adopt_meta(policy.metadata)
+        return policy.metadata
 
     def save(self, path: str) -> str:
         """Save the learner (train) as a checkpoint; returns the path written."""
@@ -204,7 +229,7 @@ class AgentCore:
         soc, speed_mps, accel_mps2, moved = clip_state(self.bounds, soc, speed_mps, accel_mps2)
         self.clipped += moved
         obs = self.obs_norm.normalise_scalar(soc, speed_mps, accel_mps2)
-        self.last_obs = obs
+        self.last_obs, self.last_state = obs, (soc, speed_mps, accel_mps2)
         return obs
 
     def act(self, step: int, soc: float, speed_mps: float, accel_mps2: float) -> float:
@@ -218,6 +243,8 @@ class AgentCore:
         obs = self.observe_state(soc, speed_mps, accel_mps2)
         if math.isfinite(speed_mps):
             self.speed_mps = float(speed_mps)    # the step's speed, for on_energy's reward
+        if self.power_fn is not None:
+            return min(max(self.power_fn(*self.last_state), 0.0), self.power_max_w)
         if self.learner is None:
             frac = float(self.actor_fn(obs))
         else:

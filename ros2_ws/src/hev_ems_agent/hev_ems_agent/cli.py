@@ -1,4 +1,4 @@
-"""``hev-ems``: train | transfer | evaluate DDPG agents, list/plot cycles (and ``study``).
+"""``hev-ems``: train | transfer | evaluate | export DDPG agents, list/plot cycles (and ``study``).
 
 Every flag comes from the config dataclasses (``hev_sim.configtools``): ``--episodes``,
 ``--ddpg.lr-actor``, ``--noise.action ou`` …; ``--config FILE`` loads a YAML with sections
@@ -13,6 +13,7 @@ Examples::
     hev-ems train ... --agents 15 --backend ray --ray-address auto   # shards as Ray tasks
     hev-ems transfer --name nedc --from runs/src_udds/seed0/checkpoints/latest.pt
     hev-ems evaluate runs/nedc/seed0/checkpoints/latest.pt --cycles NEDC,UDDS
+    hev-ems export runs/nedc/seed0/checkpoints/latest.pt --onnx nedc.onnx   # runs without torch
     hev-ems bag repair bags/run1            # a killed recorder's bag → bags/run1.repaired
 """
 from __future__ import annotations
@@ -146,6 +147,11 @@ def build_parser(with_study: bool = False) -> argparse.ArgumentParser:
                     "or cycle files (FILE?speed_unit=km/h&… for options, see docs/cycles.md)")
     ev.add_argument("--soc0", type=float, default=0.6, help="initial SoC (0–1)")
     ev.add_argument("--out", default=None, help="also write the results as JSON here")
+    ex = sub.add_parser("export", help="write a checkpoint's actor as a portable ONNX policy")
+    ex.add_argument("checkpoint", help="checkpoint .pt")
+    ex.add_argument("--onnx", required=True, metavar="OUT.onnx",
+                    help="ONNX file to write: (speed_mps, accel_mps2, soc) -> engine_power_w, "
+                         "normalisation and action mapping inside (hev_ems_agent.onnx_export)")
     cy = sub.add_parser("cycles", help="list the built-in cycles; 'cycles show X' plots one")
     cy.add_argument("action", nargs="?", choices=["show"], help="show one cycle")
     cy.add_argument("spec", nargs="?", help="built-in name or cycle file (with ?options)")
@@ -186,6 +192,10 @@ def main(argv: list[str] | None = None) -> int:
             return _run(args, _transfer_base(), args.init, args.transfer_mode, args.freeze)
         if args.command == "evaluate":
             return cmd_evaluate(args)
+        if args.command == "export":
+            from hev_ems_agent.onnx_export import export_checkpoint
+            print(f"wrote {export_checkpoint(args.checkpoint, args.onnx)}")
+            return 0
         if args.command == "cycles":
             return cmd_cycles(args)
         if args.command == "bag":

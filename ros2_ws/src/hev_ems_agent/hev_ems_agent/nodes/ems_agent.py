@@ -3,7 +3,8 @@
 Subscribes ``vehicle/step`` (state of step k + energy report of k−1, one record per step) and
 publishes one ``ems/engine_cmd`` per state; the reward is computed agent-side from the energy
 report (the episode's last one is read from ``vehicle/energy``); ``episode/events`` are logged. ``mode:=infer`` acts with the actor of
-``policy_path``; ``mode:=train`` learns online (OnlineDDPG) from the transitions it sees.
+``policy_path`` (a .pt checkpoint, or an .onnx export run by onnxruntime without torch:
+:mod:`hev_ems_agent.onnx_policy`); ``mode:=train`` learns online (OnlineDDPG) from the transitions it sees.
 
 Transfer is a parameter reload: ``ros2 param set /ems_agent policy_path new.pt`` (with
 ``transfer_mode`` full | all-but-output) loads the checkpoint between two steps; a bad path or an
@@ -43,7 +44,7 @@ class EmsAgent(Node):
     def __init__(self, overrides: dict | None = None) -> None:
         super().__init__(NODE_NAME)
         self.cfg: EmsAgentConfig = declare_config(self, EmsAgentConfig, overrides)
-        configure_runtime(torch_threads=self.cfg.torch_threads)
+        self._torch_runtime(self.cfg.policy_path)
         self.core = AgentCore(self.cfg)
         self.inputs = InputDiagnostics(self, self.core.bounds)
         self._validate = make_validator(configtools.parameter_specs(EmsAgentConfig))
@@ -84,8 +85,10 @@ class EmsAgent(Node):
         mode = new.get("transfer_mode", self.cfg.transfer_mode)
         if "policy_path" in new and not str(new["policy_path"]).strip():
             return SetParametersResult(successful=False, reason="policy_path is empty; give the "
-                                       "path of a .pt checkpoint (the current policy is kept)")
+                                       "path of a .pt checkpoint or an .onnx export (the "
+                                       "current policy is kept)")
         if new.get("policy_path"):
+            self._torch_runtime(new["policy_path"])
             try:
                 self.core.load_policy(new["policy_path"], mode)
             except PolicyLoadError as exc:
@@ -100,6 +103,12 @@ class EmsAgent(Node):
         self.cfg = configtools.replace(self.cfg, **changes)
         self.core.cfg = self.cfg
         return SetParametersResult(successful=True)
+
+    def _torch_runtime(self, policy_path: str) -> None:
+        """torch's thread settings, applied before torch is first needed: train mode or a .pt
+        policy. An infer-mode .onnx policy runs on onnxruntime and never loads torch."""
+        needs_torch = self.cfg.mode == "train" or not str(policy_path).endswith(".onnx")
+        configure_runtime(torch_threads=self.cfg.torch_threads, import_torch=needs_torch)
 
     # -- topics ---------------------------------------------------------------------------
     def _on_step(self, msg) -> None:
