@@ -70,7 +70,11 @@ def _fail(path: str, reason: str) -> OnnxPolicyError:
 
 
 def _session(path: str):
-    import onnxruntime as ort
+    try:
+        import onnxruntime as ort
+    except ImportError:
+        raise _fail(path, "needs onnxruntime, which is not installed; pip install "
+                          "onnxruntime==1.32.0 (requirements.txt)") from None
     p = Path(path)
     if not p.is_file():
         raise _fail(path, "does not exist; give a file written by `hev-ems export CKPT --onnx`")
