@@ -9,6 +9,7 @@
   <exec_depend>hev_sim</exec_depend>
   <exec_depend>hev_msgs_py</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -27,6 +27,7 @@ setup(
     license="Apache-2.0",
     entry_points={"console_scripts": [
         "ems_agent = hev_ems_agent.nodes.ems_agent:main",
+        "ems_agent_managed = hev_ems_agent.nodes.ems_agent_managed:main",   # lifecycle node
         "hev-ems = hev_ems_agent.cli:main",
     ]},
 )

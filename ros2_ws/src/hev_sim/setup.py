@@ -25,6 +25,7 @@ setup(
     entry_points={"console_scripts": [
         "cycle_player = hev_sim.nodes.cycle_player:main",
         "vehicle_sim = hev_sim.nodes.vehicle_sim:main",
+        "vehicle_sim_managed = hev_sim.nodes.vehicle_sim_managed:main",   # lifecycle node
         "hev-baselines = hev_sim.control.baselines.cli:main",
     ]},
 )

@@ -189,14 +189,21 @@ def spin_loop(fast: Any, slow: Any, poll: Any, fast_timeout_s: float,
             return              # the context was shut down mid-call
 
 
+def fast_executor(io: Any) -> Any:
+    """The ``spin_once`` object of a per-step node: an executor if it has timers, else the
+    faster :func:`compat_rclpy.subscription_waiter`."""
+    from rclpy.executors import SingleThreadedExecutor
+    if list(io.timers):
+        fast = SingleThreadedExecutor()
+        fast.add_node(io)
+        return fast
+    return compat_rclpy.subscription_waiter(io)
+
+
 def run_node(node: Any, fast_timeout_s: float, should_stop=None) -> None:
     """Spin ``node`` (slow executor) and ``node.io`` (fast) in one thread until shutdown."""
     from rclpy.executors import SingleThreadedExecutor
-    if list(node.io.timers):
-        fast = SingleThreadedExecutor()
-        fast.add_node(node.io)
-    else:
-        fast = compat_rclpy.subscription_waiter(node.io)
+    fast = fast_executor(node.io)
     slow = SingleThreadedExecutor()
     slow.add_node(node)
     try:
