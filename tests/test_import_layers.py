@@ -16,7 +16,8 @@ PACKAGES = ("hev_msgs_py", "hev_sim", "hev_ems_agent")
 HEV_SIM_LAYERS = ("errors", "units", "configtools", "model", "cycles", "envs", "control", "nodes")
 """hev_sim's subpackages (and leaf modules), lowest first."""
 RCLPY_ALLOWED = ("hev_msgs_py", "hev_sim.nodes.cycle_player", "hev_sim.nodes.vehicle_sim",
-                 "hev_sim.nodes.graph_runtime", "hev_sim.nodes.lifecycle", "hev_ems_agent.nodes",
+                 "hev_sim.nodes.graph_runtime", "hev_sim.nodes.lifecycle",
+                 "hev_sim.nodes.live_speed_source", "hev_ems_agent.nodes",
                  "hev_ems_agent.study.bags")
 """Modules (prefixes) that may import rclpy (study.bags: offline CDR serialisation only);
 everything else is the ROS-free core."""

@@ -26,6 +26,7 @@ setup(
         "cycle_player = hev_sim.nodes.cycle_player:main",
         "vehicle_sim = hev_sim.nodes.vehicle_sim:main",
         "vehicle_sim_managed = hev_sim.nodes.vehicle_sim_managed:main",   # lifecycle node
+        "live_speed_source = hev_sim.nodes.live_speed_source:main",
         "hev-baselines = hev_sim.control.baselines.cli:main",
     ]},
 )

@@ -90,9 +90,11 @@ _ENERGY_KEYS = ("fuel_rate_g_s, fuel_g, power_batt_w (+ discharging), power_eng_
                 "soc (after the step), limit_flags (hev_sim Limit bits), episode, done, extras")
 
 TOPICS: tuple[TopicSpec, ...] = (
-    TopicSpec(CYCLE_SPEED_REF, "geometry_msgs/msg/TwistStamped", "state", "cycle_player",
+    TopicSpec(CYCLE_SPEED_REF, "geometry_msgs/msg/TwistStamped", "state",
+              "cycle_player / live_speed_source",
               "twist.linear.x = reference speed [m/s]"),
-    TopicSpec(CYCLE_ACCEL_REF, "geometry_msgs/msg/AccelStamped", "state", "cycle_player",
+    TopicSpec(CYCLE_ACCEL_REF, "geometry_msgs/msg/AccelStamped", "state",
+              "cycle_player / live_speed_source",
               "accel.linear.x = cycle acceleration of the step [m/s²]"),
     TopicSpec(VEHICLE_SPEED, "geometry_msgs/msg/TwistStamped", "state", "vehicle_sim",
               "twist.linear.x = vehicle speed [m/s]"),
@@ -109,14 +111,17 @@ TOPICS: tuple[TopicSpec, ...] = (
               "(hev_msgs_py.step_record); no header (step, t_s are data[0:2])"),
     TopicSpec(EMS_ENGINE_CMD, "diagnostic_msgs/msg/DiagnosticArray", "command", "ems_agent",
               "status[0] key/values: power_eng_w = engine power command [W]"),
-    TopicSpec(EPISODE_EVENTS, "std_msgs/msg/String", "events", "cycle_player / vehicle_sim",
+    TopicSpec(EPISODE_EVENTS, "std_msgs/msg/String", "events",
+              "cycle_player / live_speed_source / vehicle_sim",
               'data = JSON {"kind": "start" or "end", "episode", "cycle", "n_steps", "t_s", '
               '"info"}'),
     TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "diagnostics",
-              "cycle_player / vehicle_sim / ems_agent",
+              "cycle_player / live_speed_source / vehicle_sim / ems_agent",
               "status[0] name hev/inputs/<node>, key/values <topic>.accepted|clamped|rejected "
               "(counts) and <topic>.last (last reason); level WARN once one was not accepted; "
-              "latched, sent when the counts change (at most every 0.5 s) and at episode ends"),
+              "latched, sent when the counts change (at most every 0.5 s) and at episode ends; "
+              "live_speed_source also sends hev/live/<node> (stale: true|false, input_age_s, "
+              "messages, episode; WARN while stale)"),
     TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "clock", "vehicle_sim / bag_player",
               "clock = sim time (use_sim_time:=true on the other nodes)"),
 )

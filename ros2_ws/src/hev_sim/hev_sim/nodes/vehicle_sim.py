@@ -27,6 +27,8 @@ from hev_sim.nodes.message_bounds import message_bounds
 
 NODE_NAME = "vehicle_sim"
 """Default node name."""
+REFERENCE_SOURCES = ("cycle_player", "live_speed_source")
+"""Nodes whose episode starts the sim runs (a cycle, or a live stream: hev_sim.nodes.live_speed_source)."""
 START_QUEUE_MAX = qos.EVENTS_DEPTH
 """Most episode starts queued behind the running one (more are dropped, counted)."""
 
@@ -78,7 +80,7 @@ class VehicleSim(Node):
         event = episode_event_or_warn(self, msg)
         if event is None:
             return
-        if event_source(event) == "cycle_player" and event.kind == "start":
+        if event_source(event) in REFERENCE_SOURCES and event.kind == "start":
             if event in self.queued or event == self.begun or len(self.queued) >= START_QUEUE_MAX:
                 self.inputs.guard.count(topics.EPISODE_EVENTS, "rejected",
                                         f"start of episode {event.episode} is a duplicate or "
