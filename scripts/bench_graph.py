@@ -1,15 +1,19 @@
 #!/usr/bin/env python3
 """Benchmark: lock-step steps/s of the ROS graph (infer and train) next to the in-process rates.
 
-    .venv/bin/python scripts/bench_graph.py --cycle NEDC --loops 3 --checkpoint ck.pt
+    .venv/bin/python scripts/bench_graph.py --cycle NEDC --rounds 3 [--checkpoint ck.pt]
 
 For each mode it starts ems_agent, vehicle_sim and cycle_player as separate processes (private
 domain, localhost discovery), times every episode from the sim's ``start`` to its ``end`` event
 (wall clock, seen by a probe node) and reports the median episode rate, the missed/fallback
 steps, and the median per-episode in-process rate of the same work: the sim core stepped with the checkpoint's
 actor (infer), and the same core + :class:`hev_ems_agent.online.OnlineDDPG` act/observe
-(train). Each mode runs twice: the default graph (every topic every step) and the lean
-setting (``--lean-every N``: vehicle_sim's ``state_topics_every``). Goals: graph infer ≥ 2000 steps/s; graph train ≥ 85 % of in-process train.
+(train), optionally also the lean setting (``--lean-every N``: vehicle_sim's
+``state_topics_every``). Each of ``--rounds`` rounds first times the bare rclpy ping-pong of
+``scripts/bench_pingpong.py`` (the same message types, QoS and domain settings between two
+processes: the ceiling of any lock-step exchange), then the graphs, so every graph rate has a
+same-run ceiling; the summary gives the medians over the rounds and the shares. Goals: graph
+infer ≥ 60 % of the ping-pong; graph train ≥ 85 % of in-process train.
 Figures depend heavily on machine load; print them with the load average.
 """
 from __future__ import annotations
@@ -103,41 +107,83 @@ def graph_rate(args: argparse.Namespace, mode: str, every: int = 1) -> dict:
             "sim_wall_s": walls}
 
 
+def _round(args: argparse.Namespace) -> dict:
+    """One interleaved round: the ping-pong ceiling, then each mode's graph and in-process rate."""
+    from bench_pingpong import pingpong_rate
+    out = {"pingpong": pingpong_rate(args.round_trips)}
+    for mode in args.modes.split(","):
+        ip = inprocess_rate(args.cycle, args.checkpoint, mode, args.loops, args.seed)
+        runs = {"default": 1, **({f"lean{args.lean_every}": args.lean_every}
+                                 if args.lean_every > 1 else {})}
+        for label, every in runs.items():
+            graph = graph_rate(args, mode, every)
+            out[f"{mode}_{label}"] = {
+                "graph_steps_per_s": graph["median"], "graph_episode_rates": graph["rates"],
+                "state_topics_every": every, "inprocess_steps_per_s": ip["median"],
+                "inprocess_episode_rates": ip["rates"], "fallback_steps": graph["fallback_steps"],
+                "sim_wall_s": graph["sim_wall_s"]}
+    return out
+
+
+def summarise(rounds: list[dict]) -> dict:
+    """Medians over the rounds and the two goals' shares (infer vs ping-pong, train vs
+    in-process), each share computed per round first (same-run ceiling), then the median."""
+    med = statistics.median
+    out = {"pingpong_round_trips_per_s": med(r["pingpong"]["round_trips_per_s"] for r in rounds)}
+    for key in [k for k in rounds[0] if k != "pingpong"]:
+        graph = [r[key]["graph_steps_per_s"] for r in rounds]
+        out[key] = {"graph_steps_per_s": med(graph),
+                    "inprocess_steps_per_s": med(r[key]["inprocess_steps_per_s"] for r in rounds),
+                    "share_of_pingpong": med(r[key]["graph_steps_per_s"]
+                                             / r["pingpong"]["round_trips_per_s"] for r in rounds),
+                    "share_of_inprocess": med(r[key]["graph_steps_per_s"]
+                                              / r[key]["inprocess_steps_per_s"] for r in rounds),
+                    "fallback_steps": sum(r[key]["fallback_steps"] for r in rounds)}
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Print the benchmark table (and JSON with --json)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--cycle", default="NEDC")
-    p.add_argument("--loops", type=int, default=3, help="episodes per graph run")
+    p.add_argument("--loops", type=int, default=1, help="episodes per graph run")
+    p.add_argument("--rounds", type=int, default=3,
+                   help="interleaved rounds (ping-pong, then each mode's graph); medians")
+    p.add_argument("--round-trips", type=int, default=2000, help="ping-pong round trips a round")
     p.add_argument("--checkpoint", default="", help="infer checkpoint (default: a random one)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--modes", default="infer,train")
-    p.add_argument("--lean-every", type=int, default=10,
-                   help="vehicle_sim state_topics_every of the lean run (the default run uses 1)")
+    p.add_argument("--lean-every", type=int, default=0,
+                   help="also run vehicle_sim with state_topics_every N (0: only the default)")
     p.add_argument("--json", default="", help="also write the figures to this file")
     args = p.parse_args(argv)
     if not args.checkpoint:
         write_checkpoint = _test_helper("helpers/graph.py").write_checkpoint
         args.checkpoint = str(write_checkpoint(Path(tempfile.mkdtemp()) / "bench.pt", seed=1))
-    out = {"load_avg": os.getloadavg(), "cycle": args.cycle, "cpus": os.cpu_count()}
-    for mode in args.modes.split(","):
-        ip = inprocess_rate(args.cycle, args.checkpoint, mode, args.loops, args.seed)
-        inproc = ip["median"]
-        for label, every in (("default", 1), (f"lean{args.lean_every}", args.lean_every)):
-            graph = graph_rate(args, mode, every)
-            out[f"{mode}_{label}"] = {
-                "graph_steps_per_s": graph["median"], "graph_episode_rates": graph["rates"],
-                "state_topics_every": every, "inprocess_steps_per_s": inproc,
-                "inprocess_episode_rates": ip["rates"],
-                "ratio": graph["median"] / inproc, "fallback_steps": graph["fallback_steps"],
-                "sim_wall_s": graph["sim_wall_s"]}
-            print(f"{mode:5s} {label:8s}: graph {graph['median']:8.0f} steps/s (episodes "
-                  f"{[round(r) for r in graph['rates']]}, fallback steps "
-                  f"{graph['fallback_steps']}) | in-process {inproc:8.0f} steps/s (episodes "
-                  f"{[round(r) for r in ip['rates']]}) | graph/in-process "
-                  f"{graph['median'] / inproc:.2f}", flush=True)
-    print(f"load average {out['load_avg']}, {out['cpus']} CPUs (shared machine: figures vary)")
+    load_before = os.getloadavg()
+    rounds = []
+    for i in range(args.rounds):
+        rounds.append(_round(args))
+        print(f"round {i + 1}: ping-pong {rounds[-1]['pingpong']['round_trips_per_s']:.0f} "
+              "round trips/s; " + ", ".join(f"{k} {v['graph_steps_per_s']:.0f} steps/s"
+                                            for k, v in rounds[-1].items() if k != "pingpong"),
+              flush=True)
+    summary = summarise(rounds)
+    print(f"ping-pong ceiling: {summary['pingpong_round_trips_per_s']:.0f} round trips/s "
+          f"(median of {args.rounds})")
+    for key, row in summary.items():
+        if key == "pingpong_round_trips_per_s":
+            continue
+        print(f"{key:14s}: graph {row['graph_steps_per_s']:6.0f} steps/s = "
+              f"{100 * row['share_of_pingpong']:3.0f} % of ping-pong | in-process "
+              f"{row['inprocess_steps_per_s']:6.0f} steps/s, graph = "
+              f"{100 * row['share_of_inprocess']:3.0f} % of it | fallback steps "
+              f"{row['fallback_steps']}")
+    print("goals: infer >= 60 % of ping-pong; train >= 85 % of in-process")
+    print(f"load average {load_before} -> {os.getloadavg()}, {os.cpu_count()} CPUs "
+          "(shared machine: figures vary)")
     if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=2))
+        Path(args.json).write_text(json.dumps({"rounds": rounds, "summary": summary}, indent=2))
     return 0
 
 
