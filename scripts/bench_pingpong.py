@@ -106,12 +106,72 @@ def pingpong_rate(round_trips: int) -> dict:
     return json.loads(match.group(1))
 
 
+def _graph_messages() -> dict:
+    """One step's messages of the graph, built as the nodes build them: {name: (type, msg)}."""
+    from hev_msgs_py import conversions as cv
+    from hev_msgs_py.step_record import step_record_to_msg
+    state = cv.VehicleState(7, 7.0, 10.0, 0.3, 0.6, 200.0, 5.0)
+    report = cv.EnergyReport(step=6, t_s=6.0, fuel_rate_g_s=1.2, fuel_g=1.2, power_batt_w=900.0,
+                             power_eng_w=20000.0, soc=0.6, limit_flags=0, episode=0, done=False,
+                             extras={"power_eng_cmd_w": 20000.0, "current_batt_a": 5.0,
+                                     "voltage_batt_v": 200.0, "cmd_fallback": 0.0})
+    speed, accel, batt = cv.vehicle_state_to_msgs(state)
+    msgs = {"vehicle/step": step_record_to_msg(state, report), "vehicle/speed": speed,
+            "vehicle/accel": accel, "vehicle/battery": batt,
+            "vehicle/energy": cv.energy_to_msg(report), "/clock": cv.clock_msg(7.0),
+            "ems/engine_cmd": cv.engine_command_to_msg(cv.EngineCommand(7, 7.0, 20000.0))}
+    return {name: (type(m), m) for name, m in msgs.items()}
+
+
+def breakdown(n: int = 2000) -> dict:
+    """CPU time (this thread's clock, so other processes' load does not count) per message of
+    each per-step topic: publish (serialise + DDS write, one subscriber matched) and receive
+    (wait set + take + deserialise + callback), two nodes in one process. µs per message."""
+    import rclpy
+    from rclpy.node import Node
+    from hev_msgs_py import qos
+    from hev_msgs_py.compat_rclpy import subscription_waiter
+    rclpy.init()
+    out = {}
+    for name, (msg_type, msg) in _graph_messages().items():
+        tx = Node("bench_tx", start_parameter_services=False)
+        rx = Node("bench_rx", start_parameter_services=False)
+        got = []
+        topic = "bench/" + name.strip("/").replace("/", "_")
+        pub = tx.create_publisher(msg_type, topic, qos.deep_qos(qos.STATE_QOS, n))
+        rx.create_subscription(msg_type, topic, lambda m: got.append(1),
+                               qos.deep_qos(qos.STATE_QOS, n))
+        waiter = subscription_waiter(rx)
+        while pub.get_subscription_count() < 1:
+            waiter.spin_once(0.01)
+        t0 = time.thread_time()
+        for _ in range(n):
+            pub.publish(msg)
+        t_pub = time.thread_time() - t0
+        time.sleep(0.2)                                      # let every sample arrive
+        t0 = time.thread_time()
+        while len(got) < n:
+            waiter.spin_once(1.0)
+        out[name] = {"publish_us": 1e6 * t_pub / n, "receive_us": 1e6 * (time.thread_time() - t0) / n}
+        waiter.shutdown()
+        tx.destroy_node()
+        rx.destroy_node()
+    rclpy.try_shutdown()
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one side (``--role``) or the whole ping-pong (default) and print its figures."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--role", choices=["both", "ping", "pong"], default="both")
     p.add_argument("--round-trips", type=int, default=2000)
+    p.add_argument("--breakdown", action="store_true",
+                   help="instead: CPU µs per publish / receive of each per-step graph message")
     args = p.parse_args(argv)
+    if args.breakdown:
+        for name, row in breakdown().items():
+            print(f"{name:16s} publish {row['publish_us']:6.1f} µs  receive {row['receive_us']:6.1f} µs")
+        return 0
     if args.role == "pong":
         pong()
     elif args.role == "ping":
