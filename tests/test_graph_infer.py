@@ -6,25 +6,20 @@ import re
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, TwistStamped
-from rclpy.parameter import Parameter
 from sensor_msgs.msg import BatteryState
 from std_msgs.msg import String
 
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from helpers.graph import EXACT_REL, SIM, actor_command_w, wait_graph_up, write_checkpoint
+from helpers.graph import (EXACT_REL, SIM, actor_command_w, sim_events, start_swap_graph,
+                           wait_graph_up, write_checkpoint)
 
 pytestmark = pytest.mark.ros
 AGENT = "hev_ems_agent.nodes.ems_agent"
 PLAYER = "hev_sim.nodes.cycle_player"
 EPISODE_TIMEOUT_S = 120.0
 """Generous bound for one NEDC episode on a loaded 2-core machine (typ. 2-10 s)."""
-
-
-def _sim_events(got, kind):
-    return [e for e in map(cv.episode_event_from_msg, got.msgs)
-            if e.kind == kind and e.info.get("source") == "vehicle_sim"]
 
 
 def test_nedc_infer_matches_in_process_evaluate(ros_domain, tmp_path):
@@ -40,8 +35,8 @@ def test_nedc_infer_matches_in_process_evaluate(ros_domain, tmp_path):
     sim = ros_domain.start(SIM, name="vehicle_sim")
     wait_graph_up(ros_domain, probe)
     ros_domain.start(["-m", PLAYER, "--cycle", "NEDC"], name="player")
-    ros_domain.spin_until(lambda: _sim_events(events, "end"), EPISODE_TIMEOUT_S, "NEDC end")
-    (end,) = _sim_events(events, "end")
+    ros_domain.spin_until(lambda: sim_events(events, "end"), EPISODE_TIMEOUT_S, "NEDC end")
+    (end,) = sim_events(events, "end")
     ref = evaluate(ActorPolicy.from_checkpoint(ckpt), get_cycle("NEDC"), soc0=0.6)
     assert end.info["commands"] == {"ok": 1180, "clamped": 0, "rejected": 0, "fallback": 0}
     ros_domain.spin_until(lambda: len(energy) >= 1180, 10.0, "all energy reports")
@@ -74,6 +69,16 @@ class _StateLog:
         return all(any(cv.step_of(m.header) == last for m in c.msgs[-3:])
                    for c in (self.speed, self.accel, self.batt))
 
+    def finish(self, dom, events, n_steps: int = 1180):
+        """Wait for the sim's episode end (every step commanded in time) and for the probe to
+        hold every command and the last state; returns the end event."""
+        dom.spin_until(lambda: sim_events(events, "end"), EPISODE_TIMEOUT_S, "episode end")
+        (end,) = sim_events(events, "end")
+        assert end.info["commands"] == {"ok": n_steps, "clamped": 0, "rejected": 0, "fallback": 0}
+        dom.spin_until(lambda: len(self.cmds) >= n_steps - self.first_step(), 10.0, "all commands")
+        dom.spin_until(self.has_last_state, 30.0, "the last step's state messages")
+        return end
+
     def first_step(self):
         """Step of the first command the probe received."""
         return cv.engine_command_from_msg(self.cmds.msgs[0]).step
@@ -91,6 +96,17 @@ class _StateLog:
         return out
 
 
+def swap_run(dom, agent_cmd: list):
+    """The graph on NEDC with a probe logging states and commands, 100 commands in; returns
+    ``(agent process, set_path, state log, episode events)`` (helpers.graph.start_swap_graph)."""
+    probe = dom.node("probe")
+    log = _StateLog(dom, probe)
+    events = dom.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
+    agent, set_path = start_swap_graph(dom, probe, agent_cmd, ["-m", PLAYER, "--cycle", "NEDC"])
+    dom.spin_until(lambda: len(log.cmds) >= 100, EPISODE_TIMEOUT_S, "100 commands")
+    return agent, set_path, log, events
+
+
 SWAP_LOG = re.compile(r"policy swap: (\S+) in effect from step (\d+) "
                       r"\(last step with the previous policy: (-?\d+)\)")
 """The agent's record of where a swap took effect (ems_agent._log_swap)."""
@@ -101,23 +117,7 @@ def test_policy_path_reload_switches_at_the_next_command(ros_domain, tmp_path):
     ck_b = write_checkpoint(tmp_path / "b.pt", seed=2)
     bad = write_checkpoint(tmp_path / "corrupt.pt", seed=4)
     bad.write_bytes(b"not a torch file")             # truncated/corrupt weights, valid JSON
-    probe = ros_domain.node("probe")
-    log = _StateLog(ros_domain, probe)
-    events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
-    agent = ros_domain.start(["-m", AGENT, "--policy-path", str(ck_a)], name="ems_agent")
-    ros_domain.start(SIM, name="vehicle_sim")
-    wait_graph_up(ros_domain, probe)
-    ros_domain.start(["-m", PLAYER, "--cycle", "NEDC"], name="player")
-    from rclpy.parameter_client import AsyncParameterClient
-    client = AsyncParameterClient(probe, "ems_agent")
-    assert client.wait_for_services(timeout_sec=30.0)
-    ros_domain.spin_until(lambda: len(log.cmds) >= 100, EPISODE_TIMEOUT_S, "100 commands")
-
-    def set_path(path):
-        fut = client.set_parameters([Parameter("policy_path", value=str(path))])
-        ros_domain.spin_until(fut.done, 10.0, "set_parameters reply")
-        return fut.result().results[0]
-
+    agent, set_path, log, events = swap_run(ros_domain, ["-m", AGENT, "--policy-path", str(ck_a)])
     seen_before = max(cv.engine_command_from_msg(m).step for m in log.cmds.msgs)
     res = set_path(ck_b)
     assert res.successful, res.reason
@@ -130,11 +130,7 @@ def test_policy_path_reload_switches_at_the_next_command(ros_domain, tmp_path):
     assert not res_bad.successful and "could not be read" in res_bad.reason
     res_missing = set_path(tmp_path / "nope.pt")
     assert not res_missing.successful and "does not exist" in res_missing.reason
-    ros_domain.spin_until(lambda: _sim_events(events, "end"), EPISODE_TIMEOUT_S, "NEDC end")
-    (end,) = _sim_events(events, "end")
-    assert end.info["commands"] == {"ok": 1180, "clamped": 0, "rejected": 0, "fallback": 0}
-    ros_domain.spin_until(lambda: len(log.cmds) >= 1180 - log.first_step(), 10.0, "all commands")
-    ros_domain.spin_until(log.has_last_state, 30.0, "the last step's state messages")
+    log.finish(ros_domain, events)
     assert len(SWAP_LOG.findall(agent.output())) == 1, "a rejected path must not swap"
     rows = log.rows()
     steps = [r[0] for r in rows]

@@ -11,7 +11,7 @@ from std_msgs.msg import Float64MultiArray, String
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from helpers.graph import write_checkpoint
+from helpers.graph import sim_events, write_checkpoint
 
 pytestmark = pytest.mark.ros
 AGENT = "hev_ems_agent.nodes.ems_agent_managed"
@@ -49,11 +49,6 @@ class Lifecycle:
         return self._call(self.change, req).success
 
 
-def _sim_events(got, kind):
-    return [e for e in map(cv.episode_event_from_msg, got.msgs)
-            if e.kind == kind and e.info.get("source") == "vehicle_sim"]
-
-
 def test_lifecycle_transitions_gate_the_graph(ros_domain, tmp_path):
     ckpt = write_checkpoint(tmp_path / "a.pt", seed=1)
     probe = ros_domain.node("probe")
@@ -79,7 +74,7 @@ def test_lifecycle_transitions_gate_the_graph(ros_domain, tmp_path):
     ros_domain.spin_for(0.5)
     ros_domain.start(["-m", PLAYER, "--cycle", CYCLE], name="player")
     ros_domain.spin_for(2.0)
-    assert not steps.msgs and not _sim_events(events, "start"), "an inactive sim stepped"
+    assert not steps.msgs and not sim_events(events, "start"), "an inactive sim stepped"
     assert sim.go(Transition.TRANSITION_ACTIVATE)         # the sim runs; the agent does not
     ros_domain.spin_until(lambda: len(steps) >= 3, 30.0, "the sim's first steps")
     assert not cmds.msgs, "an inactive agent published a command"
@@ -94,8 +89,8 @@ def test_lifecycle_transitions_gate_the_graph(ros_domain, tmp_path):
     held = [cv.energy_from_msg(m) for m in energy.msgs]
     assert all(r.extras["cmd_fallback"] == 1.0 for r in held if r.step > last_cmd + 1)
     assert agent.go(Transition.TRANSITION_ACTIVATE)
-    ros_domain.spin_until(lambda: _sim_events(events, "end"), 120.0, f"{CYCLE} end")
-    (end,) = _sim_events(events, "end")
+    ros_domain.spin_until(lambda: sim_events(events, "end"), 120.0, f"{CYCLE} end")
+    (end,) = sim_events(events, "end")
     counts = end.info["commands"]
     assert counts["ok"] + counts["fallback"] == N_STEPS and counts["rejected"] == 0
     assert counts["fallback"] >= 4 and counts["ok"] >= 40

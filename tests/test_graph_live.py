@@ -14,7 +14,7 @@ from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
 from hev_sim.nodes.live_reference import LiveReference, LiveSourceConfig
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from helpers.graph import SIM as SIM_LOCKSTEP, wait_graph_up, write_checkpoint
+from helpers.graph import SIM as SIM_LOCKSTEP, sim_events, wait_graph_up, write_checkpoint
 
 AGENT = "hev_ems_agent.nodes.ems_agent"
 SIM = "hev_sim.nodes.vehicle_sim"
@@ -80,11 +80,6 @@ def _write_odometry_bag(path, t, v):
             bag.write(ODOM_TOPIC, t_ns, serialize_message(msg))
 
 
-def _sim_ends(events):
-    return [e for e in map(cv.episode_event_from_msg, events.msgs)
-            if e.kind == "end" and e.info.get("source") == "vehicle_sim"]
-
-
 @pytest.mark.ros
 @pytest.mark.slow
 def test_odometry_bag_gives_the_file_cycles_fuel(ros_domain, tmp_path):
@@ -106,8 +101,8 @@ def test_odometry_bag_gives_the_file_cycles_fuel(ros_domain, tmp_path):
     ros_domain.start(["-m", "hev_msgs_py.nodes.bag_player", "--bag-path", str(tmp_path / "odom_bag"),
                       "--rate", str(REPLAY_RATE), "--wait-subscribers", "1",
                       "--wait-timeout-s", "60", "--delay-s", "1"], name="bag_player")
-    ros_domain.spin_until(lambda: _sim_ends(events), 240.0, "the live episode's end")
-    (end,) = _sim_ends(events)
+    ros_domain.spin_until(lambda: sim_events(events, "end"), 240.0, "the live episode's end")
+    (end,) = sim_events(events, "end")
     assert end.cycle == "live:odom" and "aborted" in end.info      # the stream stopped
     assert end.info["steps_done"] >= cyc.n_steps
     ros_domain.spin_until(lambda: len(energy) >= cyc.n_steps, 10.0, "the energy reports")
@@ -159,8 +154,8 @@ def test_live_publisher_then_silence(ros_domain, tmp_path):
                           10.0, "the stale report")
     level, vals = [s for s in _live_status(diags) if s[1]["stale"] == "true"][-1]
     assert level == DiagnosticStatus.WARN and int(vals["messages"]) >= 1450
-    ros_domain.spin_until(lambda: _sim_ends(events), 20.0, "the sim to end the stream's episode")
-    (end,) = _sim_ends(events)
+    ros_domain.spin_until(lambda: sim_events(events, "end"), 20.0, "the sim to end the stream's episode")
+    (end,) = sim_events(events, "end")
     assert "aborted" in end.info and end.info["steps_done"] >= 25
     assert end.info["commands"]["ok"] == end.info["steps_done"]
     speeds = [(cv.step_of(m.header), m.twist.linear.x) for m in refs.msgs]

@@ -3,14 +3,8 @@ torch, a live swap to another .onnx, and a bad .onnx refused while the old polic
 from __future__ import annotations
 
 import pytest
-from rclpy.parameter import Parameter
-from std_msgs.msg import String
-
-from hev_msgs_py import qos, topics
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from helpers.graph import SIM, wait_graph_up
-from test_graph_infer import (AGENT, EPISODE_TIMEOUT_S, PLAYER, SWAP_LOG, _sim_events,
-                              _StateLog)
+from test_graph_infer import AGENT, SWAP_LOG, swap_run
 from test_onnx_policy import sharp_checkpoint
 
 pytestmark = pytest.mark.ros
@@ -29,33 +23,14 @@ def test_onnx_policy_runs_without_torch_and_swaps(ros_domain, tmp_path):
     on_b = export_checkpoint(sharp_checkpoint(tmp_path / "b.pt", 7), tmp_path / "b.onnx")
     bad = tmp_path / "bad.onnx"
     bad.write_bytes(on_b.read_bytes()[:5000])                 # a truncated export
-    probe = ros_domain.node("probe")
-    log = _StateLog(ros_domain, probe)
-    events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
-    agent = ros_domain.start(["-c", TORCH_PROBE, "--policy-path", str(on_a)], name="ems_agent")
-    ros_domain.start(SIM, name="vehicle_sim")
-    wait_graph_up(ros_domain, probe)
-    ros_domain.start(["-m", PLAYER, "--cycle", "NEDC"], name="player")
-    from rclpy.parameter_client import AsyncParameterClient
-    client = AsyncParameterClient(probe, "ems_agent")
-    assert client.wait_for_services(timeout_sec=30.0)
-    ros_domain.spin_until(lambda: len(log.cmds) >= 100, EPISODE_TIMEOUT_S, "100 commands")
-
-    def set_path(path):
-        fut = client.set_parameters([Parameter("policy_path", value=str(path))])
-        ros_domain.spin_until(fut.done, 10.0, "set_parameters reply")
-        return fut.result().results[0]
-
+    agent, set_path, log, events = swap_run(ros_domain,
+                                            ["-c", TORCH_PROBE, "--policy-path", str(on_a)])
     res = set_path(on_b)
     assert res.successful, res.reason
     first_b = int(agent.wait_for_output(SWAP_LOG.pattern, 30.0).group(2))
     res_bad = set_path(bad)
     assert not res_bad.successful and "could not be read by onnxruntime" in res_bad.reason
-    ros_domain.spin_until(lambda: _sim_events(events, "end"), EPISODE_TIMEOUT_S, "NEDC end")
-    (end,) = _sim_events(events, "end")
-    assert end.info["commands"] == {"ok": 1180, "clamped": 0, "rejected": 0, "fallback": 0}
-    ros_domain.spin_until(lambda: len(log.cmds) >= 1180 - log.first_step(), 10.0, "all commands")
-    ros_domain.spin_until(log.has_last_state, 30.0, "the last step's state messages")
+    log.finish(ros_domain, events)
     assert len(SWAP_LOG.findall(agent.output())) == 1, "the bad .onnx must not swap"
     policies = {p: load_onnx_policy(str(p), message_bounds()) for p in (on_a, on_b)}
     rows = log.rows()

@@ -74,3 +74,30 @@ def wait_graph_up(dom, probe, timeout_s: float = 60.0) -> None:
 def launcher_cmd(*args: str) -> list[str]:
     """argv running the launcher with this interpreter."""
     return [sys.executable, str(LAUNCHER), *args]
+
+
+def sim_events(got, kind: str) -> list:
+    """vehicle_sim's episode events of ``kind`` among the messages a probe collected."""
+    from hev_msgs_py import conversions as cv
+    return [e for e in map(cv.episode_event_from_msg, got.msgs)
+            if e.kind == kind and e.info.get("source") == "vehicle_sim"]
+
+
+def start_swap_graph(dom, probe, agent_cmd: list, player_cmd: list):
+    """ems_agent (``agent_cmd``), vehicle_sim and the player started, the agent's parameter
+    client ready; returns ``(agent process, set_path)``, ``set_path(p)`` setting policy_path
+    on the running agent and returning its SetParametersResult."""
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    agent = dom.start(agent_cmd, name="ems_agent")
+    dom.start(SIM, name="vehicle_sim")
+    wait_graph_up(dom, probe)
+    dom.start(player_cmd, name="player")
+    client = AsyncParameterClient(probe, "ems_agent")
+    assert client.wait_for_services(timeout_sec=30.0)
+
+    def set_path(path):
+        fut = client.set_parameters([Parameter("policy_path", value=str(path))])
+        dom.spin_until(fut.done, 10.0, "set_parameters reply")
+        return fut.result().results[0]
+    return agent, set_path
