@@ -17,7 +17,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +29,8 @@ MAX_POWER_ENG_W = 1.0e6
 """Largest engine power scale accepted, W (the checkpoint schema's limit)."""
 MAX_MODEL_BYTES = 64 * 2 ** 20
 """Largest .onnx read (a paper-sized actor is ~130 KiB)."""
+OUTPUTS = [OUTPUT]
+"""The outputs asked of every run."""
 POWER_TOL_W = 1e-6
 """Slack on [0, power_eng_max_w] in the probe run, W (float64 rounding of fraction × P)."""
 
@@ -48,6 +50,10 @@ class OnnxPolicy:
     metadata: dict
     """Its ``hev_ems.*`` metadata, prefix stripped (``power_eng_max_w`` a float, ``obs_norm`` a
     dict, the rest strings)."""
+    feed: dict = field(default_factory=lambda: {n: np.zeros(1) for n in INPUTS}, repr=False,
+                       compare=False)
+    """One-state input arrays reused by :meth:`__call__` (a fresh feed per call cost ~25 µs of
+    its ~80 µs on the development machine)."""
 
     @property
     def power_eng_max_w(self) -> float:
@@ -58,11 +64,13 @@ class OnnxPolicy:
         """Engine power command, W, for states given as scalars or equal-length arrays."""
         feed = {name: np.atleast_1d(np.asarray(val, dtype=np.float64))
                 for name, val in zip(("soc", "speed_mps", "accel_mps2"), (soc, speed_mps, accel_mps2))}
-        return self.session.run([OUTPUT], feed)[0]
+        return self.session.run(OUTPUTS, feed)[0]
 
     def __call__(self, soc: float, speed_mps: float, accel_mps2: float) -> float:
         """One state (Python floats) → engine power, W."""
-        return float(self.power_w(soc, speed_mps, accel_mps2)[0])
+        feed = self.feed
+        feed["soc"][0], feed["speed_mps"][0], feed["accel_mps2"][0] = soc, speed_mps, accel_mps2
+        return float(self.session.run(OUTPUTS, feed)[0][0])
 
 
 def _fail(path: str, reason: str) -> OnnxPolicyError:
