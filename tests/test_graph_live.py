@@ -163,3 +163,10 @@ def test_live_publisher_then_silence(ros_domain, tmp_path):
     for k, speed in speeds[1:]:                              # (the first sample sets t = 0)
         assert speed - speeds[0][1] == pytest.approx(0.5 * k, abs=0.1), f"step {k}"
 
+
+
+@pytest.mark.ros
+def test_bad_input_topic_is_refused_naming_the_field(ros_domain):
+    proc = ros_domain.start(["-m", SOURCE, "--input-topic", "bad topic!"], name="source")
+    assert proc.wait(60.0) == 2
+    assert "input_topic 'bad topic!' is not a valid ROS topic name" in proc.output()

@@ -22,11 +22,13 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.exceptions import InvalidTopicNameException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics
+from hev_sim import configtools
 from hev_sim.nodes.graph_runtime import InputDiagnostics, declare_config, make_pub, node_main
 from hev_sim.nodes.live_reference import LiveReference, LiveSourceConfig
 
@@ -59,7 +61,14 @@ class LiveSpeedSource(Node):
         self.io = Node(NODE_NAME + "_io", start_parameter_services=False)
         sensor = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=INPUT_DEPTH,
                             reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.io.create_subscription(msg_type, self.cfg.input_topic, self._on_input, sensor)
+        try:
+            self.io.create_subscription(msg_type, self.cfg.input_topic, self._on_input, sensor)
+        except (InvalidTopicNameException, ValueError) as exc:
+            self.io.destroy_node()
+            raise configtools.ConfigError(
+                f"input_topic {self.cfg.input_topic!r} is not a valid ROS topic name "
+                f"({str(exc).splitlines()[0]}); give e.g. odom or /localization/kinematic_state"
+            ) from None
         self.stale_s = self.cfg.stale_periods * self.cfg.dt_s / self.cfg.rate
         self.filter: LiveReference | None = None     # None: no stream running
         self.stamp0_s = 0.0                          # stamp of the stream's first sample
@@ -130,7 +139,8 @@ class LiveSpeedSource(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Console entry point: ``live_speed_source [--flags] [--ros-args ...]``."""
-    return node_main(argv, LiveSourceConfig, NODE_NAME, __doc__, LiveSpeedSource)
+    return node_main(argv, LiveSourceConfig, NODE_NAME, __doc__, LiveSpeedSource,
+                     (configtools.ConfigError,))
 
 
 if __name__ == "__main__":
