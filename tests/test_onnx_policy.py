@@ -111,6 +111,10 @@ def test_cli_export_and_its_errors(tmp_path):
                              timeout=120)
     assert missing.returncode == 2 and "does not exist" in missing.stderr
     assert not (tmp_path / "b.onnx").exists()
+    (tmp_path / "dir.onnx").mkdir()
+    unwritable = subprocess.run(cmd + ["--onnx", str(tmp_path / "dir.onnx")], capture_output=True,
+                                text=True, timeout=120)
+    assert unwritable.returncode == 2 and "cannot write it" in unwritable.stderr
 
 
 def _foreign_model(path, inputs=("x",), output="y"):

@@ -212,5 +212,9 @@ def export_checkpoint(checkpoint: str | os.PathLike, out: str | os.PathLike,
             "source_sha256": sha256_file(pt)}
     model = build_model(actor_fn(weights, meta), meta["obs_norm"], float(meta["power_eng_max_w"]),
                         info, mapping)
-    _write_durable(model.SerializeToString(), out)
+    try:
+        _write_durable(model.SerializeToString(), out)
+    except OSError as exc:
+        raise ValueError(f"--onnx {out}: cannot write it ({exc.strerror or exc}); give a "
+                         "writable file path ending in .onnx") from None
     return out
