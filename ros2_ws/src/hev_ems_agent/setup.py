@@ -17,7 +17,9 @@ setup(
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],
     install_requires=["numpy", "torch", "hev_sim"],
-    extras_require={"ray": ["ray==2.61.0"]},  # --backend ray (hev_ems_agent.ray_backend)
+    extras_require={"ray": ["ray==2.61.0"],   # --backend ray (hev_ems_agent.ray_backend)
+                    # hev-ems export --onnx, ems_agent with an .onnx policy_path
+                    "onnx": ["onnx==1.24.0", "onnxruntime==1.32.0"]},
     zip_safe=False,
     maintainer="hev-ems maintainers",
     maintainer_email="maintainers@hev-ems.invalid",
@@ -25,6 +27,7 @@ setup(
     license="Apache-2.0",
     entry_points={"console_scripts": [
         "ems_agent = hev_ems_agent.nodes.ems_agent:main",
+        "ems_agent_managed = hev_ems_agent.nodes.ems_agent_managed:main",   # lifecycle node
         "hev-ems = hev_ems_agent.cli:main",
     ]},
 )

@@ -1,4 +1,4 @@
-"""``hev-ems``: train | transfer | evaluate agents (DDPG/TD3/SAC), cycles, reward-ceiling, clone, study.
+"""``hev-ems``: train | transfer | evaluate | export (DDPG/TD3/SAC), cycles, ceiling, clone, methods, study.
 
 Every flag comes from the config dataclasses (``hev_sim.configtools``): ``--episodes``,
 ``--ddpg.lr-actor``, ``--noise.action ou`` …; ``--config FILE`` loads a YAML with sections
@@ -14,6 +14,7 @@ Examples::
     hev-ems train ... --agents 15 --backend ray --ray-address auto   # shards as Ray tasks
     hev-ems transfer --name nedc --from runs/src_udds/seed0/checkpoints/latest.pt
     hev-ems evaluate runs/nedc/seed0/checkpoints/latest.pt --cycles NEDC,UDDS
+    hev-ems export runs/nedc/seed0/checkpoints/latest.pt --onnx nedc.onnx   # runs without torch
     hev-ems bag repair bags/run1            # a killed recorder's bag → bags/run1.repaired
 """
 from __future__ import annotations
@@ -32,6 +33,7 @@ from hev_ems_agent.config import AgentSpec, NoiseConfig, TrainerConfig, target_d
 from hev_ems_agent.runlock import RunLockedError
 from hev_ems_agent.runtime import configure_runtime
 from hev_sim import configtools
+from hev_sim.control import clichecks
 
 CEILING_MODULE = "hev_ems_agent.ceiling_cli"
 """Module providing ``add_parser(sub)`` / ``run(args)`` for ``hev-ems reward-ceiling``."""
@@ -79,6 +81,9 @@ def _run(args: argparse.Namespace, base: TrainerConfig, init: str = "", mode: st
     backend = configtools.from_namespace(BackendConfig, args)
     if args.agents < 1 or args.workers < 1:
         raise configtools.ConfigError("--agents and --workers must be ≥ 1")
+    clichecks.run_name(args.name)
+    clichecks.torch_device(cfg.device)
+    clichecks.writable_dir(args.runs_dir, "--runs-dir")
     specs = [AgentSpec(name=f"seed{args.seed + i}", seed=args.seed + i, noise=noise,
                        init_checkpoint=init, transfer_mode=mode, freeze=freeze)
              for i in range(args.agents)]
@@ -103,6 +108,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from hev_ems_agent.actor_policy import ActorPolicy
     from hev_sim.control.evaluate import evaluate, infeasible_warning
     from hev_sim.cycles.library import cycle_set
+    if args.out:
+        clichecks.writable_file(args.out, "--out")
     policy = ActorPolicy.from_checkpoint(args.checkpoint)
     out = []
     for cyc in cycle_set(args.cycles):
@@ -132,10 +139,11 @@ def cmd_cycles(args: argparse.Namespace) -> int:
     if args.action != "show" or not args.spec:
         raise configtools.ConfigError("usage: hev-ems cycles [show NAME_OR_FILE [--out PNG]]")
     cyc = load_cycle(args.spec)
+    target = clichecks.writable_file(cycle_show.plot_path(args.out, cyc.name), "--out")
     row = cycle_show.summary(cyc)
     print(cycle_show.table([row]))
     print(f"step {row['dt_s']:g} s; source: {row['source']}")
-    png = cycle_show.plot_cycle(cyc, args.out or cycle_show.png_name(cyc.name))
+    png = cycle_show.plot_cycle(cyc, target)
     print(f"wrote {png}")
     return 0
 
@@ -157,10 +165,16 @@ def build_parser(with_study: bool = False) -> argparse.ArgumentParser:
                     "or cycle files (FILE?speed_unit=km/h&… for options, see docs/cycles.md)")
     ev.add_argument("--soc0", type=float, default=0.6, help="initial SoC (0–1)")
     ev.add_argument("--out", default=None, help="also write the results as JSON here")
+    ex = sub.add_parser("export", help="write a checkpoint's actor as a portable ONNX policy")
+    ex.add_argument("checkpoint", help="checkpoint .pt")
+    ex.add_argument("--onnx", required=True, metavar="OUT.onnx",
+                    help="ONNX file to write: (speed_mps, accel_mps2, soc) -> engine_power_w, "
+                         "normalisation and action mapping inside (hev_ems_agent.onnx_export)")
     cy = sub.add_parser("cycles", help="list the built-in cycles; 'cycles show X' plots one")
     cy.add_argument("action", nargs="?", choices=["show"], help="show one cycle")
     cy.add_argument("spec", nargs="?", help="built-in name or cycle file (with ?options)")
-    cy.add_argument("--out", default=None, help="PNG path (default: <cycle name>.png here)")
+    cy.add_argument("--out", default=None, help="PNG path, or a folder for <cycle name>.png "
+                    "(default: <cycle name>.png here)")
     bg = sub.add_parser("bag", help="bag tools (hev_msgs_py.bag_recover)")
     bsub = bg.add_subparsers(dest="bag_command", required=True)
     rp = bsub.add_parser("repair", help="rewrite the readable messages of an unfinished bag "
@@ -200,6 +214,10 @@ def main(argv: list[str] | None = None) -> int:
             return _run(args, _transfer_base(), args.init, args.transfer_mode, args.freeze)
         if args.command == "evaluate":
             return cmd_evaluate(args)
+        if args.command == "export":
+            from hev_ems_agent.onnx_export import export_checkpoint
+            print(f"wrote {export_checkpoint(args.checkpoint, args.onnx)}")
+            return 0
         if args.command == "cycles":
             return cmd_cycles(args)
         if args.command == "methods":
@@ -219,6 +237,9 @@ def main(argv: list[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())   # so the interpreter's final flush stays quiet
         return 128 + signal.SIGPIPE     # the status of a shell tool killed by the pipe
+    except OSError as exc:             # a full disk or a folder gone read-only mid-run
+        print(f"hev-ems: error: {clichecks.describe_os_error(exc)}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -32,12 +32,16 @@ first two values are the step and the sim time.
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
+
+from .errors import ParamError
 
 __all__ = ["TopicSpec", "CYCLE_SPEED_REF", "CYCLE_ACCEL_REF", "VEHICLE_SPEED", "VEHICLE_ACCEL",
            "VEHICLE_BATTERY", "VEHICLE_ENERGY", "VEHICLE_STEP", "EMS_ENGINE_CMD", "EPISODE_EVENTS",
            "DIAGNOSTICS", "CLOCK",
-           "TOPICS", "STEP_TOPICS", "topic", "topic_contract_table"]
+           "TOPICS", "STEP_TOPICS", "topic", "topic_contract_table", "check_namespace",
+           "NAMESPACE_MAX_CHARS", "FULL_TOPIC_MAX_CHARS"]
 
 CYCLE_SPEED_REF = "cycle/speed_ref"
 """Reference speed of the drive cycle at a step (TwistStamped, twist.linear.x in m/s)."""
@@ -90,9 +94,11 @@ _ENERGY_KEYS = ("fuel_rate_g_s, fuel_g, power_batt_w (+ discharging), power_eng_
                 "soc (after the step), limit_flags (hev_sim Limit bits), episode, done, extras")
 
 TOPICS: tuple[TopicSpec, ...] = (
-    TopicSpec(CYCLE_SPEED_REF, "geometry_msgs/msg/TwistStamped", "state", "cycle_player",
+    TopicSpec(CYCLE_SPEED_REF, "geometry_msgs/msg/TwistStamped", "state",
+              "cycle_player / live_speed_source",
               "twist.linear.x = reference speed [m/s]"),
-    TopicSpec(CYCLE_ACCEL_REF, "geometry_msgs/msg/AccelStamped", "state", "cycle_player",
+    TopicSpec(CYCLE_ACCEL_REF, "geometry_msgs/msg/AccelStamped", "state",
+              "cycle_player / live_speed_source",
               "accel.linear.x = cycle acceleration of the step [m/s²]"),
     TopicSpec(VEHICLE_SPEED, "geometry_msgs/msg/TwistStamped", "state", "vehicle_sim",
               "twist.linear.x = vehicle speed [m/s]"),
@@ -109,14 +115,17 @@ TOPICS: tuple[TopicSpec, ...] = (
               "(hev_msgs_py.step_record); no header (step, t_s are data[0:2])"),
     TopicSpec(EMS_ENGINE_CMD, "diagnostic_msgs/msg/DiagnosticArray", "command", "ems_agent",
               "status[0] key/values: power_eng_w = engine power command [W]"),
-    TopicSpec(EPISODE_EVENTS, "std_msgs/msg/String", "events", "cycle_player / vehicle_sim",
+    TopicSpec(EPISODE_EVENTS, "std_msgs/msg/String", "events",
+              "cycle_player / live_speed_source / vehicle_sim",
               'data = JSON {"kind": "start" or "end", "episode", "cycle", "n_steps", "t_s", '
               '"info"}'),
     TopicSpec(DIAGNOSTICS, "diagnostic_msgs/msg/DiagnosticArray", "diagnostics",
-              "cycle_player / vehicle_sim / ems_agent",
+              "cycle_player / live_speed_source / vehicle_sim / ems_agent",
               "status[0] name hev/inputs/<node>, key/values <topic>.accepted|clamped|rejected "
               "(counts) and <topic>.last (last reason); level WARN once one was not accepted; "
-              "latched, sent when the counts change (at most every 0.5 s) and at episode ends"),
+              "latched, sent when the counts change (at most every 0.5 s) and at episode ends; "
+              "live_speed_source also sends hev/live/<node> (stale: true|false, input_age_s, "
+              "messages, episode; WARN while stale)"),
     TopicSpec(CLOCK, "rosgraph_msgs/msg/Clock", "clock", "vehicle_sim / bag_player",
               "clock = sim time (use_sim_time:=true on the other nodes)"),
 )
@@ -148,3 +157,43 @@ def topic_contract_table() -> str:
         rows.append(f"| `{t.name}` | `{t.type_name}` | `{t.qos.upper()}_QOS` | {t.publisher} "
                     f"| {t.content} |")
     return "\n".join(rows) + "\n"
+
+
+NAMESPACE_MAX_CHARS = 245
+"""Longest ROS namespace: ``RMW_NAMESPACE_MAX_LENGTH`` (rmw/validate_namespace.h: the topic limit − 2)."""
+FULL_TOPIC_MAX_CHARS = 247
+"""Longest fully qualified topic name: ``RMW_TOPIC_MAX_NAME_LENGTH`` (rmw/validate_full_topic_name.h)."""
+_NS_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def check_namespace(namespace: str) -> str:
+    """A namespace every node of the graph accepts, checked once before any node starts.
+
+    ``""`` (none) is returned as is; ``car2`` becomes ``/car2`` (launch's reading of a relative
+    namespace). The rules are rmw's (``rmw_validate_namespace``): ``/``-separated tokens of
+    letters, digits and ``_`` not starting with a digit, no empty token, no trailing ``/``, at
+    most :data:`NAMESPACE_MAX_CHARS`, and every contract topic under it at most
+    :data:`FULL_TOPIC_MAX_CHARS`.
+
+    Raises:
+        ParamError: naming the rule broken and the fix.
+    """
+    text = str(namespace)
+    if text == "":
+        return text
+    ns = text if text.startswith("/") else "/" + text
+    fix = "use / and tokens of letters, digits and _ (e.g. /car2)"
+    if ns != "/":
+        for token in ns[1:].split("/"):
+            if not _NS_TOKEN.fullmatch(token):
+                problem = ("an empty token (a repeated or trailing '/')" if not token else
+                           f"the token {token!r}" + (", which starts with a digit"
+                                                     if token[:1].isdigit() else ""))
+                raise ParamError(f"namespace {text!r} is not a ROS namespace: it has {problem}; "
+                                 f"{fix}")
+    longest = max(len(t.name) for t in TOPICS if not t.name.startswith("/"))   # relative ones
+    if len(ns) > NAMESPACE_MAX_CHARS or len(ns.rstrip("/")) + 1 + longest > FULL_TOPIC_MAX_CHARS:
+        raise ParamError(f"namespace {text!r} is {len(ns)} characters; with the graph's topics "
+                         f"(up to {longest} more) it must stay within "
+                         f"{min(NAMESPACE_MAX_CHARS, FULL_TOPIC_MAX_CHARS - 1 - longest)}")
+    return ns
