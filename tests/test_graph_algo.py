@@ -13,8 +13,10 @@ EPISODES = 2
 TIMEOUT_S = 120.0
 """Bound for the whole run on a loaded 2-core machine (typ. 10-20 s)."""
 AGENT_FLAGS = {"algo": "td3", "seed": 3, "ddpg.learning_starts": 50,
-               "ddpg.hidden_sizes": "32,16", "td3.policy_delay": 2, "reward.beta": 300.0}
-"""The node's settings: TD3 on small nets, a reward other than the default."""
+               "ddpg.hidden_sizes": "32,16", "td3.policy_delay": 2, "reward.basis": "project",
+               "reward.beta": 300.0}
+"""The node's settings: TD3 on small nets, a reward other than the default (the project basis,
+which the test can recompute from the energy reports alone)."""
 RETURN_RTOL = 1e-9
 """The graph replays the in-process lock-step loop exactly (same transitions, same order)."""
 
@@ -35,11 +37,13 @@ def test_node_trains_td3_like_the_inprocess_loop_and_saves_it(ros_domain, tmp_pa
     flags = [a for k, v in AGENT_FLAGS.items() for a in ("--" + k.replace("_", "-"), str(v))]
     probe, energy, _, _ = train_through_graph(ros_domain, [*flags, "--save-path", str(save)],
                                               EPISODES, TIMEOUT_S)
-    returns = returns_from_energy(energy, RewardConfig(beta=AGENT_FLAGS["reward.beta"]))
+    returns = returns_from_energy(energy, RewardConfig(basis="project",
+                                                       beta=AGENT_FLAGS["reward.beta"]))
     assert returns == pytest.approx(want, rel=RETURN_RTOL)
     save_through_service(ros_domain, probe)
     from hev_ems_agent.checkpoint import load_checkpoint
     weights, meta = load_checkpoint(save)
     assert meta["algo"] == "td3" and meta["td3"]["policy_delay"] == 2
     assert meta["reward"]["beta"] == AGENT_FLAGS["reward.beta"]      # the node's own reward
+    assert meta["reward"]["basis"] == "project"
     assert "critic2.out.weight" in weights and meta["steps"] == EPISODES * 195
