@@ -27,14 +27,20 @@ reaches 3e-6 of P_max with layer norm; the exported graph computes in float64 an
 1e-12 of the exact value (second assertion below)."""
 
 
-def sharp_checkpoint(path, seed: int, layer_norm: bool = False, gain: float = GAIN):
-    """A seeded checkpoint whose actor output layer is scaled by ``gain`` (see :data:`GAIN`)."""
+def sharp_checkpoint(path, seed: int, layer_norm: bool = False, gain: float = GAIN,
+                     mapping: str = ""):
+    """A seeded checkpoint whose actor output layer is scaled by ``gain`` (see :data:`GAIN`),
+    recording the action ``mapping`` kind ('' = none recorded: linear, as old checkpoints)."""
     from hev_ems_agent.checkpoint import load_checkpoint, save_checkpoint
     weights, meta = load_checkpoint(write_checkpoint(path, seed))
     weights = {k: v.clone() for k, v in weights.items()}
     weights["actor.out.weight"] *= gain
     meta["architecture"]["actor_layer_norm"] = layer_norm
     meta["reward"] = {"alpha": 1.0, "beta": 350.0, "n": 2, "soc_ref": 0.6}
+    if mapping:
+        from hev_sim.envs.action import ActionConfig
+        meta["action_mapping"] = ActionConfig(mapping).for_engine(56e3, 500.0).to_dict()
+        weights["actor.out.bias"] -= 2.0          # some states below a_off: the off region runs
     for key in ("weights_sha256", "versions", "format_version"):
         meta.pop(key, None)
     return save_checkpoint(path, weights, meta)
@@ -50,14 +56,15 @@ def cycle_states(rng: np.random.Generator, n: int):
     return rng.uniform(0.0, 1.0, n), rng.uniform(0.0, v_max, n), rng.uniform(a_lo, a_hi, n)
 
 
-@pytest.mark.parametrize("layer_norm", [False, True])
-def test_onnx_matches_torch_actor_over_the_cycles_range(tmp_path, layer_norm):
+@pytest.mark.parametrize("layer_norm, mapping", [(False, ""), (True, ""), (False, "engine_off"),
+                                                 (True, "linear")])
+def test_onnx_matches_torch_actor_over_the_cycles_range(tmp_path, layer_norm, mapping):
     import onnx
     from hev_ems_agent.actor_policy import ActorPolicy
     from hev_ems_agent.onnx_policy import load_onnx_policy
     from hev_sim.control.policy import PolicyInput
     from hev_sim.nodes.message_bounds import message_bounds
-    ckpt = sharp_checkpoint(tmp_path / "a.pt", seed=5, layer_norm=layer_norm)
+    ckpt = sharp_checkpoint(tmp_path / "a.pt", seed=5, layer_norm=layer_norm, mapping=mapping)
     out = export_checkpoint(ckpt, tmp_path / "a.onnx")
     model = onnx.load(str(out))
     onnx.checker.check_model(model, full_check=True)
@@ -73,6 +80,9 @@ def test_onnx_matches_torch_actor_over_the_cycles_range(tmp_path, layer_norm):
     assert onnx_w.shape == (N_STATES,)
     assert torch_w.max() - torch_w.min() > 0.6 * 56000, "the test actor is not sharp enough"
     assert np.max(np.abs(onnx_w - torch_w)) <= PARITY_SHARE * 56000
+    assert json.loads(props["action_mapping"])["kind"] == (mapping or "linear")
+    if mapping == "engine_off":                  # the off region is in the graph
+        assert 0.02 < np.mean(onnx_w == 0.0) < 0.98 and onnx_w[onnx_w > 0].min() >= 500.0
     exact_w = _float64_actor(ckpt, soc, v, a)
     assert np.max(np.abs(onnx_w - exact_w)) <= 1e-12 * 56000
 
@@ -93,7 +103,8 @@ def _float64_actor(ckpt, soc, v, a):
             if arch["actor_layer_norm"]:
                 x = (x - x.mean(1, keepdims=True)) / np.sqrt(x.var(1, keepdims=True) + 1e-5)
             x = np.maximum(x, 0.0)
-    return 56000.0 / (1.0 + np.exp(-x[:, 0]))
+    from hev_sim.envs.action import ActionMapping
+    return ActionMapping.from_meta(meta).to_power_w(1.0 / (1.0 + np.exp(-x[:, 0])))
 
 
 def test_cli_export_and_its_errors(tmp_path):
