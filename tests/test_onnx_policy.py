@@ -40,6 +40,7 @@ def sharp_checkpoint(path, seed: int, layer_norm: bool = False, gain: float = GA
     if mapping:
         from hev_sim.envs.action import ActionConfig
         meta["action_mapping"] = ActionConfig(mapping).for_engine(56e3, 500.0).to_dict()
+    if mapping == "engine_off":
         weights["actor.out.bias"] -= 2.0          # some states below a_off: the off region runs
     for key in ("weights_sha256", "versions", "format_version"):
         meta.pop(key, None)
