@@ -52,9 +52,13 @@ def test_sim_core_matches_powertrain_and_falls_back():
     assert core.summary()["fuel_g"] == pytest.approx(fuel, rel=1e-12)
     assert [r.step for r in recs] == list(range(cyc.n_steps)) and recs[-1].done
     assert core.counts["fallback"] == len(range(0, cyc.n_steps, 3))
-    hold = SimCore(VehicleSimConfig(fallback="hold"))
+    hold = SimCore(VehicleSimConfig(fallback="hold", cmd_max_age_steps=2))
     recs = _run_episode(hold, cyc, lambda k: 5000.0 if k < 2 else float("nan"))
-    assert recs[5].power_eng_cmd_w == 5000.0 and recs[5].cmd_status == "rejected"
+    # hold is bounded (issue 24 item 13): the last valid command (step 1) is held while it is
+    # at most cmd_max_age_steps old (steps 2, 3), then the constant fallback (0 W) applies
+    assert [r.power_eng_cmd_w for r in recs[:6]] == [5000.0] * 4 + [0.0] * 2
+    assert recs[5].cmd_status == "rejected"
+    assert all(r.power_eng_cmd_w == 0.0 for r in recs[4:])
 
 
 def test_sim_core_time_continues_and_soc_resets_per_episode():

@@ -18,6 +18,7 @@ policy keeps running; the node calls it between two steps.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -27,6 +28,28 @@ import numpy as np
 from hev_ems_agent.config import DDPGConfig, NoiseConfig
 from hev_ems_agent.errors import HevEmsAgentError
 from hev_sim.envs.reward import RewardConfig, paper_reward
+
+
+def save_path_problem(path: object) -> str | None:
+    """Why ``path`` cannot name a checkpoint to write (None when it can).
+
+    Refused: a non-string, an empty or blank path, one without a file name (``/``, ``.``,
+    ``..``, a trailing ``/``: ``Path('.').with_suffix`` raised and killed the agent's save
+    service) and an existing directory (it wrote ``DIR.pt`` beside it and replied success).
+    """
+    if not isinstance(path, (str, os.PathLike)):
+        return f"save_path {path!r} is not a path; give a file path such as run/agent.pt"
+    if not str(path).strip():
+        return f"save_path {str(path)!r} is empty; give a file path such as run/agent.pt"
+    text = str(path)
+    name = Path(text).name
+    if text.endswith(("/", os.sep)) or name in ("", ".", ".."):
+        return (f"save_path {text[:200]!r} names no file (a directory or a root); "
+                "give a file path such as run/agent.pt")
+    stem = Path(text).with_suffix("") if Path(text).suffix in (".pt", ".json") else Path(text)
+    if Path(text).is_dir() or stem.with_suffix(".pt").is_dir():
+        return f"save_path {text[:200]!r} is a directory; give a file path inside it"
+    return None
 
 
 @dataclass(frozen=True)
@@ -111,6 +134,8 @@ class AgentCore:
     """
 
     def __init__(self, cfg: EmsAgentConfig, learner: Any = None) -> None:
+        if save_path_problem(cfg.save_path):
+            raise PolicyLoadError(save_path_problem(cfg.save_path))
         self.cfg = cfg
         self.actor_fn = None
         self.learner = learner
@@ -188,6 +213,9 @@ class AgentCore:
         if self.learner is None:
             raise PolicyLoadError("save_checkpoint needs mode 'train' (infer mode has no learner;"
                                   " its weights are policy_path already)")
+        problem = save_path_problem(path)
+        if problem:
+            raise PolicyLoadError(problem)
         self.learner.save(path)
         return str(path)
 

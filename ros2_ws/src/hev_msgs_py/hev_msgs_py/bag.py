@@ -280,9 +280,13 @@ def _open_reader(path: str | Path) -> Any:
 def _recovered(path: str | Path, error: BagError):
     from .bag_scan import scan_mcap
     try:
-        return scan_mcap(path)
+        found = scan_mcap(path)
     except BagError:
         raise error from None
+    if not found.messages:           # junk or an empty file: nothing recovered is an error
+        raise BagError(f"bag {path} cannot be read and recovery found no complete message in "
+                       f"it ({found.stopped_at or 'empty'}); nothing to recover") from None
+    return found
 
 
 def bag_info(path: str | Path, *, recover: bool = False) -> BagInfo:

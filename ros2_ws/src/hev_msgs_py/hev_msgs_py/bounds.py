@@ -18,12 +18,15 @@ from dataclasses import dataclass
 
 from .errors import ConversionError
 
-__all__ = ["Bounds", "STEP_DIGITS_MAX", "check_step_text", "clamp", "clip_state",
-           "check_range", "check_int", "check_positive"]
+__all__ = ["Bounds", "STEP_DIGITS_MAX", "JSON_DEPTH_MAX", "check_step_text", "clamp",
+           "clip_state", "check_range", "check_int", "check_positive", "safe_text", "safe_json"]
 
 STEP_DIGITS_MAX = 15
 """Longest decimal step index accepted in ``header.frame_id`` (10¹⁵ steps: far beyond any
 episode, well inside float64's exact integers and Python's int-conversion limit)."""
+JSON_DEPTH_MAX = 8
+"""Deepest nesting of objects / lists accepted in an episode event's ``info`` (the graph's own
+events nest 2 levels: ``info.commands``, ``info.wall``)."""
 
 
 @dataclass(frozen=True)
@@ -145,3 +148,46 @@ def clip_state(bounds: Bounds, soc: float, speed_mps: float,
     v_c, m1 = clamp(speed_mps, 0.0, bounds.speed_max_mps)
     a_c, m2 = clamp(accel_mps2, -bounds.accel_max_mps2, bounds.accel_max_mps2)
     return soc_c, v_c, a_c, m0 or m1 or m2
+
+
+def safe_text(text: str, max_chars: int = 256) -> str:
+    """``text`` made safe for every consumer (logger, UTF-8 serialisation, JSON), at most
+    ``max_chars`` characters.
+
+    JSON's ``"\\ud800"`` escape decodes to a lone surrogate that no UTF-8 encoder accepts: the
+    rcutils logger and the CDR serialiser raised on it (a latched event killed ems_agent at every
+    restart). Lone surrogates and NUL (which C strings truncate at) become U+FFFD; a longer text is
+    cut, with ``…`` as its last character.
+    """
+    out = text.encode("utf-16", "surrogatepass").decode("utf-16", "replace")
+    out = out.replace("\x00", "\ufffd")
+    if len(out) > max_chars:
+        out = out[:max(max_chars - 1, 0)] + "…"
+    return out
+
+
+def safe_json(value: object, where: str, key_max_chars: int = 256, depth: int = 0) -> object:
+    """A JSON value (from ``json.loads``) with every string and key made :func:`safe_text`.
+
+    String values are cleaned, not cut (the document's size is bounded before parsing).
+
+    Raises:
+        ConversionError: nesting deeper than :data:`JSON_DEPTH_MAX`, or a key longer than
+            ``key_max_chars`` (a key is a name; a cut one could silently merge with another).
+    """
+    if depth > JSON_DEPTH_MAX:
+        raise ConversionError(f"{where} nests deeper than {JSON_DEPTH_MAX} levels")
+    if isinstance(value, str):
+        return safe_text(value, len(value))
+    if isinstance(value, list):
+        return [safe_json(v, where, key_max_chars, depth + 1) for v in value]
+    if isinstance(value, dict):
+        out = {}
+        for key, item in value.items():
+            if len(key) > key_max_chars:
+                raise ConversionError(f"{where} has a key of {len(key)} chars; the bound is "
+                                      f"{key_max_chars}")
+            name = safe_text(key, key_max_chars)
+            out[name] = safe_json(item, f"{where}.{safe_text(key, 40)}", key_max_chars, depth + 1)
+        return out
+    return value

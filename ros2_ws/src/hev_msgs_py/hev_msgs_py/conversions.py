@@ -325,7 +325,7 @@ def episode_event_from_msg(msg: String, bounds: Any = None) -> EpisodeEvent:
         ConversionError: not a JSON object, a missing key, a field of the wrong type or out of
             its bounds (``t_s`` a string, ``info`` not an object, ``n_steps`` beyond the bound...).
     """
-    from .bounds import Bounds, check_int, check_range
+    from .bounds import Bounds, check_int, check_range, safe_json, safe_text
     b = bounds or Bounds()
     if len(msg.data) > b.event_max_bytes:
         raise ConversionError(f"episode/events data has {len(msg.data)} chars; the bound is "
@@ -353,8 +353,9 @@ def episode_event_from_msg(msg: String, bounds: Any = None) -> EpisodeEvent:
     check_int("episode/events episode", episode, 0, b.n_steps_max)
     check_int("episode/events n_steps", n_steps, 0, b.n_steps_max)
     t_s = check_range("episode/events t_s", data.get("t_s", 0.0), 0.0, b.t_s_max)
-    return EpisodeEvent(kind=kind, episode=episode, cycle=cycle, n_steps=n_steps, t_s=t_s,
-                        info=info)
+    info = safe_json(info, "episode/events info", b.text_max_chars)   # every string made safe
+    return EpisodeEvent(kind=kind, episode=episode, cycle=safe_text(cycle, b.text_max_chars),
+                        n_steps=n_steps, t_s=t_s, info=info)
 
 
 def clock_msg(t_s: float) -> Clock:

@@ -8,7 +8,10 @@ most once per ``log_period_s`` per topic (with the number suppressed meanwhile),
 The counts go out on the node's ``diagnostics`` topic (:data:`hev_msgs_py.topics.DIAGNOSTICS`):
 one ``DiagnosticStatus`` named ``hev/inputs/<node>`` whose key/values are
 ``<topic>.accepted|clamped|rejected`` and ``<topic>.last`` (the last reason), level WARN once
-anything was rejected or clamped.
+anything was rejected or clamped. A checker that raised anything but ConversionError (a bug in
+the boundary, not a bad message) is also counted as ``<topic>.checker_errors``: the fuzz tests
+require it to stay 0. Every reason is made :func:`~hev_msgs_py.bounds.safe_text` before it is
+logged or published (a lone surrogate from a JSON escape killed the logger).
 
 Checkers (pure; each raises ConversionError, the guard turns that into a count):
 
@@ -28,10 +31,11 @@ import time
 from dataclasses import dataclass, replace
 from typing import Any, Callable
 
-from .bounds import Bounds, check_range, check_step_text, clamp, clip_state
+from .bounds import Bounds, check_range, check_step_text, clamp, clip_state, safe_text
 from .errors import ConversionError
 
-__all__ = ["Bounds", "Checked", "InputGuard", "INPUTS_STATUS_PREFIX", "reference_checked",
+__all__ = ["Bounds", "Checked", "InputGuard", "INPUTS_STATUS_PREFIX", "CHECKER_ERRORS",
+           "reference_checked",
            "engine_command_checked", "episode_event_checked", "start_dt_s",
            "progress_step_checked", "step_record_checked", "energy_checked", "inputs_from_msg"]
 
@@ -39,6 +43,10 @@ INPUTS_STATUS_PREFIX = "hev/inputs/"
 """``DiagnosticStatus.name`` prefix of a node's input counts (+ the node name)."""
 OUTCOMES = ("accepted", "clamped", "rejected")
 """What happened to a message; exactly one per message taken."""
+CHECKER_ERRORS = "checker_errors"
+"""Key suffix counting messages whose checker raised something other than ConversionError."""
+REASON_MAX_CHARS = 300
+"""Longest reason logged or published (the rest is cut)."""
 
 
 @dataclass(frozen=True)
@@ -71,6 +79,7 @@ class InputGuard:
         self.node_name, self.warn, self.bounds = node_name, warn, bounds or Bounds()
         self.log_period_s, self.clock = log_period_s, clock
         self.counts: dict[str, dict[str, int]] = {}
+        self.checker_errors: dict[str, int] = {}
         self.last_reason: dict[str, str] = {}
         self._logged_at: dict[str, float] = {}
         self._suppressed: dict[str, int] = {}
@@ -87,7 +96,9 @@ class InputGuard:
         except ConversionError as exc:
             out = Checked(None, "rejected", str(exc))
         except Exception as exc:  # noqa: BLE001 - a checker bug must not kill the node either
-            out = Checked(None, "rejected", f"{type(exc).__name__}: {str(exc)[:200]}")
+            out = Checked(None, "rejected",
+                          f"checker error {type(exc).__name__}: {str(exc)[:200]}")
+            self.checker_errors[topic] = self.checker_errors.get(topic, 0) + 1
         if not isinstance(out, Checked):
             out = Checked(out)
         self.count(topic, out.status, out.reason)
@@ -100,6 +111,7 @@ class InputGuard:
         if status == "accepted":
             return
         self.changed = True
+        reason = safe_text(reason, REASON_MAX_CHARS)
         self.last_reason[topic] = reason
         now = self.clock()
         if now - self._logged_at.get(topic, -math.inf) < self.log_period_s:
@@ -122,7 +134,10 @@ class InputGuard:
             values += [KeyValue(key=f"{topic}.{k}", value=str(v))
                        for k, v in self.counts[topic].items()]
             if topic in self.last_reason:
-                values.append(KeyValue(key=f"{topic}.last", value=self.last_reason[topic][:300]))
+                values.append(KeyValue(key=f"{topic}.last", value=self.last_reason[topic]))
+            if topic in self.checker_errors:
+                values.append(KeyValue(key=f"{topic}.{CHECKER_ERRORS}",
+                                       value=str(self.checker_errors[topic])))
         bad = self.total("rejected") + self.total("clamped")
         self.changed = False
         return DiagnosticArray(status=[DiagnosticStatus(
@@ -141,7 +156,7 @@ def inputs_from_msg(msg: Any) -> dict[str, dict[str, dict[str, int]]]:
         node = out.setdefault(status.name[len(INPUTS_STATUS_PREFIX):], {})
         for kv in status.values:
             topic, _, outcome = kv.key.rpartition(".")
-            if outcome in OUTCOMES:
+            if outcome in OUTCOMES + (CHECKER_ERRORS,):
                 node.setdefault(topic, {})[outcome] = int(kv.value)
     return out
 

@@ -22,7 +22,7 @@ from rclpy.node import Node
 from rcl_interfaces.msg import SetParametersResult
 from std_srvs.srv import Trigger
 
-from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig, PolicyLoadError
+from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig, PolicyLoadError, save_path_problem
 from hev_ems_agent.runtime import configure_runtime
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics, validation
@@ -85,6 +85,9 @@ class EmsAgent(Node):
         if "policy_path" in new and not str(new["policy_path"]).strip():
             return SetParametersResult(successful=False, reason="policy_path is empty; give the "
                                        "path of a .pt checkpoint (the current policy is kept)")
+        if "save_path" in new and save_path_problem(new["save_path"]):
+            return SetParametersResult(successful=False,
+                                       reason=save_path_problem(new["save_path"]))
         if new.get("policy_path"):
             try:
                 self.core.load_policy(new["policy_path"], mode)
@@ -166,6 +169,9 @@ class EmsAgent(Node):
             response.success = True
         except (PolicyLoadError, OSError) as exc:
             response.success, response.message = False, str(exc)
+        except Exception as exc:  # noqa: BLE001 - a failed save is a reply, never the node's end
+            response.success = False
+            response.message = f"save failed: {type(exc).__name__}: {exc}"
         return response
 
     def poll(self) -> None:

@@ -62,17 +62,52 @@ class BagRecorder(Node):
         values = declare_from_specs(self, SPECS, read_only={s.name for s in SPECS})
         if not values["bag_path"]:
             raise HevMsgsError("parameter 'bag_path' is empty; give the bag directory to create")
-        self._wanted = [self.resolve_topic_name(t) for t in (values["topics"] or ())]
+        self._wanted = [self._resolved(t) for t in (values["topics"] or ())]
         self._depth = values["queue_depth"]
+        self.failed: str = ""
+        """Why recording stopped early (a write failed: disk full, file too large), or ''."""
         self.writer = BagWriter(values["bag_path"],
                                 custom_data={"recorder": "hev_msgs_py bag_recorder"})
-        self.writer.open()
+        try:
+            self.writer.open()
+        except OSError as exc:
+            raise HevMsgsError(f"cannot create bag {values['bag_path']}: "
+                               f"{exc.strerror or exc}; give a writable bag_path") from None
         self._subs: dict[str, object] = {}
         self.create_timer(values["discovery_period_s"], self._discover)
-        self._flush_timer = self.create_timer(values["chunk_max_s"], self.writer.flush,
+        self._flush_timer = self.create_timer(values["chunk_max_s"], self._flush,
                                               clock=_wall_clock())
         self.get_logger().info(f"recording to {self.writer.path} "
                                f"(topics: {self._wanted or 'all'})")
+
+    def _resolved(self, topic: str) -> str:
+        try:
+            return self.resolve_topic_name(topic)
+        except Exception as exc:  # noqa: BLE001 - rclpy raises its own RCLError/ValueError types
+            raise HevMsgsError(f"parameter 'topics': {topic!r} is not a valid ROS topic name "
+                               f"({str(exc).splitlines()[0][:120]}); use names like "
+                               "vehicle/speed") from None
+
+    def _write(self, topic: str, data: bytes) -> None:
+        if self.failed:
+            return
+        try:
+            self.writer.write(topic, self.get_clock().now().nanoseconds, data)
+        except OSError as exc:
+            self._fail(exc)
+
+    def _flush(self) -> None:
+        if self.failed:
+            return
+        try:
+            self.writer.flush()
+        except OSError as exc:
+            self._fail(exc)
+
+    def _fail(self, exc: OSError) -> None:
+        """A write failed (ENOSPC, EFBIG, EIO): stop recording; main closes the bag and exits."""
+        self.failed = (f"writing {self.writer.path} failed: {exc.strerror or exc}; recording "
+                       f"stopped after {self.writer.message_count} messages")
 
     def _candidates(self) -> list[str]:
         if self._wanted:
@@ -103,40 +138,51 @@ class BagRecorder(Node):
                                      else DurabilityPolicy.VOLATILE))
         msg_class = message_class(type_name)
         self.writer.add_topic(topic, type_name, qos=offered)
-        clock, write = self.get_clock(), self.writer.write
         self._subs[topic] = self.create_subscription(
-            msg_class, topic,
-            lambda data, t=topic: write(t, clock.now().nanoseconds, data), qos, raw=True)
+            msg_class, topic, lambda data, t=topic: self._write(t, data), qos, raw=True)
         self.get_logger().info(f"recording {topic} [{type_name}]")
 
-    def close(self) -> None:
-        """Close the bag (summary + metadata.yaml) and log the count."""
-        self.writer.close()
+    def close(self) -> bool:
+        """Close the bag (summary + metadata.yaml) and print one line; False if closing failed
+        (its complete chunks stay readable: ``bag_player --recover true``, ``hev-ems bag repair``)."""
         # print, not the ROS logger: the context is usually shut down by now (SIGINT/SIGTERM)
+        try:
+            self.writer.close()
+        except HevMsgsError as exc:
+            cause = getattr(exc.__cause__, "strerror", None) or exc.__cause__ or exc
+            print(f"bag_recorder: {self.writer.path} could not be finished ({cause}); its "
+                  f"complete chunks are readable with bag_player --recover true or hev-ems bag "
+                  f"repair {self.writer.path}", file=sys.stderr, flush=True)
+            return False
         print(f"bag_recorder: bag closed: {self.writer.message_count} messages in "
               f"{self.writer.path}", flush=True)
+        return True
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Console entry point: ``bag_recorder [flags] [--ros-args …]``."""
+    """Console entry point: ``bag_recorder [flags] [--ros-args …]``; 2 on a bad parameter, an
+    uncreatable bag or a failed write (one line each, the bag closed as far as it can be)."""
     values, init_args = parse_node_flags([sys.argv[0], *(sys.argv[1:] if argv is None else argv)],
                                          RecorderConfig, "bag_recorder", __doc__, epilog=None)
     stop = start_ros(init_args)
-    node = None
+    node, rc = None, 0
     try:
         node = BagRecorder(parameter_overrides=parameter_overrides(values, SPECS))
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        spin_until_shutdown(executor, executor.context, stop)
-        return 0
+        spin_until_shutdown(executor, executor.context, lambda: stop() or bool(node.failed))
+        if node.failed:
+            print(f"bag_recorder: {node.failed}", file=sys.stderr, flush=True)
+            rc = 2
     except HevMsgsError as exc:
         print(f"bag_recorder: {exc}", file=sys.stderr)
-        return 2
+        rc = 2
     finally:
         if node is not None:
-            node.close()
+            rc = rc if node.close() else 2
             node.destroy_node()
         try_shutdown()
+    return rc
 
 
 if __name__ == "__main__":

@@ -85,8 +85,9 @@ class VehicleSimConfig:
     """Publish /clock (cycle time) so use_sim_time nodes follow the simulation."""
     cmd_max_age_steps: int = field(default=2, metadata={"range": (0, 1_000_000)})
     """Real-time: a command more than this many steps old (or none this episode) is stale; the
-    step runs on the fallback, counted and logged as such (a dead agent's last command is not
-    held forever)."""
+    step runs on the fallback, counted and logged as such. Both modes: fallback hold repeats the
+    last valid command only while it is at most this many steps old, then applies
+    fallback_power_eng_w (a dead agent's last command is not held forever)."""
     ref_timeout_s: float = field(default=30.0, metadata={"range": (0.1, 86400.0)})
     """An episode whose next reference has not arrived for this long (wall s; real-time: at
     least 3 reference periods) is ended as aborted (end event info.aborted), so a forged or
@@ -191,6 +192,8 @@ class SimCore:
         self.speeds: dict[int, float] = {}
         self.accels: dict[int, float] = {}
         self.last_cmd_w = cfg.fallback_power_eng_w
+        self.last_cmd_step: int | None = None     # step of the last valid command (hold's age)
+        self.used: dict[int, tuple[float, float]] = {}   # references consumed this episode
         self.counts = {"ok": 0, "clamped": 0, "rejected": 0, "fallback": 0}
         self.fuel_g = 0.0
 
@@ -205,7 +208,8 @@ class SimCore:
         self.speeds = {k: v for k, v in self.speeds.items() if k < n_steps}
         self.accels = {k: a for k, a in self.accels.items() if k < n_steps}
         self.counts = dict.fromkeys(self.counts, 0)
-        self.last_cmd_w = self.cfg.fallback_power_eng_w
+        self.last_cmd_w, self.last_cmd_step = self.cfg.fallback_power_eng_w, None
+        self.used = {}
 
     def add_ref(self, step: int, speed_mps: float | None = None,
                 accel_mps2: float | None = None) -> str:
@@ -235,11 +239,24 @@ class SimCore:
         return SimState(self.k, self.t_s, self.speeds[self.k], self.accels[self.k], self.soc)
 
     def fallback_w(self) -> float:
-        """The command applied when none (valid) arrived in time, W."""
-        return self.last_cmd_w if self.cfg.fallback == "hold" else self.cfg.fallback_power_eng_w
+        """The command applied when none (valid) arrived in time, W.
 
-    def apply(self, power_cmd_w: float | None) -> EnergyRecord:
-        """Advance step k with a command (None = fallback); returns the step's energy record."""
+        ``hold`` repeats the last valid command of this episode only while it is at most
+        ``cmd_max_age_steps`` steps old; then (or with none yet) the constant
+        ``fallback_power_eng_w``: a dead agent's 28.8 kW was held for 150+ steps.
+        """
+        fresh = (self.last_cmd_step is not None
+                 and self.k - self.last_cmd_step <= self.cfg.cmd_max_age_steps)
+        if self.cfg.fallback == "hold" and fresh:
+            return self.last_cmd_w
+        return self.cfg.fallback_power_eng_w
+
+    def apply(self, power_cmd_w: float | None, cmd_step: int | None = None) -> EnergyRecord:
+        """Advance step k with a command (None = fallback); returns the step's energy record.
+
+        ``cmd_step``: the step the command was sent for (real-time ZOH re-applies an older one;
+        default k), from which ``hold`` counts its age.
+        """
         if power_cmd_w is None:
             cmd_w, status = self.fallback_w(), "fallback"
         else:
@@ -247,13 +264,13 @@ class SimCore:
             cmd_w = self.fallback_w() if value is None else value
             if value is not None:
                 self.last_cmd_w = value
+                self.last_cmd_step = self.k if cmd_step is None else cmd_step
         self.counts[status] += 1
         st = self.state()
         r, _, _ = drive_step(self.pt, st.speed_mps, st.accel_mps2, cmd_w, st.soc, self.dt_s)
         self.soc = float(r.soc_next)
         self.fuel_g += float(r.fuel_g)
-        self.speeds.pop(st.step, None)
-        self.accels.pop(st.step, None)
+        self.used[st.step] = (self.speeds.pop(st.step), self.accels.pop(st.step))
         self.k += 1
         done = self.k >= self.n_steps
         self.active = not done
@@ -271,6 +288,14 @@ class SimCore:
         self.speeds.clear()
         self.accels.clear()
 
+    def restore_refs(self) -> None:
+        """Put the references this episode consumed back (the next start, of the same episode
+        number, is another stream's: a forged start must not eat the real one's references)."""
+        for step, (speed, accel) in self.used.items():
+            self.speeds.setdefault(step, speed)
+            self.accels.setdefault(step, accel)
+        self.used = {}
+
     def summary(self) -> dict[str, Any]:
         """Episode summary for the ``episode_end`` event."""
         return {"episode": self.episode, "cycle": self.cycle_name, "n_steps": self.n_steps,
@@ -281,3 +306,54 @@ class SimCore:
 def event_source(event: Any) -> str:
     """The node that published an episode event (``info["source"]``), or ''."""
     return str(getattr(event, "info", {}).get("source", ""))
+
+
+UNKNOWN_NODE_PREFIX = "_NODE_NAME_UNKNOWN_"
+"""Node name the ROS graph reports for an endpoint whose participant info has not arrived yet."""
+
+
+def publisher_verdict(source: str, namespace: str,
+                      publishers: list[tuple[str, str]]) -> tuple[str, str]:
+    """Whether an event naming ``source`` can come from that node: ``("ok" | "wait" | "reject",
+    reason)``, from the ``(node name, namespace)`` of every publisher on ``episode/events``.
+
+    ``ok``: a node of that name in ``namespace`` publishes the topic; ``wait``: not yet, but a
+    publisher's node is still unknown (discovery in progress); ``reject``: no such node. A name
+    is no proof (any process may take it): docs/topics.md says how SROS2 locks that down.
+    """
+    if (source, namespace) in publishers:
+        return "ok", ""
+    if any(name.startswith(UNKNOWN_NODE_PREFIX) for name, _ in publishers):
+        return "wait", f"no publisher of episode/events is known yet as {source!r}"
+    return "reject", (f"no node named {source!r} in {namespace!r} publishes episode/events "
+                      f"(publishers: {sorted({n for n, _ in publishers})[:8]})")
+
+
+def start_problem(event: Any, begun: Any, queued: list, queue_max: int) -> str | None:
+    """Why a well-formed start event is inconsistent with the sim's episodes (None: accept).
+
+    Episode numbers rise; 0 may follow any (a restarted player). A start equal to the running or
+    a queued one is a duplicate (latched events are re-read); a different start for an episode
+    number already queued conflicts.
+    """
+    if event == begun or event in queued:
+        return f"start of episode {event.episode} is a duplicate"
+    if len(queued) >= queue_max:
+        return f"start of episode {event.episode} is beyond the {queue_max} queued"
+    last = queued[-1] if queued else begun
+    if any(e.episode == event.episode for e in queued):
+        return f"a different start of episode {event.episode} is already queued"
+    if last is not None and event.episode != 0 and event.episode <= last.episode:
+        return (f"start of episode {event.episode} does not follow episode {last.episode} "
+                "(episode numbers rise; 0 restarts)")
+    return None
+
+
+def end_problem(event: Any, episode: int, cycle: str, n_steps: int) -> str | None:
+    """Why a vehicle_sim end event is not the end of the player's own running episode."""
+    if event.episode != episode:
+        return f"end of episode {event.episode}, but episode {episode} is playing"
+    if event.cycle != cycle or event.n_steps != n_steps:
+        return (f"end of episode {event.episode} is of {event.cycle!r} with {event.n_steps} steps,"
+                f" but the player plays {cycle!r} with {n_steps}: not the episode it started")
+    return None

@@ -20,8 +20,9 @@ from rclpy.node import Node
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics, validation
 from hev_msgs_py.compat_rclpy import take_all, take_subscription
-from hev_sim.nodes.core import CyclePlayerConfig, event_source
-from hev_sim.nodes.graph_runtime import (InputDiagnostics, declare_config,
+from hev_msgs_py.bounds import safe_text
+from hev_sim.nodes.core import CyclePlayerConfig, end_problem, event_source
+from hev_sim.nodes.graph_runtime import (EventGate, InputDiagnostics, declare_config,
                                          episode_event_or_warn, node_main)
 from hev_sim.nodes.reference import load_reference, ReferenceLoadError
 
@@ -36,9 +37,11 @@ class CyclePlayer(Node):
 
     def __init__(self, overrides: dict | None = None) -> None:
         super().__init__(NODE_NAME)
-        self.cfg: CyclePlayerConfig = declare_config(self, CyclePlayerConfig, overrides)
+        self.cfg: CyclePlayerConfig = declare_config(self, CyclePlayerConfig, overrides,
+                                                     runtime=())
         self.ref = load_reference(self.cfg.cycle, self.cfg.bag_topic, self.cfg.bag_accel_topic)
         self.inputs = InputDiagnostics(self)
+        self.gate = EventGate(self)                   # ends only from a real vehicle_sim
         st, ev = qos.STATE_QOS, qos.EVENTS_QOS
         self.pub_speed = self.create_publisher(topics.topic(topics.CYCLE_SPEED_REF).msg_type,
                                                topics.CYCLE_SPEED_REF, qos.REF_QOS)
@@ -70,6 +73,7 @@ class CyclePlayer(Node):
     def poll(self) -> None:
         """Start the first episode once a sim subscribes; then follow the sim's progress."""
         self.inputs.poll()
+        self.gate.poll()
         checked = [self.inputs.check(topics.VEHICLE_SPEED, validation.progress_step_checked,
                                      m, self.ref.n_steps) for m in take_all(self.sub_progress)]
         if self.episode >= 0:          # (drained before too: no stale step waits in the queue)
@@ -118,10 +122,17 @@ class CyclePlayer(Node):
 
     def _on_event(self, msg) -> None:
         event = episode_event_or_warn(self, msg)
-        if event is None:
+        if event is None or event_source(event) != "vehicle_sim" or event.kind != "end":
             return
-        if (event_source(event) != "vehicle_sim" or event.kind != "end"
-                or event.episode != self.episode or self.finished_wall is not None):
+        self.gate.submit(event, self._on_end)
+
+    def _on_end(self, event) -> None:
+        """A verified sim's end: the next loop, or done, if it ends the episode played."""
+        if self.finished_wall is not None or self.episode < 0:
+            return
+        problem = end_problem(event, self.episode, safe_text(self.ref.name), self.ref.n_steps)
+        if problem:
+            self.inputs.guard.count(topics.EPISODE_EVENTS, "rejected", problem)
             return
         if self.cfg.loops == 0 or self.episode + 1 < self.cfg.loops:
             self._start_episode(self.episode + 1)

@@ -17,10 +17,57 @@ from hev_msgs_py import qos, topics, validation
 from hev_msgs_py.nodes import runtime
 from hev_msgs_py.params import add_validator, declare_from_specs
 from hev_sim import configtools
+from hev_sim.nodes.core import event_source, publisher_verdict
 from hev_sim.nodes.message_bounds import message_bounds
 
 DIAGNOSTICS_PERIOD_S = 0.5
 """Shortest interval between two ``diagnostics`` messages of one node (sent only on change)."""
+GRAPH_WAIT_S = 5.0
+"""Longest wait for the ROS graph to name an event's publisher (discovery still running), s."""
+
+
+class EventGate:
+    """Episode events accepted only from a node that publishes ``episode/events`` under the
+    name their ``info.source`` gives, in this node's namespace (:func:`publisher_verdict`).
+
+    rclpy hands no publisher id with a message, so the check is that such a node exists; while a
+    publisher's node is still unknown (discovery) the event waits, up to :data:`GRAPH_WAIT_S`.
+    A refused event is counted ``rejected`` on the node's ``diagnostics`` with the reason.
+    """
+
+    def __init__(self, node: Node, wait_s: float = GRAPH_WAIT_S) -> None:
+        self.node, self.wait_s, self.pending = node, wait_s, []
+        self.topic = node.resolve_topic_name(topics.EPISODE_EVENTS)
+
+    def submit(self, event, accept) -> None:
+        """Call ``accept(event)`` once its source is verified (now or from :meth:`poll`)."""
+        verdict, reason = self._verdict(event)
+        if verdict == "wait":
+            self.pending.append((event, accept, time.monotonic()))
+        else:
+            self._settle(event, accept, verdict, reason)
+
+    def poll(self) -> None:
+        """Settle the events waiting for discovery."""
+        waiting, self.pending = self.pending, []
+        for event, accept, since in waiting:
+            verdict, reason = self._verdict(event)
+            if verdict == "wait" and time.monotonic() - since < self.wait_s:
+                self.pending.append((event, accept, since))
+            else:
+                self._settle(event, accept, verdict, reason)
+
+    def _verdict(self, event) -> tuple[str, str]:
+        pubs = [(i.node_name, i.node_namespace)
+                for i in self.node.get_publishers_info_by_topic(self.topic)]
+        return publisher_verdict(event_source(event), self.node.get_namespace(), pubs)
+
+    def _settle(self, event, accept, verdict: str, reason: str) -> None:
+        if verdict == "ok":
+            accept(event)
+        else:
+            self.node.inputs.guard.count(topics.EPISODE_EVENTS, "rejected",
+                                         f"{event.kind} of episode {event.episode}: {reason}")
 
 
 def episode_event_or_warn(node: Node, msg):
@@ -77,17 +124,22 @@ def make_pub(node: Node, name: str, profile):
     return node.create_publisher(topics.topic(name).msg_type, name, profile)
 
 
-def declare_config(node: Node, cls: type, overrides: dict | None = None, checks=None):
+def declare_config(node: Node, cls: type, overrides: dict | None = None, checks=None,
+                   runtime=None):
     """Declare ``cls``'s fields as parameters (CLI flags as defaults), validate, build ``cls``.
 
     Shared by the hev nodes: ranges/choices go into the descriptors, runtime sets are validated
     (``checks``: extra per-name checks returning a reason), and the config is rebuilt through
     ``configtools.from_dict`` so a bad value raises ``ConfigError`` naming the field.
+    ``runtime``: the names the node applies when set at run time; every other field is declared
+    read-only, so ``ros2 param set`` is refused instead of succeeding with no effect
+    (None: all settable, the node's own callback decides).
     """
     overrides = overrides or {}
     specs = [dataclasses.replace(s, default=overrides.get(s.name, s.default))
              for s in configtools.parameter_specs(cls)]
-    values = declare_from_specs(node, specs)
+    fixed = () if runtime is None else [s.name for s in specs if s.name not in set(runtime)]
+    values = declare_from_specs(node, specs, read_only=fixed)
     add_validator(node, specs, checks)
     return configtools.from_dict(cls, {k: v for k, v in values.items() if v is not None})
 

@@ -20,8 +20,9 @@ from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics, validation
 from hev_msgs_py.compat_rclpy import take_all, take_subscription
 from hev_msgs_py.step_record import step_record_to_msg
-from hev_sim.nodes.core import SimCore, VehicleSimConfig, event_source, publishes_state_topics
-from hev_sim.nodes.graph_runtime import (InputDiagnostics, declare_config,
+from hev_sim.nodes.core import (SimCore, VehicleSimConfig, event_source, publishes_state_topics,
+                                start_problem)
+from hev_sim.nodes.graph_runtime import (EventGate, InputDiagnostics, declare_config,
                                          episode_event_or_warn, make_pub, node_main)
 from hev_sim.nodes.message_bounds import message_bounds
 
@@ -29,6 +30,10 @@ NODE_NAME = "vehicle_sim"
 """Default node name."""
 START_QUEUE_MAX = qos.EVENTS_DEPTH
 """Most episode starts queued behind the running one (more are dropped, counted)."""
+DRAIN_PERIOD_S = 0.005
+"""Longest interval between two reads of the reference queues during an episode, s: a 10 kHz
+junk flood adds 50 messages per read, far below the queue's REF_STREAM_DEPTH, so junk never
+pushes a real reference out (it did when the queues were read only when a step needed one)."""
 
 
 class VehicleSim(Node):
@@ -36,7 +41,7 @@ class VehicleSim(Node):
 
     def __init__(self, overrides: dict | None = None) -> None:
         super().__init__(NODE_NAME)
-        self.cfg: VehicleSimConfig = declare_config(self, VehicleSimConfig, overrides)
+        self.cfg: VehicleSimConfig = declare_config(self, VehicleSimConfig, overrides, runtime=())
         self.core = SimCore(self.cfg)
         self.inputs = InputDiagnostics(self, message_bounds(self.core.pt.params))
         st, ev = qos.REF_QOS, qos.EVENTS_QOS      # STATE_QOS, deep history for slow recorders
@@ -58,6 +63,8 @@ class VehicleSim(Node):
             self.refs, topics.topic(topics.CYCLE_SPEED_REF).msg_type, topics.CYCLE_SPEED_REF, qos.REF_QOS)
         self.sub_accel_ref = take_subscription(
             self.refs, topics.topic(topics.CYCLE_ACCEL_REF).msg_type, topics.CYCLE_ACCEL_REF, qos.REF_QOS)
+        self.gate = EventGate(self)                   # starts only from a real cycle_player
+        self.drained_wall = 0.0
         self.queued: list[cv.EpisodeEvent] = []
         self.begun: cv.EpisodeEvent | None = None    # the start event of the running episode
         self.published_k = -1            # step whose state is out, awaiting its command
@@ -79,18 +86,24 @@ class VehicleSim(Node):
         if event is None:
             return
         if event_source(event) == "cycle_player" and event.kind == "start":
-            if event in self.queued or event == self.begun or len(self.queued) >= START_QUEUE_MAX:
-                self.inputs.guard.count(topics.EPISODE_EVENTS, "rejected",
-                                        f"start of episode {event.episode} is a duplicate or "
-                                        f"beyond the {START_QUEUE_MAX} queued")
-                return
-            self.queued.append(event)
-            self._maybe_begin()
+            self.gate.submit(event, self._queue_start)
+
+    def _queue_start(self, event) -> None:
+        """A start from a verified player: queued if consistent with the episodes (counted)."""
+        problem = start_problem(event, self.begun, self.queued, START_QUEUE_MAX)
+        if problem:
+            self.inputs.guard.count(topics.EPISODE_EVENTS, "rejected", problem)
+            return
+        self.queued.append(event)
+        self._maybe_begin()
 
     def _maybe_begin(self) -> None:
         if self.core.active or not self.queued:
             return
-        event = self.begun = self.queued.pop(0)
+        event = self.queued.pop(0)
+        if self.begun is not None and event.episode == self.begun.episode:
+            self.core.restore_refs()     # two starts of one episode: one stream's refs, kept
+        self.begun = event
         dt_s = validation.start_dt_s(event, self.inputs.bounds)    # checked on arrival
         self.core.begin(event.episode, event.cycle, event.n_steps, dt_s)
         self.latest_cmd, self.ref_wait_since = None, None
@@ -102,15 +115,24 @@ class VehicleSim(Node):
         self._maybe_publish_state()
 
     def drain_refs(self) -> None:
-        """Take every waiting cycle reference (speed, then accel) into the core."""
+        """Take every waiting cycle reference (speed, then accel) into the core.
+
+        A step is accepted below the running or a queued episode's length and, while an episode
+        runs, not already simulated (a forged start's references are the real stream's).
+        """
+        self.drained_wall = time.monotonic()
+        n_steps = max([self.core.n_steps] + [e.n_steps for e in self.queued])
         for sub, topic, key, kind in (
                 (self.sub_speed_ref, topics.CYCLE_SPEED_REF, "speed_mps", "speed"),
                 (self.sub_accel_ref, topics.CYCLE_ACCEL_REF, "accel_mps2", "accel")):
             for msg in take_all(sub):
-                res = self.inputs.check(topic, validation.reference_checked, msg, kind,
-                                        self.core.n_steps)
+                res = self.inputs.check(topic, validation.reference_checked, msg, kind, n_steps)
                 if res.step is None:
                     continue                     # unreadable step: dropped (counted, logged)
+                if self.core.active and res.step < self.core.k:
+                    self.inputs.guard.count(topic, "rejected", f"{topic} step {res.step}: "
+                                            f"already simulated (the sim is at {self.core.k})")
+                    continue
                 value = float("nan") if res.value is None else res.value   # NaN: the core holds
                 if self.core.add_ref(res.step, **{key: value}) != "ok":
                     self.get_logger().warn(f"reference step {res.step} {key} sanitised "
@@ -167,10 +189,10 @@ class VehicleSim(Node):
         if publishes_state_topics(report.step, self.cfg.state_topics_every, report.done):
             self.pub_energy.publish(cv.energy_to_msg(report))
 
-    def _advance(self, power_w: float | None) -> None:
+    def _advance(self, power_w: float | None, cmd_step: int | None = None) -> None:
         t_cmd = time.monotonic()
         self.wall["agent_s"] += t_cmd - self.sent_wall
-        rec = self.core.apply(power_w)
+        rec = self.core.apply(power_w, cmd_step)
         note = f"step {rec.step}: command {power_w} → {rec.cmd_status}, " \
                f"applied {rec.power_eng_cmd_w:.0f} W"
         if rec.cmd_status == "clamped":          # one throttle per kind (per call site)
@@ -207,7 +229,7 @@ class VehicleSim(Node):
         if self.published_k == self.core.k and self.core.active:
             cmd = self.latest_cmd
             if cmd is not None and self.core.k - cmd[0] <= self.cfg.cmd_max_age_steps:
-                self._advance(cmd[1])
+                self._advance(cmd[1], cmd[0])
                 return
             age = "none this episode" if cmd is None else f"{self.core.k - cmd[0]} steps old"
             self.get_logger().warn(f"step {self.core.k}: latest command {age} (limit "
@@ -220,8 +242,11 @@ class VehicleSim(Node):
     def poll(self) -> None:
         """Lock-step housekeeping between callbacks: command timeout, late agent start."""
         self.inputs.poll()
+        self.gate.poll()
         if not self.core.active:
             return
+        if time.monotonic() - self.drained_wall >= DRAIN_PERIOD_S:
+            self.drain_refs()              # a flood must not outgrow the queue between steps
         if self._ref_timed_out():
             return
         if self.cfg.mode != "lockstep":
