@@ -10,17 +10,23 @@ from typing import Any, Iterable
 
 from .errors import ConversionError
 
-__all__ = ["NS_PER_S", "ns_from_t_s", "t_s_from_ns", "set_header", "step_of", "t_s_of",
+__all__ = ["NS_PER_S", "STAMP_SEC_MAX", "ns_from_t_s", "t_s_from_ns", "set_header", "step_of", "t_s_of",
            "stamp_ns_of", "check_finite", "check_step"]
 
 NS_PER_S = 1_000_000_000
 """Nanoseconds per second."""
 
 
+STAMP_SEC_MAX = 2**31 - 1
+"""Latest time a ``builtin_interfaces/Time`` holds (its ``sec`` is an int32), s."""
+
+
 def ns_from_t_s(t_s: float, field_name: str = "t_s") -> int:
-    """Sim time [s] → int nanoseconds (rounded); rejects NaN/inf and negative times."""
-    if not math.isfinite(t_s) or t_s < 0.0:
-        raise ConversionError(f"{field_name} = {t_s!r}; sim time must be finite and ≥ 0 s")
+    """Sim time [s] → int nanoseconds (rounded); rejects NaN/inf, negative times and times
+    beyond :data:`STAMP_SEC_MAX` (1e308 s overflowed ``round`` and a stamp's int32 ``sec``)."""
+    if not math.isfinite(t_s) or not 0.0 <= t_s <= STAMP_SEC_MAX:
+        raise ConversionError(f"{field_name} = {t_s!r}; sim time must be finite and in "
+                              f"[0, {STAMP_SEC_MAX}] s")
     return round(t_s * NS_PER_S)
 
 
