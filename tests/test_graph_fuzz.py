@@ -104,7 +104,7 @@ def fuzz_cases() -> dict[str, list]:
     two_dims.layout.dim = list(two_dims.layout.dim) * 2
     return {
         topics.CYCLE_SPEED_REF: [(_twist(f), R) for f in BAD_FRAME_IDS]
-        + [(_twist(str(N_STEPS)), R), (_twist(BEYOND, math.nan), R)],
+        + [(_twist(str(10 ** 5)), R), (_twist(BEYOND, math.nan), R)],
         topics.CYCLE_ACCEL_REF: [(_accel(f), R) for f in BAD_FRAME_IDS[:5]]
         + [(_accel("99999", 1e9), R)],
         topics.EMS_ENGINE_CMD: [(_diag(f, cv.COMMAND_STATUS_NAME, [("power_eng_w", "1.0")]), R)
@@ -241,6 +241,11 @@ def test_fuzzed_graph_survives_counts_every_rejection_and_completes_the_episode(
         ros_domain.spin_until(counts_final, 30.0, "every node's final counts")
     finally:
         print(json.dumps(latest(), indent=1))
+    # the guard turns any exception into "rejected": a checker that crashed would pass the
+    # counts above, so every rejection must come from the project's own checks
+    errors = {(n, t): row.get(va.CHECKER_ERRORS) for n, rows in latest().items()
+              for t, row in rows.items() if row.get(va.CHECKER_ERRORS)}
+    assert not errors, f"checkers raised (not ConversionError): {errors}"
     (end,) = ended()
     assert end.info["commands"] == {"ok": N_STEPS, "clamped": 0, "rejected": 0, "fallback": 0}
     assert "aborted" not in end.info

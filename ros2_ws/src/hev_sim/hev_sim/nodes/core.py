@@ -51,6 +51,9 @@ class CyclePlayerConfig:
     """Wait this long for min_subscribers before playing; then play anyway."""
 
 
+REF_LOOKAHEAD_MAX = 4096
+"""Furthest a reference may be ahead of the sim's step (= ``hev_msgs_py.qos.REF_STREAM_DEPTH``,
+the player's largest window); one further ahead is refused, which bounds the references kept."""
 STATE_TOPICS_EVERY_MAX = 100
 """Largest ``state_topics_every``: cycle_player's flow control reads ``vehicle/speed`` and keeps
 ``window`` (default 200) steps ahead of the last one it saw, so N must stay below the window."""
@@ -205,8 +208,8 @@ class SimCore:
             self.t0_s += self.k * self.dt_s
         self.episode, self.cycle_name, self.n_steps, self.dt_s = episode, cycle_name, n_steps, dt_s
         self.k, self.soc, self.active, self.fuel_g = 0, self.cfg.soc_init, True, 0.0
-        self.speeds = {k: v for k, v in self.speeds.items() if k < n_steps}
-        self.accels = {k: a for k, a in self.accels.items() if k < n_steps}
+        # references beyond n_steps are kept (bounded by the reader's lookahead): a forged
+        # short start must not discard the real stream's
         self.counts = dict.fromkeys(self.counts, 0)
         self.last_cmd_w, self.last_cmd_step = self.cfg.fallback_power_eng_w, None
         self.used = {}

@@ -20,8 +20,8 @@ from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics, validation
 from hev_msgs_py.compat_rclpy import take_all, take_subscription
 from hev_msgs_py.step_record import step_record_to_msg
-from hev_sim.nodes.core import (SimCore, VehicleSimConfig, event_source, publishes_state_topics,
-                                start_problem)
+from hev_sim.nodes.core import (REF_LOOKAHEAD_MAX, SimCore, VehicleSimConfig, event_source,
+                                publishes_state_topics, start_problem)
 from hev_sim.nodes.graph_runtime import (EventGate, InputDiagnostics, declare_config,
                                          episode_event_or_warn, make_pub, node_main)
 from hev_sim.nodes.message_bounds import message_bounds
@@ -117,11 +117,12 @@ class VehicleSim(Node):
     def drain_refs(self) -> None:
         """Take every waiting cycle reference (speed, then accel) into the core.
 
-        A step is accepted below the running or a queued episode's length and, while an episode
-        runs, not already simulated (a forged start's references are the real stream's).
+        A step is accepted up to :data:`REF_LOOKAHEAD_MAX` ahead of the sim, beyond the running
+        episode's length too (a forged short start must not discard the real stream's), and,
+        while an episode runs, not already simulated.
         """
         self.drained_wall = time.monotonic()
-        n_steps = max([self.core.n_steps] + [e.n_steps for e in self.queued])
+        n_steps = self.core.k + REF_LOOKAHEAD_MAX
         for sub, topic, key, kind in (
                 (self.sub_speed_ref, topics.CYCLE_SPEED_REF, "speed_mps", "speed"),
                 (self.sub_accel_ref, topics.CYCLE_ACCEL_REF, "accel_mps2", "accel")):
