@@ -56,9 +56,10 @@ class EmsAgent(Node):
         self.io = Node(NODE_NAME + "_io", start_parameter_services=False)
         self.taken = Node(NODE_NAME + "_take", start_parameter_services=False)
         self.io.create_subscription(topics.topic(topics.VEHICLE_STEP).msg_type,
-                                    topics.VEHICLE_STEP, self._on_step, st)
-        self.sub_energy = take_subscription(
-            self.taken, topics.topic(topics.VEHICLE_ENERGY).msg_type, topics.VEHICLE_ENERGY, st)
+                                    topics.VEHICLE_STEP, self._on_step, qos.deep_qos(st))
+        self.sub_energy = take_subscription(   # deep queues: junk must not push the real out
+            self.taken, topics.topic(topics.VEHICLE_ENERGY).msg_type, topics.VEHICLE_ENERGY,
+            qos.deep_qos(st))
         self.create_subscription(topics.topic(topics.EPISODE_EVENTS).msg_type,
                                  topics.EPISODE_EVENTS, self._on_event, qos.EVENTS_QOS)
         self.create_service(Trigger, "~/save_checkpoint", self._on_save)

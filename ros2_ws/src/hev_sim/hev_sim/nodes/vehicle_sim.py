@@ -58,7 +58,7 @@ class VehicleSim(Node):
         self.refs = Node(NODE_NAME + "_refs", start_parameter_services=False)
         self.sub_cmd = self.io.create_subscription(topics.topic(topics.EMS_ENGINE_CMD).msg_type,
                                                    topics.EMS_ENGINE_CMD, self._on_cmd,
-                                                   qos.COMMAND_QOS)
+                                                   qos.deep_qos(qos.COMMAND_QOS))
         self.sub_speed_ref = take_subscription(
             self.refs, topics.topic(topics.CYCLE_SPEED_REF).msg_type, topics.CYCLE_SPEED_REF, qos.REF_QOS)
         self.sub_accel_ref = take_subscription(
