@@ -56,15 +56,17 @@ def test_graph_survives_forged_events_and_a_junk_flood(ros_domain, tmp_path):
     forge = probe.create_publisher(String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
     forge.publish(String(data=SURROGATE_END))          # latched: every node reads both
     forge.publish(String(data=FORGED_START))
-    events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
+    events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, qos.deep_qos(qos.EVENTS_QOS))
     diags = ros_domain.collect(probe, DiagnosticArray, topics.DIAGNOSTICS,
                                qos.deep_qos(qos.DIAGNOSTICS_QOS))
 
-    def counts(node, topic):
-        out = {}
-        for msg in diags.msgs:
-            out.update(inputs_from_msg(msg))
-        return out.get(node, {}).get(topic, {})
+    latest, read = {}, [0]
+
+    def counts(node, topic):            # each node's latest (cumulative) counts, read once
+        for msg in diags.msgs[read[0]:]:
+            read[0] += 1
+            latest.update(inputs_from_msg(msg))
+        return latest.get(node, {}).get(topic, {})
     agent = ros_domain.start(["-m", "hev_ems_agent.nodes.ems_agent", "--policy-path", str(ckpt)],
                              name="ems_agent")
     sim = ros_domain.start(SIM, name="vehicle_sim")
@@ -86,9 +88,11 @@ def test_graph_survives_forged_events_and_a_junk_flood(ros_domain, tmp_path):
         res = _set(ros_domain, probe, "cycle_player", name, value)
         assert not res.successful and "read-only" in res.reason, (name, res.reason)
 
-    def ended():
-        got = []
-        for m in events.msgs:
+    got, seen = [], [0]
+
+    def ended():            # incremental: re-parsing every junk event each spin starved the probe
+        for m in events.msgs[seen[0]:]:
+            seen[0] += 1
             try:
                 e = va.episode_event_checked(m, va.Bounds())
             except va.ConversionError:
@@ -99,13 +103,14 @@ def test_graph_survives_forged_events_and_a_junk_flood(ros_domain, tmp_path):
     try:
         ros_domain.spin_until(ended, TIMEOUT_S, f"{CYCLE} end under the flood")
     except AssertionError:
-        for proc in (player, sim, agent):
-            print(proc.output()[-2500:])
+        for name, proc in (("player", player), ("sim", sim), ("agent", agent)):
+            Path(f"/tmp/h24a_{name}.log").write_text(proc.output())
         raise
     assert player.wait(TIMEOUT_S) == 0, player.output()[-3000:]
     (end,) = ended()
     assert end.n_steps == N_STEPS and end.info["steps_done"] == N_STEPS and "aborted" not in end.info
-    assert end.info["commands"] == {"ok": N_STEPS, "clamped": 0, "rejected": 0, "fallback": 0}
+    assert end.info["commands"] == {"ok": N_STEPS, "clamped": 0, "rejected": 0, "fallback": 0}, \
+        [line for line in sim.output().splitlines() if "fallback" in line or "step 0" in line]
     ref = evaluate(ActorPolicy.from_checkpoint(ckpt), get_cycle(CYCLE), soc0=0.6)
     assert end.info["fuel_g"] == pytest.approx(ref.fuel_g, rel=EXACT_REL)
     assert end.info["soc_final"] == pytest.approx(ref.soc_final, rel=EXACT_REL)
@@ -117,9 +122,9 @@ def test_graph_survives_forged_events_and_a_junk_flood(ros_domain, tmp_path):
                         ("cycle_player", topics.VEHICLE_SPEED),
                         ("cycle_player", topics.EPISODE_EVENTS)):
         assert counts(node, topic).get("rejected", 0) > 0, (node, topic)
-    errors = {(n, t): row.get(va.CHECKER_ERRORS) for msg in diags.msgs
-              for n, rows in inputs_from_msg(msg).items() for t, row in rows.items()
-              if row.get(va.CHECKER_ERRORS)}
+    counts("", "")
+    errors = {(n, t): row.get(va.CHECKER_ERRORS) for n, rows in latest.items()
+              for t, row in rows.items() if row.get(va.CHECKER_ERRORS)}
     assert not errors, errors
     for proc in (agent, sim, recorder):
         assert proc.alive(), proc.output()[-3000:]

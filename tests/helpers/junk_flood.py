@@ -1,8 +1,8 @@
 """A seeded junk publisher for the graph fuzz test, run as its own process.
 
 ``python tests/helpers/junk_flood.py RATE_HZ SECONDS SEED``: publishes malformed but valid-typed
-messages on every input topic of the graph (most on ``cycle/speed_ref``, the flood of issue 24
-item 3), for SECONDS at about RATE_HZ, then prints ``published N`` and exits. Only malformed
+messages on every input topic of the graph (90 % on ``cycle/speed_ref``, the flood of issue
+24 item 3), for SECONDS at about RATE_HZ, then prints ``published N`` and exits. Only malformed
 content: steps no reader accepts (bad frame ids, beyond every bound), NaN/inf/huge values under
 such steps, non-numeric texts, episode events with lone surrogates, huge and nested JSON, so a
 correct graph rejects every one and its episode's result stays exact.
@@ -16,6 +16,8 @@ import time
 
 BAD_STEPS = ["abc", "", "-1", "1e3", " 1", "²", "9" * 16, "1" * 5000, str(10 ** 7), str(10 ** 9)]
 """frame_id values no reader takes as a step (10⁷: beyond the sim's reference lookahead)."""
+POOL = 1000
+"""Distinct junk messages, published round-robin."""
 NUMBERS = [float("nan"), float("inf"), -float("inf"), 1e308, -1e308, 0.0, 5.0]
 
 
@@ -45,8 +47,13 @@ def main(rate_hz: float, seconds: float, seed: int) -> int:
                      topics.VEHICLE_STEP, topics.VEHICLE_ENERGY, topics.VEHICLE_SPEED,
                      topics.EPISODE_EVENTS)}
 
-    def one(i: int):
+    def one(i: int):          # 90 % on cycle/speed_ref, the rest spread over the other topics
         step = rng.choice(BAD_STEPS)
+        if i % 10 != 0:
+            msg = TwistStamped()
+            msg.header.frame_id, msg.twist.linear.x = step, rng.choice(NUMBERS)
+            return topics.CYCLE_SPEED_REF, msg
+        i //= 10
         if i % 100 == 1:
             return topics.EPISODE_EVENTS, String(data=_events(rng))
         if i % 10 == 2:
@@ -64,12 +71,15 @@ def main(rate_hz: float, seconds: float, seed: int) -> int:
         topic = (topics.CYCLE_SPEED_REF if isinstance(msg, TwistStamped) else
                  topics.CYCLE_ACCEL_REF)
         return (topics.VEHICLE_SPEED if i % 10 == 5 else topic), msg
+    from rclpy.serialization import serialize_message
+    pool = [one(i) for i in range(POOL)]            # pre-serialized: raw publishes reach 10 kHz
+    pool = [(pub[topic], serialize_message(msg)) for topic, msg in pool]
     t0, n = time.monotonic(), 0
     while (now := time.monotonic()) - t0 < seconds:
         due = int((now - t0) * rate_hz)
         while n < due:
-            topic, msg = one(n)
-            pub[topic].publish(msg)
+            publisher, data = pool[n % POOL]
+            publisher.publish(data)
             n += 1
         time.sleep(0.001)
     print(f"published {n}", flush=True)

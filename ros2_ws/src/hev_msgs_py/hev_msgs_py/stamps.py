@@ -10,7 +10,7 @@ from typing import Any, Iterable
 
 from .errors import ConversionError
 
-__all__ = ["NS_PER_S", "STAMP_SEC_MAX", "ns_from_t_s", "t_s_from_ns", "set_header", "step_of", "t_s_of",
+__all__ = ["NS_PER_S", "STAMP_SEC_MAX", "cdr_frame_id", "ns_from_t_s", "t_s_from_ns", "set_header", "step_of", "t_s_of",
            "stamp_ns_of", "check_finite", "check_step"]
 
 NS_PER_S = 1_000_000_000
@@ -80,3 +80,30 @@ def check_finite(obj: Any, names: Iterable[str]) -> None:
         if not ok:
             raise ConversionError(f"{type(obj).__name__}.{name} = {value!r} is not a finite "
                                   "number; drop or clamp the value before publishing")
+
+
+_CDR_ENDIAN = {b"\x00\x00": "big", b"\x00\x01": "little"}
+"""CDR encapsulation ids (plain CDR; rclpy writes little-endian) → byte order."""
+FRAME_ID_OFFSET = 12
+"""Byte offset of ``header.frame_id``'s length in a serialized stamped message: 4 bytes of CDR
+encapsulation, then ``header.stamp`` (int32 sec, uint32 nanosec)."""
+
+
+def cdr_frame_id(data: bytes, max_chars: int = 64) -> str:
+    """``header.frame_id`` read from a serialized (CDR) message whose first field is a Header.
+
+    A cheap look at the step index before deserializing (a 10 kHz junk flood on the reference
+    topic cost ~10× more to deserialize than to refuse this way).
+
+    Raises:
+        ConversionError: not CDR, truncated, or a frame id longer than ``max_chars``.
+    """
+    order = _CDR_ENDIAN.get(bytes(data[:2]))
+    if order is None or len(data) < FRAME_ID_OFFSET + 4:
+        raise ConversionError("serialized message is not CDR with a std_msgs/Header first")
+    size = int.from_bytes(data[FRAME_ID_OFFSET:FRAME_ID_OFFSET + 4], order)
+    if size < 1 or size - 1 > max_chars or len(data) < FRAME_ID_OFFSET + 4 + size:
+        raise ConversionError(f"header.frame_id of {size - 1} bytes; a step index has at most "
+                              f"{max_chars}")
+    raw = bytes(data[FRAME_ID_OFFSET + 4:FRAME_ID_OFFSET + 3 + size])
+    return raw.decode("utf-8", "replace")

@@ -17,7 +17,7 @@ Checkers (pure; each raises ConversionError, the guard turns that into a count):
 
 | topic | checker | rejected | clamped |
 |---|---|---|---|
-| ``cycle/speed_ref``, ``cycle/accel_ref`` | :func:`reference_checked` | bad step → dropped; NaN → hold | beyond ±bounds, speed < 0 |
+| ``cycle/speed_ref``, ``cycle/accel_ref`` | :func:`reference_step_of_cdr` (bytes) → :func:`reference_checked` | bad step → dropped; NaN → hold | beyond ±bounds, speed < 0 |
 | ``ems/engine_cmd`` | :func:`engine_command_checked` | bad step → dropped; non-number → fallback | outside [0, P_max] |
 | ``episode/events`` | :func:`episode_event_checked` | any bad field (types, bounds, JSON) | – |
 | ``vehicle/speed`` (progress) | :func:`progress_step_checked` | bad step | – |
@@ -35,7 +35,7 @@ from .bounds import Bounds, check_range, check_step_text, clamp, clip_state, saf
 from .errors import ConversionError
 
 __all__ = ["Bounds", "Checked", "InputGuard", "INPUTS_STATUS_PREFIX", "CHECKER_ERRORS",
-           "reference_checked",
+           "reference_checked", "reference_step_of_cdr",
            "engine_command_checked", "episode_event_checked", "start_dt_s",
            "progress_step_checked", "step_record_checked", "energy_checked", "inputs_from_msg"]
 
@@ -186,6 +186,22 @@ def reference_checked(msg: Any, bounds: Bounds, kind: str, n_steps: int | None =
         return Checked(value, "clamped", f"{where} step {step}: {raw!r} outside [{low}, {high}]",
                        step)
     return Checked(value, step=step)
+
+
+def reference_step_of_cdr(data: bytes, bounds: Bounds, kind: str,
+                          n_steps: int | None = None) -> int:
+    """The step of a *serialized* ``cycle/speed_ref`` / ``cycle/accel_ref``, read from its bytes
+    (:func:`~hev_msgs_py.stamps.cdr_frame_id`) so that junk is refused without deserializing it
+    (ten times the cost under a flood); the deserialized message then goes to
+    :func:`reference_checked`. Raises ConversionError naming the topic."""
+    from .stamps import cdr_frame_id
+    where = "cycle/speed_ref" if kind == "speed" else "cycle/accel_ref"
+    try:
+        text = cdr_frame_id(data)
+    except ConversionError as exc:
+        raise ConversionError(f"{where}: {exc}") from None
+    return check_step_text(text, f"{where} header.frame_id",
+                           min(n_steps or bounds.n_steps_max, bounds.n_steps_max))
 
 
 def _status_values(msg: Any, name: str, bounds: Bounds) -> dict[str, str]:

@@ -15,10 +15,12 @@ import sys
 import time
 
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics, validation
-from hev_msgs_py.compat_rclpy import take_all, take_subscription
+from hev_msgs_py.compat_rclpy import take_one, take_subscription
+from hev_msgs_py.errors import ConversionError
 from hev_msgs_py.step_record import step_record_to_msg
 from hev_sim.nodes.core import (REF_LOOKAHEAD_MAX, SimCore, VehicleSimConfig, event_source,
                                 publishes_state_topics, start_problem)
@@ -30,6 +32,9 @@ NODE_NAME = "vehicle_sim"
 """Default node name."""
 START_QUEUE_MAX = qos.EVENTS_DEPTH
 """Most episode starts queued behind the running one (more are dropped, counted)."""
+DRAIN_MAX = 4096
+"""Most references taken per topic and read: a flood faster than the sim can refuse it still
+leaves the stepping loop its turn (= the reference queue depth)."""
 DRAIN_PERIOD_S = 0.005
 """Longest interval between two reads of the reference queues during an episode, s: a 10 kHz
 junk flood adds 50 messages per read, far below the queue's REF_STREAM_DEPTH, so junk never
@@ -59,10 +64,9 @@ class VehicleSim(Node):
         self.sub_cmd = self.io.create_subscription(topics.topic(topics.EMS_ENGINE_CMD).msg_type,
                                                    topics.EMS_ENGINE_CMD, self._on_cmd,
                                                    qos.deep_qos(qos.COMMAND_QOS))
-        self.sub_speed_ref = take_subscription(
-            self.refs, topics.topic(topics.CYCLE_SPEED_REF).msg_type, topics.CYCLE_SPEED_REF, qos.REF_QOS)
-        self.sub_accel_ref = take_subscription(
-            self.refs, topics.topic(topics.CYCLE_ACCEL_REF).msg_type, topics.CYCLE_ACCEL_REF, qos.REF_QOS)
+        self.sub_speed_ref, self.sub_accel_ref = (     # raw: junk is refused before decoding
+            take_subscription(self.refs, topics.topic(name).msg_type, name, qos.REF_QOS, raw=True)
+            for name in (topics.CYCLE_SPEED_REF, topics.CYCLE_ACCEL_REF))
         self.gate = EventGate(self)                   # starts only from a real cycle_player
         self.drained_wall = 0.0
         self.queued: list[cv.EpisodeEvent] = []
@@ -126,7 +130,7 @@ class VehicleSim(Node):
         for sub, topic, key, kind in (
                 (self.sub_speed_ref, topics.CYCLE_SPEED_REF, "speed_mps", "speed"),
                 (self.sub_accel_ref, topics.CYCLE_ACCEL_REF, "accel_mps2", "accel")):
-            for msg in take_all(sub):
+            for msg in self._take_refs(sub, topic, kind, n_steps):
                 res = self.inputs.check(topic, validation.reference_checked, msg, kind, n_steps)
                 if res.step is None:
                     continue                     # unreadable step: dropped (counted, logged)
@@ -138,6 +142,22 @@ class VehicleSim(Node):
                 if self.core.add_ref(res.step, **{key: value}) != "ok":
                     self.get_logger().warn(f"reference step {res.step} {key} sanitised "
                                            "(NaN/inf/out of bounds)", throttle_duration_sec=1.0)
+
+    def _take_refs(self, sub, topic: str, kind: str, n_steps: int) -> list:
+        """At most :data:`DRAIN_MAX` waiting references of ``sub``, deserialized; junk whose
+        step cannot be read from the bytes is refused (counted) without decoding it."""
+        out = []
+        for _ in range(DRAIN_MAX):
+            data = take_one(sub)
+            if data is None:
+                break
+            try:
+                validation.reference_step_of_cdr(data, self.inputs.bounds, kind, n_steps)
+            except ConversionError as exc:
+                self.inputs.guard.count(topic, "rejected", str(exc))
+                continue
+            out.append(deserialize_message(data, sub.msg_type))
+        return out
 
     def _on_cmd(self, msg) -> None:
         res = self.inputs.check(topics.EMS_ENGINE_CMD, validation.engine_command_checked, msg)
