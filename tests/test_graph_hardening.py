@@ -150,3 +150,43 @@ def test_save_path_is_refused_at_set_and_the_save_service_never_kills_the_agent(
     assert (tmp_path / "a.pt").exists() and not (tmp_path.parent / f"{tmp_path.name}.pt").exists()
     assert agent.alive() and "Traceback" not in agent.output()
     assert agent.stop() == 0
+
+
+FULL_DISK_BYTES = 300_000
+"""The recorder's file-size limit (RLIMIT_FSIZE) once its bag is open: writing past it fails
+with EFBIG, the same OSError path as ENOSPC on a full disk, without needing root for a tiny
+filesystem."""
+FULL_DISK = ("import resource, signal, sys\n"
+             "from hev_msgs_py.nodes import bag_recorder as br\n"
+             "init = br.BagRecorder.__init__\n"
+             "def limited(self, **kw):\n"
+             "    init(self, **kw)\n"
+             "    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
+             f"    resource.setrlimit(resource.RLIMIT_FSIZE, ({FULL_DISK_BYTES}, {FULL_DISK_BYTES}))\n"
+             "br.BagRecorder.__init__ = limited\n"
+             "sys.exit(br.main(sys.argv[1:]))\n")
+
+
+def test_recorder_on_a_full_disk_stops_with_one_line_and_keeps_what_it_wrote(ros_domain,
+                                                                           tmp_path):
+    from hev_msgs_py.bag import read_bag
+    probe = ros_domain.node("talker")
+    pub = probe.create_publisher(String, "junk/big", qos.deep_qos(qos.STATE_QOS))
+    bag = tmp_path / "bag"
+    recorder = ros_domain.start(["-c", FULL_DISK, "--bag-path", str(bag), "--topics",
+                                 "junk/big", "--chunk-max-s", "0.05"], name="recorder")
+    ros_domain.wait_for_match(pub, 1, timeout_s=TIMEOUT_S)
+    payload = "x" * 10_000
+    for i in range(400):                      # 4 MB in all, far past the limit
+        pub.publish(String(data=f"{i} {payload}"))
+        ros_domain.spin_for(0.01)
+        if not recorder.alive():
+            break
+    assert recorder.wait(TIMEOUT_S) == 2, recorder.output()[-3000:]
+    out = recorder.output()
+    lines = [line for line in out.splitlines() if line.startswith("bag_recorder:")]
+    assert "Traceback" not in out, out[-3000:]
+    assert any("failed: File too large; recording stopped after" in line for line in lines), lines
+    kept = list(read_bag(bag, recover=True))
+    assert kept and all(m.topic == "/junk/big" for m in kept)
+    print(f"{len(kept)} messages recovered of the {len(lines)} lines: {lines}")

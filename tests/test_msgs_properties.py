@@ -14,7 +14,7 @@ import math
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import AccelStamped, TwistStamped
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import BatteryState
@@ -150,6 +150,24 @@ def test_episode_event_parser_gives_a_safe_event_or_its_error(doc):
     guard.check("episode/events", va.episode_event_checked, msg)
     assert not guard.checker_errors, guard.last_reason
     serialize_message(guard.to_msg())                          # the diagnostics publish
+
+
+@PROPS
+@given(st.sampled_from(["start", "end"]), st.integers(0, 10**7), TEXT, st.integers(1, 10**7),
+       st.dictionaries(TEXT, JSON, max_size=4))
+@example("end", 0, "\ud800", 5, {"\udc00": ["\ud800", {"x": "\x00"}]})   # issue 24 item 1
+def test_well_formed_events_with_any_strings_come_out_safe(kind, episode, cycle, n_steps, info):
+    doc = {"kind": kind, "episode": episode, "cycle": cycle, "n_steps": n_steps,
+           "info": {**info, "source": "vehicle_sim"}}
+    try:
+        text = json.dumps(doc)
+    except ValueError:
+        return
+    event = _value_or_own_error(cv.episode_event_from_msg, String(data=text))
+    if event is not None:
+        assert _utf8_safe(event.cycle) and _utf8_safe(dict(event.info))
+        f"episode {event.episode} ({event.cycle})".encode("utf-8")   # the agent's log line
+        serialize_message(cv.episode_event_to_msg(event))
 
 
 @PROPS
