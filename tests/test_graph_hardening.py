@@ -103,8 +103,9 @@ def test_graph_survives_forged_events_and_a_junk_flood(ros_domain, tmp_path):
     try:
         ros_domain.spin_until(ended, TIMEOUT_S, f"{CYCLE} end under the flood")
     except AssertionError:
-        for name, proc in (("player", player), ("sim", sim), ("agent", agent)):
-            Path(f"/tmp/h24a_{name}.log").write_text(proc.output())
+        for proc in (player, sim, agent):
+            print("\n".join(line for line in proc.output().splitlines()
+                            if "rejected" not in line)[-3000:])
         raise
     assert player.wait(TIMEOUT_S) == 0, player.output()[-3000:]
     (end,) = ended()
