@@ -23,7 +23,11 @@ MAX_AGE = 2
 """vehicle_sim cmd_max_age_steps (the default)."""
 
 
-def test_dead_agent_in_realtime_falls_back_after_max_age_and_across_episodes(ros_domain):
+@pytest.mark.parametrize("fallback", ["constant", "hold"])
+def test_dead_agent_in_realtime_falls_back_after_max_age_and_across_episodes(ros_domain,
+                                                                              fallback):
+    """With ``--fallback hold`` too (issue 24 item 13): the hold ends after cmd_max_age_steps,
+    then fallback_power_eng_w (0 W) applies; it held the dead agent's command for 150+ steps."""
     probe, deep, pubs, energy = fake_player(ros_domain)
     events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, deep)
 
@@ -34,7 +38,8 @@ def test_dead_agent_in_realtime_falls_back_after_max_age_and_across_episodes(ros
     probe.create_subscription(topics.topic(topics.VEHICLE_STEP).msg_type, topics.VEHICLE_STEP,
                               agent, deep_history(deep))
     sim = ros_domain.start(["-m", "hev_sim.nodes.vehicle_sim", "--mode", "realtime", "--rate",
-                            str(RATE), "--cmd-max-age-steps", str(MAX_AGE)], name="vehicle_sim")
+                            str(RATE), "--cmd-max-age-steps", str(MAX_AGE), "--fallback",
+                            fallback], name="vehicle_sim")
 
     def ended():
         return [e for e in map(cv.episode_event_from_msg, events.msgs)

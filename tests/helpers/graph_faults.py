@@ -30,7 +30,7 @@ def raw_cmd(step: int, power_w: float) -> DiagnosticArray:
 def fake_player(ros_domain):
     """A probe node standing in for cycle_player and ems_agent: (probe, deep QoS, publishers of
     speed refs, accel refs, events, commands, and the collector of vehicle/energy)."""
-    probe = ros_domain.node("probe")
+    probe = ros_domain.node("cycle_player")   # the sim takes starts only from a node so named
     deep = deep_history(qos.STATE_QOS)
     pubs = (probe.create_publisher(TwistStamped, topics.CYCLE_SPEED_REF, deep),
             probe.create_publisher(AccelStamped, topics.CYCLE_ACCEL_REF, deep),
