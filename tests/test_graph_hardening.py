@@ -109,7 +109,8 @@ def test_graph_survives_forged_events_and_a_junk_flood(ros_domain, tmp_path):
         raise
     assert player.wait(TIMEOUT_S) == 0, player.output()[-3000:]
     (end,) = ended()
-    assert end.n_steps == N_STEPS and end.info["steps_done"] == N_STEPS and "aborted" not in end.info
+    assert end.n_steps == N_STEPS and end.info["steps_done"] == N_STEPS
+    assert "aborted" not in end.info
     assert end.info["commands"] == {"ok": N_STEPS, "clamped": 0, "rejected": 0, "fallback": 0}, \
         [line for line in sim.output().splitlines() if "fallback" in line or "step 0" in line]
     ref = evaluate(ActorPolicy.from_checkpoint(ckpt), get_cycle(CYCLE), soc0=0.6)
@@ -163,7 +164,7 @@ FULL_DISK = ("import resource, signal, sys\n"
              "def limited(self, **kw):\n"
              "    init(self, **kw)\n"
              "    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)\n"
-             f"    resource.setrlimit(resource.RLIMIT_FSIZE, ({FULL_DISK_BYTES}, {FULL_DISK_BYTES}))\n"
+             f"    resource.setrlimit(resource.RLIMIT_FSIZE, ({FULL_DISK_BYTES},) * 2)\n"
              "br.BagRecorder.__init__ = limited\n"
              "sys.exit(br.main(sys.argv[1:]))\n")
 
@@ -191,3 +192,53 @@ def test_recorder_on_a_full_disk_stops_with_one_line_and_keeps_what_it_wrote(ros
     kept = list(read_bag(bag, recover=True))
     assert kept and all(m.topic == "/junk/big" for m in kept)
     print(f"{len(kept)} messages recovered of the {len(lines)} lines: {lines}")
+
+
+def test_forged_start_while_the_player_waits_does_not_end_or_eat_the_real_episode(ros_domain,
+                                                                                tmp_path):
+    """Item 2 with a cycle_player present (the name check passes): the sim plays the forged
+    5-step start first, the player refuses its end (not the episode it started), and the real
+    episode gets the references the forged one consumed back: it completes, exact."""
+    from geometry_msgs.msg import AccelStamped, TwistStamped
+    from hev_ems_agent.actor_policy import ActorPolicy
+    from hev_sim.control.evaluate import evaluate
+    from hev_sim.cycles.library import get_cycle
+    ckpt = write_checkpoint(tmp_path / "agent.pt", seed=5)
+    probe = ros_domain.node("forger")
+    forge = probe.create_publisher(String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
+    events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS,
+                                qos.deep_qos(qos.EVENTS_QOS))
+    agent = ros_domain.start(["-m", "hev_ems_agent.nodes.ems_agent", "--policy-path", str(ckpt)],
+                             name="ems_agent")
+    sim = ros_domain.start(SIM, name="vehicle_sim")
+    player = ros_domain.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", CYCLE,
+                               "--min-subscribers", "2", "--start-timeout-s", "600"],
+                              name="player")
+    ros_domain.wait_for_publishers(probe, topics.CYCLE_SPEED_REF, 1, timeout_s=TIMEOUT_S)
+    ros_domain.wait_for_subscribers(probe, topics.EMS_ENGINE_CMD, 1, timeout_s=TIMEOUT_S)
+    forge.publish(String(data=FORGED_START))
+
+    def ends():
+        out = []
+        for m in events.msgs:
+            e = va.episode_event_checked(m, va.Bounds())
+            if e.kind == "end" and e.info.get("source") == "vehicle_sim":
+                out.append(e)
+        return out
+    ros_domain.spin_until(lambda: any(m.data == FORGED_START for m in events.msgs), TIMEOUT_S,
+                          "the forged start out")
+    ros_domain.spin_for(2.0)                              # the sim has begun it by now
+    ros_domain.collect(probe, TwistStamped, topics.CYCLE_SPEED_REF, qos.REF_QOS)
+    ros_domain.collect(probe, AccelStamped, topics.CYCLE_ACCEL_REF, qos.REF_QOS)   # player: go
+    ros_domain.spin_until(lambda: any(e.n_steps == N_STEPS for e in ends()), TIMEOUT_S,
+                          f"the real {CYCLE} end")
+    assert player.wait(TIMEOUT_S) == 0, player.output()[-3000:]
+    forged = [e for e in ends() if e.n_steps == 5]
+    (real,) = [e for e in ends() if e.n_steps == N_STEPS]
+    assert forged and forged[0].info["steps_done"] == 5, "the sim played the forged start"
+    assert "not the episode it started" in player.output()
+    assert real.info["commands"] == {"ok": N_STEPS, "clamped": 0, "rejected": 0, "fallback": 0}
+    assert "aborted" not in real.info and real.info["steps_done"] == N_STEPS
+    ref = evaluate(ActorPolicy.from_checkpoint(ckpt), get_cycle(CYCLE), soc0=0.6)
+    assert real.info["fuel_g"] == pytest.approx(ref.fuel_g, rel=EXACT_REL)
+    assert sim.stop() == 0 and agent.stop() == 0

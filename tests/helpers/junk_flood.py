@@ -27,7 +27,8 @@ def _events(rng: random.Random) -> str:
         json.dumps({"kind": "start", "episode": 0, "cycle": "x" * 10_000, "n_steps": 5}),
         "[" * 20_000, '{"kind":"start","episode":-1,"cycle":"X","n_steps":5}',
         json.dumps({"kind": "start", "episode": 0, "cycle": "X", "n_steps": 5,
-                    "info": {"source": "cycle_player", "dt_s": 1.0, "deep": [[[[[[[[[[1]]]]]]]]]]}}),
+                    "info": {"source": "cycle_player", "dt_s": 1.0,
+                             "deep": [[[[[[[[[[1]]]]]]]]]]}}),
         '{"kind":"start","episode":0,"cycle":"X","n_steps":5,"t_s":NaN}'])
 
 
@@ -63,7 +64,8 @@ def main(rate_hz: float, seconds: float, seed: int) -> int:
             msg.header.frame_id = step
             return rng.choice([topics.EMS_ENGINE_CMD, topics.VEHICLE_ENERGY]), msg
         if i % 10 == 3:
-            return topics.VEHICLE_STEP, Float64MultiArray(data=[rng.choice(NUMBERS)] * rng.randint(0, 9))
+            data = [rng.choice(NUMBERS)] * rng.randint(0, 9)
+            return topics.VEHICLE_STEP, Float64MultiArray(data=data)
         msg = rng.choice([TwistStamped, AccelStamped])() if i % 10 == 4 else TwistStamped()
         msg.header.frame_id = step
         vec = msg.twist.linear if isinstance(msg, TwistStamped) else msg.accel.linear

@@ -10,7 +10,8 @@ from typing import Any, Iterable
 
 from .errors import ConversionError
 
-__all__ = ["NS_PER_S", "STAMP_SEC_MAX", "cdr_frame_id", "ns_from_t_s", "t_s_from_ns", "set_header", "step_of", "t_s_of",
+__all__ = ["NS_PER_S", "STAMP_SEC_MAX", "cdr_frame_id",
+           "ns_from_t_s", "t_s_from_ns", "set_header", "step_of", "t_s_of",
            "stamp_ns_of", "check_finite", "check_step"]
 
 NS_PER_S = 1_000_000_000

@@ -144,7 +144,8 @@ class BagRecorder(Node):
 
     def close(self) -> bool:
         """Close the bag (summary + metadata.yaml) and print one line; False if closing failed
-        (its complete chunks stay readable: ``bag_player --recover true``, ``hev-ems bag repair``)."""
+        (its complete chunks stay readable: ``bag_player --recover true``,
+        ``hev-ems bag repair``)."""
         # print, not the ROS logger: the context is usually shut down by now (SIGINT/SIGTERM)
         try:
             self.writer.close()
