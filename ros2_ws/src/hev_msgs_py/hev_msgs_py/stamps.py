@@ -93,8 +93,9 @@ encapsulation, then ``header.stamp`` (int32 sec, uint32 nanosec)."""
 def cdr_frame_id(data: bytes, max_chars: int = 64) -> str:
     """``header.frame_id`` read from a serialized (CDR) message whose first field is a Header.
 
-    A cheap look at the step index before deserializing (a 10 kHz junk flood on the reference
-    topic cost ~10× more to deserialize than to refuse this way).
+    A cheap look at the step index before deserializing: taking a TwistStamped typed cost ~500 µs
+    against ~60 µs raw on the loaded 2-core machine, so a junk flood is refused ~3× cheaper
+    (with the check and count) this way.
 
     Raises:
         ConversionError: not CDR, truncated, or a frame id longer than ``max_chars``.

@@ -192,7 +192,7 @@ def reference_step_of_cdr(data: bytes, bounds: Bounds, kind: str,
                           n_steps: int | None = None) -> int:
     """The step of a *serialized* ``cycle/speed_ref`` / ``cycle/accel_ref``, read from its bytes
     (:func:`~hev_msgs_py.stamps.cdr_frame_id`) so that junk is refused without deserializing it
-    (ten times the cost under a flood); the deserialized message then goes to
+    (~3× cheaper, :func:`~hev_msgs_py.stamps.cdr_frame_id`); the deserialized message goes to
     :func:`reference_checked`. Raises ConversionError naming the topic."""
     from .stamps import cdr_frame_id
     where = "cycle/speed_ref" if kind == "speed" else "cycle/accel_ref"

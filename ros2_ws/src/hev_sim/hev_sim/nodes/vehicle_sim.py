@@ -64,7 +64,7 @@ class VehicleSim(Node):
         self.sub_cmd = self.io.create_subscription(topics.topic(topics.EMS_ENGINE_CMD).msg_type,
                                                    topics.EMS_ENGINE_CMD, self._on_cmd,
                                                    qos.deep_qos(qos.COMMAND_QOS))
-        self.sub_speed_ref, self.sub_accel_ref = (     # raw: junk is refused before decoding
+        self.sub_speed_ref, self.sub_accel_ref = (     # raw: junk refused before decoding
             take_subscription(self.refs, topics.topic(name).msg_type, name, qos.REF_QOS, raw=True)
             for name in (topics.CYCLE_SPEED_REF, topics.CYCLE_ACCEL_REF))
         self.gate = EventGate(self)                   # starts only from a real cycle_player
