@@ -209,3 +209,25 @@ def test_dataclasses_refuse_or_round_trip(step, a, b, c):
         if msg is not None:
             back = _value_or_own_error(from_msg, msg)
             assert back is None or back.step == value.step
+
+
+@PROPS
+@given(st.binary(max_size=200) | st.builds(lambda f: serialize_message(_header(
+    TwistStamped(), f, 1, 2)), TEXT.filter(lambda t: _utf8_ok(t)) | st.sampled_from(
+        ["0", "0001", "42", "9" * 15, "9" * 16])))
+def test_reference_step_from_cdr_bytes(data):
+    """The sim's raw pre-check reads any bytes to a step or ConversionError; on a real message
+    it agrees with the decoded one's frame id."""
+    from rclpy.serialization import deserialize_message
+    from hev_msgs_py.bounds import Bounds
+    step = _value_or_own_error(va.reference_step_of_cdr, data, Bounds(), "speed", None)
+    if step is not None:
+        assert int(deserialize_message(data, TwistStamped).header.frame_id) == step
+
+
+def _utf8_ok(text: str) -> bool:
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
