@@ -28,6 +28,10 @@ from hev_sim.nodes.reference import load_reference, ReferenceLoadError
 
 NODE_NAME = "cycle_player"
 """Default node name."""
+RESEND_S = 1.0
+"""Lock-step: when the sim has not advanced for this long (wall s), the references streamed
+ahead of it are sent again: a junk flood faster than the sim can refuse it pushes the oldest
+messages, streamed references included, out of the sim's queue."""
 LINGER_S = 0.5
 """Wall seconds the node keeps spinning after its last event so late readers receive it."""
 
@@ -52,12 +56,14 @@ class CyclePlayer(Node):
         # per-step entities: the sim's progress is taken (drained in poll), never spun
         self.io = Node(NODE_NAME + "_io", start_parameter_services=False)
         self.taken = Node(NODE_NAME + "_take", start_parameter_services=False)
-        self.sub_progress = take_subscription(
-            self.taken, topics.topic(topics.VEHICLE_SPEED).msg_type, topics.VEHICLE_SPEED, st)
+        self.sub_progress = take_subscription(     # deep: junk must not push progress out
+            self.taken, topics.topic(topics.VEHICLE_SPEED).msg_type, topics.VEHICLE_SPEED,
+            qos.deep_qos(st))
         self.create_subscription(topics.topic(topics.EPISODE_EVENTS).msg_type,
                                  topics.EPISODE_EVENTS, self._on_event, ev)
         self.episode, self.next_k, self.sim_k, self.t0_s = -1, 0, -1, 0.0
         self.started_wall, self.finished_wall = time.monotonic(), None
+        self.progress_wall = self.started_wall        # when the sim last advanced
         self.timer = None
         if self.cfg.mode == "realtime":
             self.timer = self.io.create_timer(self.ref.dt_s / self.cfg.rate, self._on_tick)
@@ -78,9 +84,11 @@ class CyclePlayer(Node):
                                      m, self.ref.n_steps) for m in take_all(self.sub_progress)]
         if self.episode >= 0:          # (drained before too: no stale step waits in the queue)
             steps = [c.value for c in checked if c.value is not None]
-            if steps:
-                self.sim_k = max(self.sim_k, max(steps))
+            if steps and max(steps) > self.sim_k:
+                self.sim_k, self.progress_wall = max(steps), time.monotonic()
                 self._pump()
+            elif time.monotonic() - self.progress_wall > RESEND_S:
+                self._resend()
             return
         waited = time.monotonic() - self.started_wall
         matched = min(self.pub_speed.get_subscription_count(),
@@ -93,6 +101,7 @@ class CyclePlayer(Node):
         if self.episode >= 0:
             self.t0_s += self.ref.n_steps * self.ref.dt_s
         self.episode, self.next_k, self.sim_k = episode, 0, -1
+        self.progress_wall = time.monotonic()
         event = cv.EpisodeEvent("start", episode, self.ref.name, self.ref.n_steps, self.t0_s,
                                 {"source": NODE_NAME, "dt_s": self.ref.dt_s})
         self.pub_events.publish(cv.episode_event_to_msg(event))
@@ -113,6 +122,19 @@ class CyclePlayer(Node):
         while self.next_k < limit:
             self._publish_ref(self.next_k)
             self.next_k += 1
+
+    def _resend(self) -> None:
+        """Lock-step: the sim has not advanced for RESEND_S; send the references ahead again."""
+        self.progress_wall = time.monotonic()
+        if self.cfg.mode != "lockstep" or self.finished_wall is not None:
+            return
+        steps = range(self.sim_k + 1, self.next_k)
+        if steps:
+            self.get_logger().info(f"the sim has not advanced for {RESEND_S} s: references "
+                                   f"{steps.start}..{steps.stop - 1} sent again",
+                                   throttle_duration_sec=5.0)
+        for k in steps:
+            self._publish_ref(k)
 
     def _on_tick(self) -> None:
         """Real-time: one reference per dt/rate."""
