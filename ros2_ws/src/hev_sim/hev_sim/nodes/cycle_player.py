@@ -28,10 +28,11 @@ from hev_sim.nodes.reference import load_reference, ReferenceLoadError
 
 NODE_NAME = "cycle_player"
 """Default node name."""
-RESEND_S = 1.0
+RESEND_S = 5.0
 """Lock-step: when the sim has not advanced for this long (wall s), the references streamed
 ahead of it are sent again: a junk flood faster than the sim can refuse it pushes the oldest
-messages, streamed references included, out of the sim's queue."""
+messages, streamed references included, out of the sim's queue. Well inside the sim's
+``ref_timeout_s`` (30 s); longer than a slow agent's step, so re-sends stay rare."""
 LINGER_S = 0.5
 """Wall seconds the node keeps spinning after its last event so late readers receive it."""
 
