@@ -30,7 +30,7 @@ from hev_msgs_py.step_record import step_record_to_msg
 from hev_msgs_py import validation as va
 from hev_msgs_py.validation import inputs_from_msg
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from helpers.graph import EXACT_REL, SIM, write_checkpoint
+from helpers.graph import EXACT_REL, start_infer_graph, write_checkpoint
 from helpers.bad_inputs import (BAD_CHECKPOINTS, BAD_EVENTS, BAD_FRAME_IDS, HIDDEN,
                                 corrupt_checkpoint)
 
@@ -170,12 +170,7 @@ def test_fuzzed_graph_survives_counts_every_rejection_and_completes_the_episode(
             for t in cases}
     events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
     diags = ros_domain.collect(probe, DiagnosticArray, topics.DIAGNOSTICS, _deep(qos.DIAGNOSTICS_QOS))
-    agent = ros_domain.start(["-m", "hev_ems_agent.nodes.ems_agent", "--policy-path", str(ckpt)],
-                             name="ems_agent")
-    sim = ros_domain.start(SIM, name="vehicle_sim")
-    player = ros_domain.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", CYCLE,
-                               "--min-subscribers", "2", "--start-timeout-s", "600"],
-                              name="player")
+    agent, sim, player = start_infer_graph(ros_domain, ckpt, CYCLE)
     for topic, pub in pubs.items():                    # volatile topics: every reader matched
         ros_domain.wait_for_match(pub, len(READERS[topic]), timeout_s=TIMEOUT_S)
     bad_ckpts = [corrupt_checkpoint(tmp_path, f"bad{i}", **BAD_CHECKPOINTS[k])

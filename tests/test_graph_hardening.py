@@ -25,7 +25,7 @@ from hev_msgs_py import qos, topics
 from hev_msgs_py import validation as va
 from hev_msgs_py.validation import inputs_from_msg
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from helpers.graph import EXACT_REL, SIM, write_checkpoint
+from helpers.graph import EXACT_REL, SIM, start_infer_graph, write_checkpoint
 
 pytestmark = pytest.mark.ros
 CYCLE, N_STEPS = "ECE15", 195
@@ -212,12 +212,7 @@ def test_forged_start_while_the_player_waits_does_not_end_or_eat_the_real_episod
     forge = probe.create_publisher(String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
     events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS,
                                 qos.deep_qos(qos.EVENTS_QOS))
-    agent = ros_domain.start(["-m", "hev_ems_agent.nodes.ems_agent", "--policy-path", str(ckpt)],
-                             name="ems_agent")
-    sim = ros_domain.start(SIM, name="vehicle_sim")
-    player = ros_domain.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", CYCLE,
-                               "--min-subscribers", "2", "--start-timeout-s", "600"],
-                              name="player")
+    agent, sim, player = start_infer_graph(ros_domain, ckpt, CYCLE)
     ros_domain.wait_for_publishers(probe, topics.CYCLE_SPEED_REF, 1, timeout_s=TIMEOUT_S)
     ros_domain.wait_for_subscribers(probe, topics.EMS_ENGINE_CMD, 1, timeout_s=TIMEOUT_S)
     forge.publish(String(data=FORGED_START))

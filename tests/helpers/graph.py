@@ -31,6 +31,17 @@ numpy actor and evaluate's torch actor round float32 differently: 2.5e-9 relativ
 NEDC fuel); anything looser would hide a real divergence."""
 
 
+def start_infer_graph(dom, ckpt: Path, cycle: str) -> tuple:
+    """Start ems_agent (infer on ``ckpt``), vehicle_sim and a cycle_player of ``cycle`` that waits
+    (up to 600 s) for a second subscriber of its references: ``(agent, sim, player)``."""
+    agent = dom.start(["-m", "hev_ems_agent.nodes.ems_agent", "--policy-path", str(ckpt)],
+                      name="ems_agent")
+    sim = dom.start(SIM, name="vehicle_sim")
+    player = dom.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", cycle,
+                        "--min-subscribers", "2", "--start-timeout-s", "600"], name="player")
+    return agent, sim, player
+
+
 def write_checkpoint(path: Path, seed: int, hidden: tuple = (200, 100, 50)) -> Path:
     """A randomly initialised (seeded) DDPG agent saved in the project's checkpoint format."""
     import torch
