@@ -17,7 +17,8 @@ import sys
 from pathlib import Path
 
 
-def rows_for(cycles_spec: str, checkpoints: list[str], cache_dir: str, soc0: float = 0.6) -> list:
+def rows_for(cycles_spec: str, checkpoints: list[str], cache_dir: str, soc0: float = 0.6,
+             baselines: bool = True) -> list:
     """One row per (policy, cycle): fuel, % of DP, final SoC."""
     from hev_ems_agent.actor_policy import ActorPolicy
     from hev_ems_agent.study.evaluation import dp_reference, fuel_entry
@@ -28,7 +29,8 @@ def rows_for(cycles_spec: str, checkpoints: list[str], cache_dir: str, soc0: flo
     from hev_sim.model.powertrain import Powertrain
     vehicle = Powertrain()
     policies = [(Path(c).stem, ActorPolicy.from_checkpoint(c)) for c in checkpoints]
-    policies += [("ECMS", EcmsPolicy(vehicle)), ("rule", RuleBasedPolicy(vehicle))]
+    if baselines:
+        policies += [("ECMS", EcmsPolicy(vehicle)), ("rule", RuleBasedPolicy(vehicle))]
     out = []
     for cycle in cycle_set(cycles_spec):
         sol, dp_res = dp_reference(cycle, soc0, 0.001, 1000.0, Path(cache_dir), vehicle)
@@ -47,9 +49,10 @@ def main(argv=None) -> int:
     p.add_argument("--cycles", default="NEDC", help="cycle set, names or files, comma-separated")
     p.add_argument("--cache-dir", default="runs/dp_cache", help="DP cache folder")
     p.add_argument("--out", default=None, help="also write the rows as JSON")
+    p.add_argument("--no-baselines", action="store_true", help="leave out ECMS and the rule")
     args = p.parse_args(argv)
     print("| policy | cycle | % of DP (SoC-corrected) | final SoC |\n|---|---|---|---|")
-    rows = rows_for(args.cycles, args.checkpoints, args.cache_dir)
+    rows = rows_for(args.cycles, args.checkpoints, args.cache_dir, baselines=not args.no_baselines)
     if args.out:
         Path(args.out).write_text(json.dumps(rows, indent=2))
     return 0

@@ -161,12 +161,19 @@ def test_dp_labels_carry_soc_feedback(tmp_path):
 
 def test_clone_command_end_to_end_and_bad_input(tmp_path, capsys):
     out = tmp_path / "rule.pt"
-    rc = main(["clone", "--expert", "rule", "--cycles", "ECE15", "--soc0s", "0.6",
-               "--soc-grid-step", "0.1", "--epochs", "2", "--critic-rounds", "1",
-               "--ddpg.hidden-sizes", "16,16", "--out", str(out), "--eval-cycles", "ECE15"])
+    argv = ["clone", "--expert", "rule", "--cycles", "ECE15", "--soc0s", "0.6",
+            "--soc-grid-step", "0.1", "--epochs", "2", "--critic-rounds", "1",
+            "--ddpg.hidden-sizes", "16,16", "--cache-dir", str(tmp_path / "cache")]
+    rc = main(argv + ["--out", str(out), "--eval-cycles", "ECE15"])
     assert rc == 0 and out.is_file() and out.with_suffix(".json").is_file()
     text = capsys.readouterr().out
     assert "clone-rule" in text and json.loads(text.strip().splitlines()[-1])["cycle"] == "ECE15"
+    # the same command again: the data come from the cache and the fit is deterministic
+    assert main(argv + ["--out", str(tmp_path / "again.pt")]) == 0
+    assert "states from" in capsys.readouterr().out
+    sha = [json.loads(p.with_suffix(".json").read_text())["weights_sha256"]
+           for p in (out, tmp_path / "again.pt")]
+    assert sha[0] == sha[1]
     assert main(["clone", "--expert", "rule", "--cycles", "ECE15", "--soc-grid-low", "0.9",
                  "--soc-grid-high", "0.5", "--out", str(tmp_path / "x.pt")]) == 2
     assert "soc_grid_low" in capsys.readouterr().err

@@ -13,6 +13,7 @@ Examples::
     hev-ems train ... --agents 15 --backend ray --ray-address auto   # shards as Ray tasks
     hev-ems transfer --name nedc --from runs/src_udds/seed0/checkpoints/latest.pt
     hev-ems evaluate runs/nedc/seed0/checkpoints/latest.pt --cycles NEDC,UDDS
+    hev-ems clone --expert ecms --cycles source      # runs/clones/clone-ecms.pt: a --from
     hev-ems bag repair bags/run1            # a killed recorder's bag → bags/run1.repaired
 """
 from __future__ import annotations
