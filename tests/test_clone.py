@@ -84,6 +84,17 @@ def test_cloned_ecms_reproduces_ecms_on_a_held_back_cycle(ecms_clone):
     assert mine.fuel_l_per_100km_corrected <= 1.05 * ref.fuel_l_per_100km_corrected
 
 
+def test_clone_is_a_transfer_source_for_the_cli(ecms_clone, tmp_path, capsys):
+    pt, _ = ecms_clone
+    for mode in ("full", "all-but-output"):
+        assert main(["transfer", "--name", f"t-{mode}", "--runs-dir", str(tmp_path), "--from",
+                     str(pt), "--transfer-mode", mode, "--cycles", "ECE15", "--episodes", "1",
+                     "--ddpg.hidden-sizes", ",".join(map(str, HIDDEN)), "--progress", "false"]) == 0
+        assert "seed0: 1 episodes" in capsys.readouterr().out
+        meta = json.loads((tmp_path / f"t-{mode}" / "seed0" / "checkpoints" / "latest.json").read_text())
+        assert meta["init_checkpoint"] == str(pt) and meta["transfer_mode"] == mode
+
+
 def test_clone_checkpoint_is_a_trainer_checkpoint(ecms_clone, capsys):
     pt, meta = ecms_clone
     for key in ("architecture", "obs_norm", "power_eng_max_w", "action_mapping", "reward",
