@@ -190,3 +190,22 @@ def test_clone_command_end_to_end_and_bad_input(tmp_path, capsys):
     assert "soc_grid_low" in capsys.readouterr().err
     with pytest.raises(ConfigError, match="soc0s"):
         CloneConfig(soc0s=(0.1,))
+
+
+def test_dp_feedback_law_reproduces_the_dp_solution(tmp_path):
+    """From SoC₀ = SoC_ref the feedback law's rollout is solve()'s optimal trajectory, command for
+    command; from 0.5 with soc_end 0.6 it is solve(soc0=0.5, soc_end=0.6)'s."""
+    from hev_sim.control.baselines.dp.feedback import DPFeedbackPolicy, windows
+    from hev_sim.control.baselines.dp.solver import DPConfig, solve
+    cycle, pt_model = get_cycle("ECE15"), Powertrain()
+    cfg = DPConfig(power_step_w=4000.0, soc_step=0.004)
+    law = DPFeedbackPolicy(cycle, pt_model, soc_end=0.6, config=cfg, cache_dir=tmp_path)
+    rows = rollout(law, cycle.speed_mps[None].repeat(2, 0), cycle.accel_mps2[None].repeat(2, 0),
+                   np.array([0.6, 0.5]), pt_model)
+    for i, soc0 in enumerate((0.6, 0.5)):
+        sol = solve(cycle, pt_model, soc0=soc0, config=cfg, soc_end=0.6)
+        np.testing.assert_allclose(rows["power_eng_cmd_w"][i], sol.commands_w)
+        np.testing.assert_allclose(rows["soc"][i], sol.soc, atol=1e-12)
+    assert list(tmp_path.glob("ECE15-*-J.npz"))            # the cost-to-go is cached
+    assert windows(10, 0) == [(0, 10)] and windows(10, 4) == [(0, 4), (4, 8), (8, 10)]
+    assert windows(9, 4) == [(0, 4), (4, 9)]              # a stub shorter than half joins
