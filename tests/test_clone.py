@@ -84,6 +84,17 @@ def test_cloned_ecms_reproduces_ecms_on_a_held_back_cycle(ecms_clone):
     assert mine.fuel_l_per_100km_corrected <= 1.05 * ref.fuel_l_per_100km_corrected
 
 
+def test_clone_is_a_transfer_source_for_the_cli(ecms_clone, tmp_path, capsys):
+    pt, _ = ecms_clone
+    for mode in ("full", "all-but-output"):
+        assert main(["transfer", "--name", f"t-{mode}", "--runs-dir", str(tmp_path), "--from",
+                     str(pt), "--transfer-mode", mode, "--cycles", "ECE15", "--episodes", "1",
+                     "--ddpg.hidden-sizes", ",".join(map(str, HIDDEN)), "--progress", "false"]) == 0
+        assert "seed0: 1 episodes" in capsys.readouterr().out
+        meta = json.loads((tmp_path / f"t-{mode}" / "seed0" / "checkpoints" / "latest.json").read_text())
+        assert meta["init_checkpoint"] == str(pt) and meta["transfer_mode"] == mode
+
+
 def test_clone_checkpoint_is_a_trainer_checkpoint(ecms_clone, capsys):
     pt, meta = ecms_clone
     for key in ("architecture", "obs_norm", "power_eng_max_w", "action_mapping", "reward",
@@ -161,14 +172,40 @@ def test_dp_labels_carry_soc_feedback(tmp_path):
 
 def test_clone_command_end_to_end_and_bad_input(tmp_path, capsys):
     out = tmp_path / "rule.pt"
-    rc = main(["clone", "--expert", "rule", "--cycles", "ECE15", "--soc0s", "0.6",
-               "--soc-grid-step", "0.1", "--epochs", "2", "--critic-rounds", "1",
-               "--ddpg.hidden-sizes", "16,16", "--out", str(out), "--eval-cycles", "ECE15"])
+    argv = ["clone", "--expert", "rule", "--cycles", "ECE15", "--soc0s", "0.6",
+            "--soc-grid-step", "0.1", "--epochs", "2", "--critic-rounds", "1",
+            "--ddpg.hidden-sizes", "16,16", "--cache-dir", str(tmp_path / "cache")]
+    rc = main(argv + ["--out", str(out), "--eval-cycles", "ECE15"])
     assert rc == 0 and out.is_file() and out.with_suffix(".json").is_file()
     text = capsys.readouterr().out
     assert "clone-rule" in text and json.loads(text.strip().splitlines()[-1])["cycle"] == "ECE15"
+    # the same command again: the data come from the cache and the fit is deterministic
+    assert main(argv + ["--out", str(tmp_path / "again.pt")]) == 0
+    assert "states from" in capsys.readouterr().out
+    sha = [json.loads(p.with_suffix(".json").read_text())["weights_sha256"]
+           for p in (out, tmp_path / "again.pt")]
+    assert sha[0] == sha[1]
     assert main(["clone", "--expert", "rule", "--cycles", "ECE15", "--soc-grid-low", "0.9",
                  "--soc-grid-high", "0.5", "--out", str(tmp_path / "x.pt")]) == 2
     assert "soc_grid_low" in capsys.readouterr().err
     with pytest.raises(ConfigError, match="soc0s"):
         CloneConfig(soc0s=(0.1,))
+
+
+def test_dp_feedback_law_reproduces_the_dp_solution(tmp_path):
+    """From SoC₀ = SoC_ref the feedback law's rollout is solve()'s optimal trajectory, command for
+    command; from 0.5 with soc_end 0.6 it is solve(soc0=0.5, soc_end=0.6)'s."""
+    from hev_sim.control.baselines.dp.feedback import DPFeedbackPolicy, windows
+    from hev_sim.control.baselines.dp.solver import DPConfig, solve
+    cycle, pt_model = get_cycle("ECE15"), Powertrain()
+    cfg = DPConfig(power_step_w=4000.0, soc_step=0.004)
+    law = DPFeedbackPolicy(cycle, pt_model, soc_end=0.6, config=cfg, cache_dir=tmp_path)
+    rows = rollout(law, cycle.speed_mps[None].repeat(2, 0), cycle.accel_mps2[None].repeat(2, 0),
+                   np.array([0.6, 0.5]), pt_model)
+    for i, soc0 in enumerate((0.6, 0.5)):
+        sol = solve(cycle, pt_model, soc0=soc0, config=cfg, soc_end=0.6)
+        np.testing.assert_allclose(rows["power_eng_cmd_w"][i], sol.commands_w)
+        np.testing.assert_allclose(rows["soc"][i], sol.soc, atol=1e-12)
+    assert list(tmp_path.glob("ECE15-*-J.npz"))            # the cost-to-go is cached
+    assert windows(10, 0) == [(0, 10)] and windows(10, 4) == [(0, 4), (4, 8), (8, 10)]
+    assert windows(9, 4) == [(0, 4), (4, 9)]              # a stub shorter than half joins

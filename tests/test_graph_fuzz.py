@@ -30,7 +30,7 @@ from hev_msgs_py.step_record import step_record_to_msg
 from hev_msgs_py import validation as va
 from hev_msgs_py.validation import inputs_from_msg
 from ros_helpers import ros_domain  # noqa: F401  (pytest fixture)
-from helpers.graph import EXACT_REL, SIM, write_checkpoint
+from helpers.graph import EXACT_REL, start_infer_graph, write_checkpoint
 from helpers.bad_inputs import (BAD_CHECKPOINTS, BAD_EVENTS, BAD_FRAME_IDS, HIDDEN,
                                 corrupt_checkpoint)
 
@@ -104,7 +104,7 @@ def fuzz_cases() -> dict[str, list]:
     two_dims.layout.dim = list(two_dims.layout.dim) * 2
     return {
         topics.CYCLE_SPEED_REF: [(_twist(f), R) for f in BAD_FRAME_IDS]
-        + [(_twist(str(N_STEPS)), R), (_twist(BEYOND, math.nan), R)],
+        + [(_twist(str(10 ** 5)), R), (_twist(BEYOND, math.nan), R)],
         topics.CYCLE_ACCEL_REF: [(_accel(f), R) for f in BAD_FRAME_IDS[:5]]
         + [(_accel("99999", 1e9), R)],
         topics.EMS_ENGINE_CMD: [(_diag(f, cv.COMMAND_STATUS_NAME, [("power_eng_w", "1.0")]), R)
@@ -170,12 +170,7 @@ def test_fuzzed_graph_survives_counts_every_rejection_and_completes_the_episode(
             for t in cases}
     events = ros_domain.collect(probe, String, topics.EPISODE_EVENTS, qos.EVENTS_QOS)
     diags = ros_domain.collect(probe, DiagnosticArray, topics.DIAGNOSTICS, _deep(qos.DIAGNOSTICS_QOS))
-    agent = ros_domain.start(["-m", "hev_ems_agent.nodes.ems_agent", "--policy-path", str(ckpt)],
-                             name="ems_agent")
-    sim = ros_domain.start(SIM, name="vehicle_sim")
-    player = ros_domain.start(["-m", "hev_sim.nodes.cycle_player", "--cycle", CYCLE,
-                               "--min-subscribers", "2", "--start-timeout-s", "600"],
-                              name="player")
+    agent, sim, player = start_infer_graph(ros_domain, ckpt, CYCLE)
     for topic, pub in pubs.items():                    # volatile topics: every reader matched
         ros_domain.wait_for_match(pub, len(READERS[topic]), timeout_s=TIMEOUT_S)
     bad_ckpts = [corrupt_checkpoint(tmp_path, f"bad{i}", **BAD_CHECKPOINTS[k])
@@ -241,6 +236,11 @@ def test_fuzzed_graph_survives_counts_every_rejection_and_completes_the_episode(
         ros_domain.spin_until(counts_final, 30.0, "every node's final counts")
     finally:
         print(json.dumps(latest(), indent=1))
+    # the guard turns any exception into "rejected": a checker that crashed would pass the
+    # counts above, so every rejection must come from the project's own checks
+    errors = {(n, t): row.get(va.CHECKER_ERRORS) for n, rows in latest().items()
+              for t, row in rows.items() if row.get(va.CHECKER_ERRORS)}
+    assert not errors, f"checkers raised (not ConversionError): {errors}"
     (end,) = ended()
     assert end.info["commands"] == {"ok": N_STEPS, "clamped": 0, "rejected": 0, "fallback": 0}
     assert "aborted" not in end.info

@@ -24,7 +24,7 @@ from rclpy.node import Node
 from rcl_interfaces.msg import SetParametersResult
 from std_srvs.srv import Trigger
 
-from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig, PolicyLoadError
+from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig, PolicyLoadError, save_path_problem
 from hev_ems_agent.runtime import configure_runtime
 from hev_msgs_py import conversions as cv
 from hev_msgs_py import qos, topics, validation
@@ -58,9 +58,10 @@ class EmsAgent(Node):
         self.io = Node(NODE_NAME + "_io", start_parameter_services=False)
         self.taken = Node(NODE_NAME + "_take", start_parameter_services=False)
         self.io.create_subscription(topics.topic(topics.VEHICLE_STEP).msg_type,
-                                    topics.VEHICLE_STEP, self._on_step, st)
-        self.sub_energy = take_subscription(
-            self.taken, topics.topic(topics.VEHICLE_ENERGY).msg_type, topics.VEHICLE_ENERGY, st)
+                                    topics.VEHICLE_STEP, self._on_step, qos.deep_qos(st))
+        self.sub_energy = take_subscription(   # deep queues: junk must not push the real out
+            self.taken, topics.topic(topics.VEHICLE_ENERGY).msg_type, topics.VEHICLE_ENERGY,
+            qos.deep_qos(st))
         self.create_subscription(topics.topic(topics.EPISODE_EVENTS).msg_type,
                                  topics.EPISODE_EVENTS, self._on_event, qos.EVENTS_QOS)
         self.create_service(Trigger, "~/save_checkpoint", self._on_save)
@@ -88,6 +89,9 @@ class EmsAgent(Node):
             return SetParametersResult(successful=False, reason="policy_path is empty; give the "
                                        "path of a .pt checkpoint or an .onnx export (the "
                                        "current policy is kept)")
+        if "save_path" in new and save_path_problem(new["save_path"]):
+            return SetParametersResult(successful=False,
+                                       reason=save_path_problem(new["save_path"]))
         if new.get("policy_path"):
             self._torch_runtime(new["policy_path"])
             try:
@@ -176,6 +180,9 @@ class EmsAgent(Node):
             response.success = True
         except (PolicyLoadError, OSError) as exc:
             response.success, response.message = False, str(exc)
+        except Exception as exc:  # noqa: BLE001 - a failed save is a reply, never the node's end
+            response.success = False
+            response.message = f"save failed: {type(exc).__name__}: {exc}"
         return response
 
     def poll(self) -> None:
