@@ -129,15 +129,20 @@ def save_through_service(dom, probe) -> None:
     assert fut.result().success, fut.result().message
 
 
-def returns_from_energy(msgs, reward=None) -> list[float]:
-    """Per-episode paper return (``reward``, default RewardConfig()) from the energy reports."""
+def returns_from_energy(msgs, reward=None, soc0: float = 0.6) -> list[float]:
+    """Per-episode return (``reward``, default RewardConfig()) from the energy reports; a step's
+    start SoC is the previous step's end (``soc0`` for step 0), as the aligned basis needs."""
     from hev_msgs_py import conversions as cv
     from hev_sim.envs.reward import RewardConfig, paper_reward
+    reps = sorted((cv.energy_from_msg(m) for m in msgs), key=lambda r: (r.episode, r.step))
     by_ep: dict[int, float] = {}
-    for m in msgs:
-        rep = cv.energy_from_msg(m)
-        r, _ = paper_reward(rep.fuel_g, rep.power_batt_w, rep.soc, 1.0, reward or RewardConfig())
+    prev: dict[int, float] = {}
+    for rep in reps:
+        start = prev.get(rep.episode, soc0) if rep.step > 0 else soc0
+        r, _ = paper_reward(rep.fuel_g, rep.power_batt_w, rep.soc, 1.0, reward or RewardConfig(),
+                            soc_start=start)
         by_ep[rep.episode] = by_ep.get(rep.episode, 0.0) + float(r)
+        prev[rep.episode] = rep.soc
     return [by_ep[e] for e in sorted(by_ep)]
 
 
