@@ -2,6 +2,7 @@
 scripts/diagnose_policies.py."""
 from __future__ import annotations
 
+import statistics
 from types import SimpleNamespace
 
 import numpy as np
@@ -100,7 +101,25 @@ def test_critic_argmax_from_a_checkpoint_and_row_policies(tmp_path):
         rows.act(inp)
 
 
-def test_diagnose_script_on_training_runs(tmp_path, capsys):
+def _table(text: str) -> dict[str, list[str]]:
+    """Row name → its cells, for every Markdown table row of the script's output."""
+    rows = [r.strip("| ").split(" | ") for r in text.splitlines() if r.startswith("| ")]
+    return {r[0]: r[1:] for r in rows}
+
+
+def _medians_checked(table: dict[str, list[str]], members: dict[str, list[str]],
+                     label: str, rule_pct: float):
+    """The ``median of N label`` row states N, the ≥ rule count, the range and the medians of
+    ``members`` (cells printed at full precision)."""
+    pct = [float(v[0]) for v in members.values()]
+    head = (f"median of {len(members)} {label} ({sum(p >= rule_pct for p in pct)} ≥ rule, "
+            f"{min(pct):.1f}–{max(pct):.1f} % of DP)")
+    assert head in table, (head, [n for n in table if n.startswith("median")])
+    want = [statistics.median(float(c) for c in col) for col in zip(*members.values())]
+    assert [float(c) for c in table[head]] == pytest.approx(want, rel=1e-12)
+
+
+def test_diagnose_script_on_training_runs(tmp_path, capsys, monkeypatch):
     runs = tmp_path / "runs"
     for name, seeds, episodes in (("probe_a", (1, 2), (1, 2)), ("probe_b", (3,), (1,))):
         (runs / name).mkdir(parents=True)
@@ -126,6 +145,25 @@ def test_diagnose_script_on_training_runs(tmp_path, capsys):
     assert "**average** (actor averaged over the last 1–2 kept checkpoints)" in names
     dp = rows[1].split(" | ")
     assert float(dp[1]) == pytest.approx(100.0)
+    # the same run with every cell at full precision: the group rows are the medians of the
+    # policy rows, the "≥ rule" counts and ranges are theirs
+    monkeypatch.setattr(mod, "_fmt", lambda values: " | ".join(map(repr, values)))
+    assert mod.main([str(runs / "probe_a"), str(runs / "probe_b"), "--cycle", "ECE15",
+                     "--dp-soc-step", "0.01", "--dp-power-step-w", "8000", "--probe",
+                     "average", "--grid", "5"]) == 0
+    plain, average = capsys.readouterr().out.split("**average**")
+    table = _table(plain)
+    rule_pct = float(table["rule"][0])
+    for run in ("probe_a", "probe_b"):
+        members = {n: v for n, v in table.items() if n.startswith(f"{run}/")}
+        assert len(members) == {"probe_a": 4, "probe_b": 1}[run]
+        _medians_checked(table, members, run, rule_pct)
+    # one kept checkpoint averaged is that checkpoint: probe_b's "average" row is its own row
+    average = _table(average)
+    b_row = next(n for n in average if n.startswith("median of 1 probe_b"))
+    assert [float(c) for c in average[b_row]] == pytest.approx(
+        [float(c) for c in table["probe_b/seed3/ep000001"]], rel=1e-9)
+    monkeypatch.undo()
     assert mod.main([str(runs / "probe_b"), "--cycle", "ECE15", "--dp-soc-step", "0.01",
                      "--dp-power-step-w", "8000", "--probe", "average"]) == 0
     assert "**average**: skipped, every run kept one checkpoint" in capsys.readouterr().out

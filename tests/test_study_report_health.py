@@ -72,7 +72,22 @@ def test_auc_ratios_use_one_scale_per_exploration_and_nan_for_stuck_baselines():
         if (r.exploration, r.seed_index) == ("gaussian_as", 0):
             assert math.isnan(auc[r.name]), r.name
         else:
-            assert 0.0 < auc[r.name] < 1.0, r.name          # a modest, finite gain
+            # one floor per exploration: the stuck run's −13.84 in gaussian_as, −13.8 elsewhere
+            floor = -13.84 if r.exploration == "gaussian_as" else -13.8
+            assert auc[r.name] == pytest.approx(closed_form_ratio(floor), rel=1e-12), r.name
+    # the two floors give 0.10884 and 0.10920: a per-pair floor would move the first
+    assert closed_form_ratio(-13.84) == pytest.approx(0.108838, abs=1e-6)
+    assert closed_form_ratio(-13.8) == pytest.approx(0.109203, abs=1e-6)
+
+
+def closed_form_ratio(floor, n=50, tau=5.0, end=-0.4):
+    """(A(t) − A(b)) / A(b) of learning(start=−2) over learning(start=−13.8) above ``floor``,
+    from the geometric series Σ_{e<n} exp(−e/τ) = (1 − exp(−n/τ)) / (1 − exp(−1/τ)), not from
+    the curves' arrays."""
+    geo = (1.0 - math.exp(-n / tau)) / (1.0 - math.exp(-1.0 / tau))
+    def area(start):
+        return n * (end - floor) + (start - end) * geo
+    return (area(-2.0) - area(-13.8)) / area(-13.8)
 
 
 def test_table3_marks_seeds_without_a_ratio():
