@@ -10,7 +10,7 @@ import torch
 from hev_ems_agent.agent_core import AgentCore, EmsAgentConfig, PolicyLoadError
 from hev_ems_agent.config import DDPGConfig
 from helpers.bad_inputs import BAD_CHECKPOINTS, HIDDEN, corrupt_checkpoint
-from helpers.graph import write_checkpoint
+from helpers.graph import actor_command_w, write_checkpoint
 
 
 def _core(mode: str, tmp_path) -> AgentCore:
@@ -53,9 +53,16 @@ def test_empty_policy_path_is_refused(tmp_path, mode):
 def test_a_good_swap_still_works(tmp_path):
     core = _core("infer", tmp_path)
     other = write_checkpoint(tmp_path / "other.pt", seed=9, hidden=HIDDEN)
-    a = core.act(1, 0.6, 10.0, 0.2)
+    states = [(0.6, 10.0, 0.2), (0.45, 25.0, -0.8), (0.7, 3.0, 1.1)]
+    start = tmp_path / "start.pt"
+    for soc, v, acc in states:       # the torch forward of each checkpoint, not the core's numpy one
+        assert core.act(1, soc, v, acc) == pytest.approx(actor_command_w(start, soc, v, acc),
+                                                         rel=1e-5, abs=1e-3)
     core.load_policy(str(other))
-    assert core.act(1, 0.6, 10.0, 0.2) != a
+    commands = [core.act(1, *s) for s in states]
+    assert commands == pytest.approx([actor_command_w(other, *s) for s in states],
+                                     rel=1e-5, abs=1e-3)
+    assert commands != pytest.approx([actor_command_w(start, *s) for s in states], rel=1e-3)
 
 
 @pytest.mark.parametrize("speed_mps", [1e4, 1e9, 1e300, -1e6])
