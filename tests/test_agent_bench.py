@@ -2,6 +2,7 @@
 import contextlib
 import math
 
+import pytest
 import torch
 
 from helpers.scripts import SCRIPTS, load_script
@@ -20,20 +21,50 @@ def test_update_flops_matches_hand_count():
     assert bench.update_flops() == 64 * (4 * fa + 6 * fc) + fa
 
 
-def test_tiny_batched_case_reports_a_rate():
-    bench = _load()
-    with _one_thread():
-        rate = bench.run_batched(2, steps=4, warm=bench.BATCH)
-    assert math.isfinite(rate) and rate > 0
+COST_US = {"env": 100.0, "replay sample": 20.0, "update": 300.0, "rest of the step loop": 50.0}
+"""Virtual time each phase of one trainer step takes under :func:`virtual_clock`, µs."""
 
 
-def test_profile_breakdown_adds_up():
+@pytest.fixture
+def virtual_clock(monkeypatch):
+    """The bench's clock made a virtual one that only the trainer's parts advance, each by its
+    :data:`COST_US` per call (the env step, the replay sampling, the update outside sampling and
+    the parameter-noise acting pass in the rest of the loop): every phase and rate the bench
+    reports is then known exactly, measured apart from the others."""
+    from hev_ems_agent.envs import PowertrainBatchEnv
+    from hev_ems_agent.param_noise import StackedParamNoise
+    from hev_ems_agent.replay import StackedReplay
+    from hev_ems_agent.trainer import BatchedTrainer
+    now = [0.0]
+
+    def costing(cls, name, phase):
+        orig = getattr(cls, name)
+
+        def wrapped(*args, **kw):
+            now[0] += COST_US[phase] * 1e-6
+            return orig(*args, **kw)
+        monkeypatch.setattr(cls, name, wrapped)
+    costing(PowertrainBatchEnv, "step", "env")
+    costing(StackedReplay, "sample", "replay sample")
+    costing(BatchedTrainer, "_update", "update")
+    costing(StackedParamNoise, "acting_output", "rest of the step loop")
     bench = _load()
+    monkeypatch.setattr(bench, "CLOCK", [lambda: now[0]])
+    return bench
+
+
+def test_tiny_batched_case_reports_a_rate(virtual_clock):
     with _one_thread():
-        prof = bench.profile_step(2, steps=3, warm=bench.BATCH)
-    assert set(prof["phase_us"]) == {"env", "replay sample", "update", "rest of the step loop"}
-    assert prof["phase_us"]["update"] > 0 and prof["step_us"] > 0
-    assert math.isclose(sum(prof["phase_us"].values()), prof["step_us"], rel_tol=1e-9)
+        rate = virtual_clock.run_batched(2, steps=4, warm=virtual_clock.BATCH)
+    # every measured step (after warm-up: each one updates) costs the sum of the phases
+    assert rate == pytest.approx(2 / (1e-6 * sum(COST_US.values())), rel=1e-9)
+
+
+def test_profile_breakdown_measures_each_phase(virtual_clock):
+    with _one_thread():
+        prof = virtual_clock.profile_step(2, steps=3, warm=virtual_clock.BATCH)
+    assert prof["phase_us"] == pytest.approx(COST_US, rel=1e-9, abs=1e-6)
+    assert prof["step_us"] == pytest.approx(sum(COST_US.values()), rel=1e-9)
     assert prof["op_share"]["matmul"] > 0 and math.isclose(sum(prof["op_share"].values()), 1.0)
 
 
