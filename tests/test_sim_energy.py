@@ -1,14 +1,24 @@
-"""Whole-cycle energy balance of the Prius model: the books close to float precision.
+"""Whole-cycle energy balance of the Prius model, and its fuel figure against the EPA's.
 
-The model's loss fields are defined as differences, so summing them is a bookkeeping
-identity (:func:`test_model_books_close_over_udds`); the physics is checked by
-:func:`test_chemical_to_mechanical_chain_with_independent_terms`, which recomputes each link
-from primary quantities."""
+The model's loss fields are defined as differences (loss = input − output), so summing them is
+a bookkeeping identity that any wrong fuel map or machine map also satisfies. These tests close
+the books with terms computed apart from those fields instead: road load from the body
+equation, kinetic energy from the trace, stored energy from the SoC path, battery loss R·I²,
+machine losses from their loss maps at the reported operating points
+(:func:`test_books_close_with_every_term_computed_apart`,
+:func:`test_chemical_to_mechanical_chain_with_independent_terms`). The fuel map itself is
+anchored outside the code: DP on UDDS against the Gen-2 Prius's EPA test figure
+(:func:`test_dp_on_udds_is_the_epa_derived_prius_figure`) and, in test_sim_model, the engine's
+best brake efficiency against Toyota's published figure."""
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 import pytest
 
+from hev_sim.control.baselines.dp.solver import DPConfig, solve
+from hev_sim.control.evaluate import evaluate
 from hev_sim.cycles.library import get_cycle
 from hev_sim.model.maps import NUMPY_OPS
 from hev_sim.model.powertrain import Powertrain
@@ -48,18 +58,8 @@ def udds_run():
 
 
 BOOKS_REL_TOL = 1e-9
-"""Relative closure of the model's own books over a cycle (float rounding; measured ~3e-16)."""
-
-
-def test_model_books_close_over_udds(udds_run):
-    """Bookkeeping, not physics: supplied = reported losses + brake + road load + inertia."""
-    _, _, (e, _) = udds_run
-    supplied = e["power_fuel_w"] + e["power_batt_chem_w"]
-    used = (e["power_loss_eng_w"] + e["power_loss_mg1_w"] + e["power_loss_mg2_w"]
-            + e["power_loss_batt_w"] + e["power_brake_w"] + e["power_road_load_w"]
-            + e["power_inertia_w"] - e["power_unmet_w"])
-    assert e["power_fuel_w"] > 1e6                     # the engine really ran
-    assert abs(supplied - used) <= BOOKS_REL_TOL * e["power_fuel_w"]
+"""Relative closure of the books over a cycle: float rounding of ~1400 sums of 10⁴ W terms
+(measured ~1e-15), far below any physical error (a 1 % error in one machine's losses is ~1e-3)."""
 
 
 def test_road_load_and_kinetic_energy_match_independent_formulas(udds_run):
@@ -108,6 +108,7 @@ def test_array_run_matches_scalar_run_over_a_synthetic_trace():
     np.testing.assert_allclose(soc, soc_scalar[-1], rtol=1e-12)
 
 
+@functools.lru_cache(maxsize=1)
 def _udds_steps():
     """Per-step StepResults and start-of-step SoCs of the thermostat rule over UDDS."""
     pt, c = Powertrain(), get_cycle("UDDS")
@@ -159,8 +160,66 @@ def test_chemical_to_mechanical_chain_with_independent_terms():
     wheel = road + b.mass_kg * a * v
     np.testing.assert_allclose(p_eng + p1_mech + p2_mech,
                                wheel - g("power_unmet_w") + g("power_brake_w"), atol=tol_w)
-    # over the cycle: chemical in (fuel + cells) = losses the model reports + brake + wheel work
-    supplied = np.sum(p_fuel + chem) * c.dt_s
-    used = np.sum(g("power_loss_eng_w") + g("power_loss_mg1_w") + g("power_loss_mg2_w")
-                  + g("power_loss_batt_w") + g("power_brake_w") + wheel - g("power_unmet_w")) * c.dt_s
-    assert p_fuel.sum() > 1e6 and abs(supplied - used) <= 1e-9 * supplied
+    assert p_fuel.sum() > 1e6
+
+
+def test_books_close_with_every_term_computed_apart():
+    """Over UDDS: engine shaft work + energy drawn from the cells = road load + kinetic energy
+    + friction brake + battery R·I² + the two machines' map losses, every term from its own
+    primary formula (none is a model ``power_loss_*`` field): a machine map, battery resistance
+    or gear error opens the books. (Fuel is anchored by the EPA test below.)"""
+    pt, c, steps, socs = _udds_steps()
+    g = lambda k: np.array([float(getattr(r, k)) for r in steps])  # noqa: E731
+    b, bp, dt = pt.params.body, pt.params.battery, c.dt_s
+    v, tr = c.speed_mps, c.trace_speed_mps
+    shaft = np.sum(g("torque_eng_nm") * g("speed_eng_rad_s")) * dt
+    soc_path = np.append(socs, g("soc_next")[-1])
+    voc = pt.battery.voc_map(NUMPY_OPS, socs)
+    drawn = np.sum(voc * (soc_path[:-1] - soc_path[1:])) * bp.capacity_c     # Voc · ΔQ
+    road = np.sum((b.mass_kg * b.gravity_mps2 * b.rolling_coeff * (v > 0)
+                   + 0.5 * b.air_density_kg_m3 * b.drag_coeff * b.frontal_area_m2 * v ** 2) * v) * dt
+    kinetic = 0.5 * b.mass_kg * (tr[-1] ** 2 - tr[0] ** 2)
+    _, r_dis, r_chg = (np.asarray(x) for x in pt.battery.tables(NUMPY_OPS, socs))
+    i = g("current_batt_a")
+    ohmic = np.sum(np.where(g("power_batt_w") > 0, r_dis, r_chg) * i * i) * dt
+    machines = sum(np.sum(mg.loss(NUMPY_OPS, g(f"speed_{n}_rad_s"), g(f"torque_{n}_nm"))) * dt
+                   for n, mg in (("mg1", pt.mg1), ("mg2", pt.mg2)))
+    brake = np.sum(g("power_brake_w")) * dt
+    assert shaft > 1e6 and ohmic > 0 and machines > 0 and brake > 0
+    supplied, used = shaft + drawn, road + kinetic + brake + ohmic + machines
+    assert abs(supplied - used) <= BOOKS_REL_TOL * supplied, (supplied, used)
+
+
+EPA_UNADJUSTED_CITY_L_PER_100KM = 235.214583 / (60.0 / 0.90)
+"""Gen-2 (2004) Prius, EPA unadjusted city figure, L/100 km (3.528; derivation in
+:func:`test_dp_on_udds_is_the_epa_derived_prius_figure`)."""
+EPA_BAND_REL = 0.05
+"""Accepted relative distance of the model's DP figure from the EPA-derived one."""
+DP_UDDS = DPConfig(soc_step=0.004, power_step_w=4000.0, terminal_tol=0.008)
+"""A coarse DP grid (~4 s on UDDS): 3.523 L/100 km against 3.519 at the default 0.001 / 1 kW."""
+
+
+def test_dp_on_udds_is_the_epa_derived_prius_figure():
+    """DP on UDDS within ±5 % of the 2004 Prius's EPA city test result.
+
+    Derivation of 3.53 L/100 km: the 2004 Prius was labelled 60 mpg city / 51 mpg highway under
+    the pre-2008 EPA method (fueleconomy.gov, model year 2004 "original" ratings), in which the
+    city label is 0.90 × the unadjusted FTP city result (40 CFR 600.209-95; superseded by the
+    5-cycle method, 71 FR 77872, 2006). The unadjusted city figure is therefore 60 / 0.90 =
+    66.7 mpg, and with 1 US gal = 3.785411784 L and 1 mile = 1.609344 km
+    (L/100 km = 235.2146 / mpg): 235.2146 / 66.67 = 3.528 L/100 km.
+
+    The FTP city test is UDDS with a cold start and a hot repeat of its first 505 s, driven by
+    Toyota's controller; DP is this model's optimum on one warm UDDS. The differences pull both
+    ways (DP's optimality and the missing cold start and accessories lower the figure, the
+    model's generic maps may raise it), so the band is a magnitude anchor, not a controller
+    validation: a fuel map or body 10 % off lands outside it. Measured 2026-12-22: 3.523 L/100
+    km SoC-corrected (−0.2 %).
+    """
+    pt, c = Powertrain(), get_cycle("UDDS")
+    assert EPA_UNADJUSTED_CITY_L_PER_100KM == pytest.approx(3.528, abs=1e-3)
+    sol = solve(c, pt, SOC_START, DP_UDDS)
+    res = evaluate(sol.policy(), c, pt, SOC_START, name="DP")
+    assert sol.feasible
+    assert res.fuel_l_per_100km_corrected == pytest.approx(EPA_UNADJUSTED_CITY_L_PER_100KM,
+                                                           rel=EPA_BAND_REL)

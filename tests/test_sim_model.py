@@ -172,6 +172,30 @@ def test_default_maps_hit_their_calibration_targets(pt):
         assert np.all(mg.loss_map.values >= 0.0)
 
 
+PUBLISHED_BEST_BRAKE_EFF = (0.36, 0.38)
+"""Best brake efficiency of the Gen-2 Prius 1NZ-FXE, –: Toyota's stated maximum thermal
+efficiency of 37 % (Muta, Yamazaki, Tokieda, "Development of New-Generation Hybrid System THS
+II — Drastic Improvement of Power Performance and Fuel Economy", SAE 2004-01-0064), ± 1 point
+for the figure's rounding and the LHV it was stated on (gasoline 42.5–44 kJ/g moves a given
+fuel flow's efficiency by ±1.7 % of itself, ±0.6 points)."""
+
+
+def test_best_brake_efficiency_is_the_published_1nz_fxe_figure(pt):
+    """Brake power over fuel power, P / (ṁ · LHV), read through ``Engine.fuel_rate`` (what the
+    powertrain burns) over the whole envelope: its best point lies in the published range and
+    at a speed and load where such engines peak (mid speed, near full load)."""
+    e, lhv = pt.engine, pt.params.engine.fuel_lhv_j_g
+    assert 42.5e3 <= lhv <= 44.0e3                       # a gasoline LHV (Heywood, App. D)
+    w = np.linspace(pt.params.engine.speed_idle_rad_s, pt.params.engine.speed_max_rad_s, 161)
+    W = np.repeat(w[:, None], 60, axis=1)
+    T = e.torque_max(O, W) * np.linspace(1 / 60, 1.0, 60)[None, :]
+    eff = W * T / (e.fuel_rate(O, W, T) * lhv)
+    i = np.unravel_index(np.argmax(eff), eff.shape)
+    lo, hi = PUBLISHED_BEST_BRAKE_EFF
+    assert lo <= eff[i] <= hi, eff[i]
+    assert 2000 <= W[i] * 30 / np.pi <= 4000 and T[i] >= 0.8 * e.torque_max(O, W[i])
+
+
 @pytest.mark.parametrize("make, field", [
     (lambda: VehicleBodyParams(mass_kg=-1.0), "mass_kg"),
     (lambda: PlanetaryGearParams(teeth_ring=20, teeth_sun=30), "teeth_ring"),
