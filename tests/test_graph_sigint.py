@@ -1,11 +1,13 @@
-"""SIGINT in the middle of an episode: every graph node exits 0, without a traceback.
+"""Smoke test: a signal in the middle of an episode, every graph node exits 0, no traceback.
 
 vehicle_sim once exited 1 on SIGINT (rclpy's signal handler shut the context down while the spin
-thread was inside ``take_message``: ``RuntimeError``/``RCLError``); the nodes now take SIGINT as
-a flag their spin loop polls (:class:`hev_msgs_py.nodes.runtime.StopRequest`). The race needs a
-busy node, so the signal goes to all three at once while steps are flowing, in lock-step and in
-real time (whose timer callbacks run on the per-step executor). A race that showed once cannot be
-forced: this is a regression guard, one graph per mode (each costs ~40 s of start-up under load).
+thread was inside ``take_message``: ``RuntimeError``/``RCLError``) and a real-time one died of
+SIGSEGV; the nodes now take SIGINT and SIGTERM as a flag their spin loop polls
+(:class:`hev_msgs_py.nodes.runtime.StopRequest`). Where the signal lands cannot be forced here, so
+the stop path itself is unit-tested with the signal injected at each place it can land
+(tests/test_node_signals.py); this test checks that the real nodes use it, one graph per mode
+(lock-step: SIGINT to all three; real time, whose timer callbacks run on the per-step executor:
+SIGTERM to the player and the agent, SIGINT to the sim). Each graph costs ~40 s under load.
 """
 from __future__ import annotations
 
@@ -29,6 +31,9 @@ ROUNDS = 1
 """Graphs started and interrupted per mode (raise it to hunt the race: ~40 s per round)."""
 MODE_FLAGS = {"lockstep": [], "realtime": ["--mode", "realtime", "--rate", "20"]}
 """vehicle_sim / cycle_player flags per mode (real time: 50 ms per 1 s step)."""
+SIGNALS = {"lockstep": {}, "realtime": {"cycle_player": signal.SIGTERM,
+                                       "ems_agent": signal.SIGTERM}}
+"""Signal per node and mode where it is not SIGINT (both go through the same flag)."""
 
 
 @pytest.mark.parametrize("mode", sorted(MODE_FLAGS))
@@ -51,8 +56,8 @@ def test_sigint_mid_episode_exits_every_node_cleanly(ros_domain, tmp_path, mode)
         ros_domain.spin_until(lambda: len(energy) - n_before >= STEPS_BEFORE_SIGINT, TIMEOUT_S,
                               f"{STEPS_BEFORE_SIGINT} steps of round {rnd}")
         assert all(p.alive() for p in procs.values()), "a node ended before the signal"
-        for proc in procs.values():
-            proc.send(signal.SIGINT)
+        for name, proc in procs.items():
+            proc.send(SIGNALS[mode].get(name, signal.SIGINT))
         codes = {name: proc.wait(EXIT_TIMEOUT_S) for name, proc in procs.items()}
         outputs = {name: proc.output() for name, proc in procs.items()}
         assert codes == dict.fromkeys(procs, 0), (codes, {n: o[-2000:] for n, o in outputs.items()})
