@@ -8,6 +8,7 @@ import subprocess
 import threading
 import time
 
+import numpy as np
 import pytest
 
 from ros_helpers import RosDomain, ros_env
@@ -20,9 +21,9 @@ STARTUP_TIMEOUT_S = 90.0
 """Bound for the children to report they are up (typ. 2-5 s)."""
 CHILDREN_UP = ("vehicle_sim ready", "cycle_player: NEDC")
 """Lines each child logs once built (vehicle_sim's and cycle_player's first info lines)."""
-PACING_SLOW_FACTOR = 3.0
-"""Real-time run: the wall time may exceed n·dt/rate by this factor on a loaded machine (a
-stalled process delays ticks); it may never undercut it (the timer paces, nothing runs early)."""
+PERIOD_TOL_REL = 0.10
+"""Real-time run: the median period between two steps' energy reports, as the recorder received
+them, lies within ±10 % of dt/rate (a median ignores the few ticks a stalled process delays)."""
 STEPS_OK_SHARE = 0.5
 """Real-time run: at least this share of the steps must apply the agent's command (the rest fall
 back when a stalled agent's last command is over cmd_max_age_steps old; the old bound of 190/195
@@ -80,22 +81,31 @@ def test_launcher_ctrl_c_stops_every_child(tmp_path):
 
 def test_realtime_mode_paces_steps_at_dt_over_rate(tmp_path):
     ckpt = write_checkpoint(tmp_path / "agent.pt", seed=8)
-    rate = 50.0
+    rate, bag = 50.0, tmp_path / "rt_bag"
     with RosDomain(tmp_path) as dom:
         proc = subprocess.run(
             launcher_cmd("--cycle", "ECE15", "--checkpoint", str(ckpt), "--mode", "realtime",
-                         "--rate", str(rate), "--log-dir", str(tmp_path / "log")),
+                         "--rate", str(rate), "--record", "--bag", str(bag),
+                         "--log-dir", str(tmp_path / "log")),
             env=dom.env, capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     out = proc.stdout + proc.stderr
-    match = re.search(r"'commands': (\{[^}]*\}).*'agent_s': ([0-9.]+), 'sim_s': ([0-9.]+)", out)
+    match = re.search(r"'commands': (\{[^}]*\})", out)
     assert match, out[-3000:]
     counts = ast.literal_eval(match.group(1))
-    wall_s = float(match.group(2)) + float(match.group(3))
     assert sum(counts.values()) == 195               # every step ran, none lost
     # ZOH: the agent's commands are applied; a loaded machine may leave some older than
     # cmd_max_age_steps (2 steps = 40 ms here), which fall back, counted (tests/test_graph_stale.py)
     assert counts["ok"] >= STEPS_OK_SHARE * 195, counts
-    paced_s = 194 / rate                             # 195 ticks: 194 periods between them
-    assert 0.95 * paced_s <= wall_s <= PACING_SLOW_FACTOR * paced_s, \
-        f"wall {wall_s:.2f} s for {paced_s:.2f} s of paced steps: the timer must run at dt/rate"
+    from rosbags.highlevel import AnyReader
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic.endswith("vehicle/energy")]
+        received_ns = [t for _, t, _ in reader.messages(connections=conns)]
+    assert len(received_ns) == 195
+    periods_s = np.diff(np.sort(received_ns)) * 1e-9
+    paced_s = 1.0 / rate                             # dt = 1 s of cycle time per tick
+    assert np.median(periods_s) == pytest.approx(paced_s, rel=PERIOD_TOL_REL), \
+        f"median step period {np.median(periods_s) * 1e3:.1f} ms, paced {paced_s * 1e3:.0f} ms"
+    # the timer paces: no run of steps goes faster than dt/rate on the whole
+    span_s = (max(received_ns) - min(received_ns)) * 1e-9
+    assert span_s >= (1.0 - PERIOD_TOL_REL) * 194 * paced_s, span_s
