@@ -110,6 +110,56 @@ def _make_bag(path: Path, n: int = 25, seed: int = 5) -> list[int]:
     return [t_ns[0] - 1, *t_ns]
 
 
+class FakeMonotonic:
+    """``time.monotonic_ns`` for :meth:`BagPlayer.play`: every read advances it by 1 µs, a
+    sleep (the player's ``spin_once_safe`` wait) by the timeout asked. The player's busy-wait
+    ends at the first read at or past a message's due time, so a publish lands in
+    [due, due + 2 µs] when the player schedules right (two reads when it was already due)."""
+
+    TICK_NS = 1000
+
+    def __init__(self, start_ns: int) -> None:
+        self.now, self.last = start_ns, start_ns
+
+    def monotonic_ns(self) -> int:
+        self.last, self.now = self.now, self.now + self.TICK_NS
+        return self.last
+
+    def sleep(self, _executor, _context, timeout_s: float, _stop=None) -> bool:
+        self.now += round(timeout_s * 1e9)
+        return True
+
+
+@pytest.mark.parametrize("rate", [1.0, 2.5])
+def test_player_schedules_every_publish_at_t0_plus_recorded_offset_over_rate(
+        tmp_path, monkeypatch, rate):
+    """The schedule itself, without DDS: message k is published at t0 + (t_k − t_0) / rate (to
+    two reads of the fake clock, 2 µs), with t0 read after the first publish, whose one-off set-up (7 ms
+    here) must not shift the rest."""
+    from types import SimpleNamespace
+    from hev_msgs_py.nodes import bag_player as bp
+    setup_ns, times = 7_000_000, _make_bag(tmp_path / "b")
+    clock = FakeMonotonic(start_ns=5 * 10**12)
+    monkeypatch.setattr(bp, "time", SimpleNamespace(monotonic_ns=clock.monotonic_ns))
+    monkeypatch.setattr(bp, "spin_once_safe", clock.sleep)
+    published = []
+
+    def publish(msg) -> bool:
+        published.append((clock.last, clock.now, msg.t_ns))
+        if len(published) == 1:
+            clock.now += setup_ns
+        return True
+    player = SimpleNamespace(cfg=SimpleNamespace(bag_path=str(tmp_path / "b"), rate=rate,
+                                                 recover=False),
+                             _pubs={"/vehicle/speed": None, "/episode/events": None},
+                             context=None, should_stop=lambda: False, _publish_safe=publish)
+    bp.BagPlayer.play(player, None)
+    assert [t for *_, t in published] == times             # every message, in record order
+    t0 = published[0][1] + setup_ns                        # the first read after that publish
+    late_ns = [last - (t0 + int((t - times[0]) / rate)) for last, _, t in published[1:]]
+    assert all(0 <= d <= 2 * FakeMonotonic.TICK_NS for d in late_ns), late_ns
+
+
 @pytest.mark.ros
 @pytest.mark.parametrize("rate", [1.0, 2.5])
 def test_player_replays_sequence_timing_clock_in_namespace(ros_domain, tmp_path, rate):
@@ -135,7 +185,8 @@ def test_player_replays_sequence_timing_clock_in_namespace(ros_domain, tmp_path,
     # /clock is keep-last 1: a burst may collapse to its latest value, never reorder or invent
     assert clock_ns[-1] == times[-1] and set(clock_ns) <= set(times)
     assert clock_ns == sorted(clock_ns) and len(clock_ns) >= len(times) // 2
-    # timing: DDS receive times against the recorded times / rate, up to one constant latency
+    # timing smoke test (the schedule is exact in the test above): DDS receive times against the
+    # recorded times / rate, up to one constant latency, on a loaded machine
     offset_s = (np.array(speeds.received_ns) - np.array(times[1:]) / rate) / 1e9
     err = offset_s - np.median(offset_s)
     assert np.median(np.abs(err)) <= TIMING_MEDIAN_S, f"median replay timing error {err}"
