@@ -5,15 +5,8 @@ import csv
 
 import pytest
 
+from helpers.limits import DP_GRID_GAP_PCT
 from hev_sim.control.baselines import cli
-
-
-DP_GRID_GAP_PCT = 0.5
-"""How far (percentage points) a policy may beat DP in the tables. DP is optimal on its own
-grid; replayed through the simulator it keeps only the grid's interpolation error. Measured on
-ECE15 at ΔSoC 0.001 and the same 4 kW power grid as ECMS: ECMS 99.72 % / 100.29 % (SoC-corrected
-/ same final SoC), rule 98.02 % / 99.10 %. At ΔSoC 0.005 the gap was 4 points (ECMS 104.0 %),
-which is why this test runs the benchmarks' grid, not a coarser one."""
 
 
 @pytest.mark.slow

@@ -39,10 +39,14 @@ def test_single_steps_match_to_float_precision_in_efficiency_map_mode(tmp_path):
 
 
 MG2_SHARE_LOSS_MODE = 0.95
-"""Share of rows whose MG2 electrical power must agree to 1 % in the default (loss-map) mode
-(measured 146 of 152). The loss map is continuous through T = 0 where P/η is not, so the two
-formulations part near zero torque; MG1, which works near zero torque most of the time, is not
-held to 1 % there (24 of 108 rows; up to 1.2 kW apart)."""
+"""Share of rows whose MG2 electrical power must agree to 1 % in the default (loss-map) mode.
+Not derived from first principles: the loss map is continuous through T = 0 where the reference's
+P/η is not, so the two formulations part near MG2's zero-torque crossings, and how many of the
+reference rows sit near one is a property of the reference trace. Measured 146 of 152 rows
+(0.961); the limit allows one row more (145/152 = 0.954, rounded down to 0.95), so a single row
+moving across 1 % by rounding does not fail it while a change of the MG2 map on the loaded rows
+(most rows) does. MG1, which works near zero torque most of the time, is not held to 1 % here
+(24 of 108 rows; up to 1.2 kW apart)."""
 
 
 def test_single_steps_in_the_default_loss_map_mode(tmp_path):

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from helpers.limits import DP_GRID_GAP_PCT
 from hev_ems_agent.study import cli
 from hev_ems_agent.study.config import profile
 from hev_ems_agent.study.runner import run_study
@@ -53,10 +54,6 @@ def test_every_table_exists_and_parses(tiny_study):
     assert all(0.0 < float(r["soc_final_mean"]) < 1.0 for r in fuel)
     for p in ("rule", "ECMS"):                            # the yardsticks beside every row
         assert len({r[f"{p}_pct_of_dp"] for r in fuel}) == 1
-        # tiny's coarse DP grid (ΔSoC 0.01, 8 kW) is no optimum for a good controller: the
-        # rule-based strategy measured 107 % of it on ECE15, so only plausibility is asserted
-        assert 0 < float(fuel[0][f"{p}_pct_of_dp"]) < 150
-        assert 0.0 < float(fuel[0][f"{p}_soc_final"]) < 1.0
     vs = _rows(tiny_study / "tables" / "table3_vs_paper.csv")
     assert len(vs) == 25 and all(r["JP_verdict"].endswith("(1 seed)") for r in vs)
     win = _rows(tiny_study / "tables" / "table3_winners.csv")
@@ -67,7 +64,45 @@ def test_every_table_exists_and_parses(tiny_study):
     assert {r["cycle"] for r in gen} == {"EUDC", "my_cycle"} and len(gen) == 50  # 2 cycles × 25 cells
     for cyc in ("EUDC", "my_cycle"):                      # each cycle's own yardsticks
         vals = {r["ECMS_pct_of_dp"] for r in gen if r["cycle"] == cyc}
-        assert len(vals) == 1 and 0 < float(vals.pop()) < 150
+        assert len(vals) == 1
+
+
+YARDSTICK_OVER_OPTIMUM = 1.10
+"""Most a yardstick's fuel may exceed the fine-grid DP optimum on ECE15 (measured 2026-12-22:
+rule 1.023, ECMS 1.005): a broken rule or ECMS, or one scored on the wrong cycle, lands far off."""
+
+
+def test_yardsticks_are_the_rule_and_ecms_on_each_cycle_against_its_dp(tiny_study):
+    """Every yardstick cell is 100 · DP / policy L/100 km of the rule and ECMS evaluated here,
+    from SoC 0.6, on that cycle, against that cycle's DP row; and on the target cycle neither
+    beats the fine-grid DP optimum by more than its grid gap (helpers.limits.DP_GRID_GAP_PCT)
+    nor trails it by more than :data:`YARDSTICK_OVER_OPTIMUM`. (tiny's coarse DP
+    grid, ΔSoC 0.01 / 8 kW, is no optimum: the rule measures 107 % of it on ECE15.)"""
+    from hev_ems_agent.study.yardsticks import yardstick_policies
+    from hev_sim.control.baselines.dp.solver import DPConfig, solve
+    from hev_sim.control.evaluate import evaluate
+    from hev_sim.cycles.library import get_cycle
+    from hev_sim.model.powertrain import Powertrain
+    pt = Powertrain()
+    rows = {"ECE15": _rows(tiny_study / "tables" / "fuel_target.csv")[0]}
+    gen = _rows(tiny_study / "tables" / "generalisation.csv")
+    rows.update({r["cycle"]: r for r in gen})
+    own = tiny_study.parent / "my_cycle.csv"
+    fuel = {}
+    for name, row in rows.items():
+        cycle = get_cycle(f"{own}?resample=linear" if name == "my_cycle" else name)
+        for p, pol in yardstick_policies(pt, cycle.dt_s).items():
+            res = evaluate(pol, cycle, pt, soc0=0.6, name=p)
+            fuel[name, p] = res.fuel_l_per_100km_corrected
+            want = 100.0 * float(row["dp_l_per_100km"]) / res.fuel_l_per_100km_corrected
+            assert float(row[f"{p}_pct_of_dp"]) == pytest.approx(want, rel=1e-9), (name, p)
+            assert float(row[f"{p}_soc_final"]) == pytest.approx(res.soc_final, rel=1e-9)
+    ece = get_cycle("ECE15")
+    optimum = evaluate(solve(ece, pt, 0.6, DPConfig()).policy(), ece, pt, soc0=0.6,
+                       name="DP").fuel_l_per_100km_corrected
+    for p in ("rule", "ECMS"):
+        assert (1 - DP_GRID_GAP_PCT / 100) * optimum <= fuel["ECE15", p] \
+            <= YARDSTICK_OVER_OPTIMUM * optimum, p
 
 
 def test_figures_are_pngs(tiny_study):

@@ -26,9 +26,15 @@ SIM = ["-m", "hev_sim.nodes.vehicle_sim", "--cmd-timeout-s", str(CMD_TIMEOUT_S)]
 
 
 EXACT_REL = 1e-8
-"""Graph (infer) vs in-process ``evaluate``: the same cores, so they agree to rounding (the node's
-numpy actor and evaluate's torch actor round float32 differently: 2.5e-9 relative measured on
-NEDC fuel); anything looser would hide a real divergence."""
+"""Graph (infer) vs in-process ``evaluate``: the same cores, so they agree to rounding; anything
+looser would hide a real divergence. Derivation: the node's numpy actor and evaluate's torch
+actor both compute in float32 but sum in different orders, so a command differs by at most about
+one float32 ulp (1.2e-7 relative; rounding errors ~uniform, σ ≈ 1.2e-7/√12 = 3.4e-8), and fuel
+follows its command about proportionally. Over N engine-on steps with independent errors the
+cycle's fuel then differs by ≈ σ/√N: 3.0e-9 on ECE15 (N ≈ 127, the shortest cycle these tests
+run), 1.3e-9 on NEDC (N ≈ 725). Measured in process (numpy_actor vs ActorPolicy, write_checkpoint
+seeds 6-8, 2026-12-22): ECE15 0.7-2.7e-9, NEDC 0.03-2.9e-9 fuel, final SoC identical. 1e-8 is
+3.3σ of the ECE15 estimate and 3.5× the largest value measured."""
 
 
 def write_checkpoint(path: Path, seed: int, hidden: tuple = (200, 100, 50)) -> Path:
