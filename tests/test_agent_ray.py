@@ -227,6 +227,51 @@ def test_killed_worker_is_retried_without_losing_or_repeating_episodes(ray_addre
             assert float(a["soc_final"]) == pytest.approx(float(b["soc_final"]), rel=1e-4)
 
 
+def test_retried_task_resumes_each_of_its_agents_from_its_own_episode(ray_address, tmp_path):
+    """Two agents in one task, at different episodes (seed0 trained 3 of 6, seed1 1 of 6, in the
+    same phase folder), and the task's worker killed once both have moved on: the retry resumes
+    each agent from its own last checkpoint, so every episode is there once and the curves are
+    those of an uninterrupted local run (staggered resume ≡ uninterrupted: checked locally to
+    1.5e-9, 2026-12-22)."""
+    import threading
+    cfg = TrainerConfig(ddpg=SMALL, episodes=6, cycles=("ECE15",), norm_cycles=("ECE15",),
+                        threads=1, progress=False, checkpoint_every=1)
+    specs = [AgentSpec("seed0", seed=0), AgentSpec("seed1", seed=1)]
+    run = tmp_path / "ray"
+    train_agents(configtools.replace(cfg, episodes=3), specs[:1], run)
+    train_agents(configtools.replace(cfg, episodes=1), specs[1:], run)
+    before = {s.name: _metrics(run, s.name) for s in specs}
+    backend = BackendConfig("ray", ray_address=ray_address, ray_agents_per_task=2,
+                            ray_max_retries=2)
+    outcome: dict = {}
+
+    def drive() -> None:
+        try:
+            outcome["rows"] = train_agents(cfg, specs, run, backend=backend)
+        except Exception as exc:  # noqa: BLE001 - reported by the assertion below
+            outcome["error"] = exc
+    driver = threading.Thread(target=drive, daemon=True)
+    driver.start()
+    attempts = run / "workers" / "ray_shard_0.jsonl"
+    deadline = time.monotonic() + 300
+    while not (attempts.exists() and len(_metrics(run, "seed1")) >= 2
+               and len(_metrics(run, "seed0")) < cfg.episodes):
+        assert driver.is_alive() and time.monotonic() < deadline, outcome
+        time.sleep(0.05)
+    os.kill(json.loads(attempts.read_text().splitlines()[0])["pid"], signal.SIGKILL)
+    driver.join(timeout=600)
+    assert not driver.is_alive() and "error" not in outcome, outcome
+    assert len(attempts.read_text().splitlines()) == 2       # one task, retried once
+    local = train_agents(cfg, specs, tmp_path / "local")
+    for s in specs:
+        rows = _metrics(run, s.name)
+        assert [int(r["episode"]) for r in rows] == list(range(1, cfg.episodes + 1)), rows
+        assert _same_rows(rows[:len(before[s.name])], before[s.name]), s.name
+        for a, b in zip(rows, local[s.name], strict=True):
+            assert float(a["return"]) == pytest.approx(float(b["return"]), rel=1e-4)
+            assert float(a["soc_final"]) == pytest.approx(float(b["soc_final"]), rel=1e-4)
+
+
 def _same_rows(a: list[dict], b: list[dict]) -> bool:
     """Metric rows equal cell by cell (NaN equals NaN: param_distance without parameter noise)."""
     return len(a) == len(b) and all(
