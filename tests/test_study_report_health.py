@@ -175,3 +175,41 @@ def test_tt_verdicts_when_runs_never_reach_the_threshold():
     assert conclusions.tt_verdict(st([50.0, 52.0, 51.0]), st([20.0, 21.0, 22.0])) == \
         "not below, clearly above"
     assert conclusions.tt_text(st([nan, nan])) == "never reached (2 n/r)"
+
+
+def test_transfer_metrics_use_the_studys_windows():
+    """JP over jp_episodes, AP over ap_episodes, TT with tt_window and tt_band, by hand: six
+    episodes at −10 then −1; the 3-episode moving average first stays at −1 at episode 9."""
+    from hev_ems_agent.study.transfer_metrics import transfer_metrics
+    cfg = scfg.profile("tiny", jp_episodes=4, ap_episodes=10, tt_window=3, tt_band=0.1)
+    curve = [-10.0] * 6 + [-1.0] * 24
+    assert transfer_metrics(curve, cfg) == {"JP": -10.0, "AP": -1.0, "TT": 9.0}
+    # one window more and TT is one episode later; a JP over 10 episodes takes in four −1s
+    wider = scfg.profile("tiny", jp_episodes=10, ap_episodes=10, tt_window=4, tt_band=0.1)
+    assert transfer_metrics(curve, wider) == {"JP": pytest.approx(-6.4), "AP": -1.0, "TT": 10.0}
+    # a curve whose moving average never settles in the band has no TT: NaN, not None
+    swinging = [-1.0, -3.0] * 15
+    tt = transfer_metrics(swinging, cfg)["TT"]
+    assert isinstance(tt, float) and math.isnan(tt)
+
+
+def test_auc_ratio_is_nan_without_a_tfs_partner():
+    runs = [r for r in _target_runs() if not (r.init == "TFS" and r.seed_index == 1)]
+    curves = {r.name: learning() if r.init == "TFS" else learning(start=-2.0) for r in runs}
+    auc = auc_ratios(runs, curves)
+    for r in runs:
+        if r.init == "TFS" or r.seed_index == 1:
+            assert math.isnan(auc[r.name]), r.name
+        else:
+            assert auc[r.name] == pytest.approx(closed_form_ratio(-13.8), rel=1e-12), r.name
+
+
+def test_auc_ratios_compare_names_by_value_for_any_initialisation_name():
+    """Run records read back from files carry equal, not identical, strings; and an
+    initialisation may be named anything (here 'warm', which sorts after 'TFS')."""
+    tfs, warm = "".join(["T", "FS"]), "".join(["wa", "rm"])
+    runs = [SimpleNamespace(name=f"e__{i}", exploration="e", init=i, seed_index=0)
+            for i in (tfs, warm)]
+    auc = auc_ratios(runs, {"e__TFS": learning(), "e__warm": learning(start=-2.0)})
+    assert math.isnan(auc["e__TFS"])
+    assert auc["e__warm"] == pytest.approx(closed_form_ratio(-13.8), rel=1e-12)
