@@ -51,3 +51,23 @@ def test_summary_and_bad_input():
     assert set(s) == {"jp", "ap", "tt", "jp_gain", "auc_ratio"} and s["jp_gain"] > 0
     with pytest.raises(ConfigError, match="finite"):
         m.jumpstart([1.0, float("nan")])
+
+
+def test_single_episode_and_flat_curves():
+    # one episode is a curve: each metric of it is that value; no episode is refused
+    assert m.jumpstart([-3.0]) == -3.0 and m.asymptotic_performance([-3.0]) == -3.0
+    assert m.time_to_threshold([-3.0], n_conv=1, ma_window=1) == 1
+    with pytest.raises(ConfigError, match="at least one finite value"):
+        m.jumpstart([])
+    # a curve inside the band from the first full window: TT is that window's end
+    assert m.time_to_threshold(np.full(20, -2.0), n_conv=5, ma_window=4) == 4
+
+
+@pytest.mark.parametrize("name", ["n_jump", "n_conv", "ma_window"])
+def test_window_ranges_accept_one_to_a_million_episodes(name):
+    from hev_sim import configtools
+    for ok in (1, 50, 10**6):
+        assert getattr(configtools.from_dict(m.TransferMetricsConfig, {name: ok}), name) == ok
+    for bad in (0, 10**6 + 1):
+        with pytest.raises(ConfigError, match=name):
+            configtools.from_dict(m.TransferMetricsConfig, {name: bad})
