@@ -241,3 +241,19 @@ def test_agent_node_core_scores_with_the_step_speed(tmp_path):
     got = core.on_energy(0, 0.2, 1e3, 0.59, 5e3, False)
     assert got == pytest.approx(float(paper_reward(0.2, 1e3, 0.59, 1.0, kin, speed_mps=20.0)[0]))
     assert got != pytest.approx(float(paper_reward(0.2, 1e3, 0.59, 1.0, kin, speed_mps=0.0)[0]))
+
+
+def test_config_is_frozen_and_the_band_is_inside_zero_one():
+    import dataclasses
+    cfg = RewardConfig()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.beta = 1.0                                  # one config per run, never edited
+    band = ("soc_band_low", "soc_band_high")
+    for end in (0.0, 1.0):                              # both ends allowed (a band of one SoC)
+        cfg = from_dict(RewardConfig, {"soc_ref": end, **dict.fromkeys(band, end)})
+        assert (cfg.soc_ref, cfg.soc_band_low, cfg.soc_band_high) == (end, end, end)
+    for name in ("soc_ref", *band):
+        for bad in (-0.1, 1.1):
+            with pytest.raises(ConfigError, match=name):
+                from_dict(RewardConfig, {**dict.fromkeys(band, min(max(bad, 0.0), 1.0)),
+                                         name: bad})
