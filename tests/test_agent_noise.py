@@ -92,3 +92,46 @@ def test_sigma_adapts_toward_target_distance(target, grows):
     assert pn.sigma[0] == pytest.approx(expect) and np.isfinite(pn.last_distance[0])
     pn.adapt(actor.flat_params(), obs, None, np.array([False]))   # inactive: no count, no change
     assert pn.updates[0] == 10
+
+
+def _normals(seed: int, n: int) -> list[float]:
+    """The standard normals a Generator seeded ``seed`` draws one at a time."""
+    rng = np.random.default_rng(seed)
+    return [float(rng.standard_normal()) for _ in range(n)]
+
+
+def test_ou_and_paper_code_ou_follow_their_recursions_exactly():
+    """x_{k+1} = x_k + θ(μ − x_k)dt + σ√dt·ε_k (OU, here dt = 0.5 so √dt ≠ 1), and the paper
+    code's x_{k+1} = x_k + θ(μ − x_k)dt + σ√dt·(μ + σ·ε_k), by hand from the same normals."""
+    from hev_ems_agent.noise import PaperCodeOUNoise, ou_sigma_for_variance
+    eps = _normals(3, 6)
+    ou = OUActionNoise(0.09, theta=0.4, dt_s=0.5, rng=np.random.default_rng(3), mu=0.1)
+    sigma, x = ou_sigma_for_variance(0.09, 0.4, 0.5), 0.1
+    for e in eps:
+        x += 0.4 * (0.1 - x) * 0.5 + sigma * 0.5 ** 0.5 * e
+        assert ou() == pytest.approx(x, rel=1e-12, abs=1e-15)
+    paper = PaperCodeOUNoise(0.3, np.random.default_rng(3), mu=0.05)
+    x = 0.0
+    for e in eps:
+        x += 0.2 * (0.05 - x) * 0.01 + 0.3 * 0.01 ** 0.5 * (0.05 + 0.3 * e)
+        assert paper() == pytest.approx(x, rel=1e-12, abs=1e-15)
+
+
+def test_noise_arguments_are_checked_at_their_bounds():
+    from hev_ems_agent.noise import PaperCodeOUNoise
+    rng = np.random.default_rng(0)
+    assert PaperCodeOUNoise(0.0, rng)() == 0.0          # σ = 0 is allowed: no noise
+    with pytest.raises(ValueError, match="sigma=-0.5 must be ≥ 0"):
+        PaperCodeOUNoise(-0.5, rng)
+    with pytest.raises(ValueError, match=r"theta·dt = 2\.5 must lie in \(0, 2\)"):
+        OUActionNoise(0.1, theta=2.5, dt_s=1.0, rng=rng)
+
+
+def test_make_action_noise_picks_the_paper_code_ou_only_for_ou():
+    from hev_ems_agent.noise import PaperCodeOUNoise, make_action_noise
+    rng = np.random.default_rng(0)
+    assert isinstance(make_action_noise(NoiseConfig(action="ou", scale_basis="paper_code"), rng),
+                      PaperCodeOUNoise)
+    assert type(make_action_noise(NoiseConfig(action="ou"), rng)) is OUActionNoise
+    assert type(make_action_noise(NoiseConfig(action="gaussian", scale_basis="paper_code"),
+                                  rng)) is GaussianActionNoise
