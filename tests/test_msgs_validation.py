@@ -162,3 +162,22 @@ def test_clip_state_keeps_the_actor_in_the_vehicle_box():
     b = message_bounds()
     assert clip_state(b, 0.5, 10.0, 0.3) == (0.5, 10.0, 0.3, False)
     assert clip_state(b, 1.5, 1e9, -1e9) == (1.0, b.speed_max_mps, -b.accel_max_mps2, True)
+
+
+def test_rejection_reasons_name_the_topic_the_bound_and_cut_a_checker_bug_at_200():
+    b = message_bounds()
+    for kind, topic in (("speed", "cycle/speed_ref"), ("accel", "cycle/accel_ref")):
+        msg = _twist("4", math.nan) if kind == "speed" else AccelStamped()
+        if kind == "accel":
+            msg.header.frame_id, msg.accel.linear.x = "4", math.nan
+        assert va.reference_checked(msg, b, kind).reason == \
+            f"{topic} step 4: value nan is not finite"
+    rep = cv.EnergyReport(b.n_steps_max, 3.0, 1.0, 1.0, 1000.0, 20e3, 0.6)
+    with pytest.raises(ConversionError, match=f"step {b.n_steps_max} is beyond the bound "
+                                              f"{b.n_steps_max - 1}$"):
+        va._check_energy(rep, b, "vehicle/energy")
+    guard = va.InputGuard("n", lambda line: None)
+
+    def buggy(msg, bounds):
+        raise ValueError("x" * 500)
+    assert guard.check("t", buggy, None).reason == "ValueError: " + "x" * 200
