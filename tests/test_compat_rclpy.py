@@ -100,3 +100,21 @@ def test_public_take_needs_a_take_subscription(monkeypatch, ros_domain):
             compat_rclpy.take_one(sub)
     finally:
         _clear()
+
+
+def test_forget_parameter_frees_read_only_ones_too(ros_domain, monkeypatch):
+    """A managed node's cleanup frees its read-only parameters, so configure can declare them
+    again; without rclpy's private maps the read-only one stays (and False says so)."""
+    from rcl_interfaces.msg import ParameterDescriptor
+    node = ros_domain.node("forget")
+    node.declare_parameter("plain", 1)
+    node.declare_parameter("fixed", 2, ParameterDescriptor(read_only=True))
+    assert compat_rclpy.forget_parameter(node, "plain") and not node.has_parameter("plain")
+    assert compat_rclpy.forget_parameter(node, "fixed") and not node.has_parameter("fixed")
+    node.declare_parameter("fixed", 3, ParameterDescriptor(read_only=True))   # declarable again
+    assert node.get_parameter("fixed").value == 3
+    assert compat_rclpy.forget_parameter(node, "absent")
+    monkeypatch.delattr(node, "_descriptors")
+    monkeypatch.setattr(node, "describe_parameter",
+                        lambda name: ParameterDescriptor(read_only=True))
+    assert not compat_rclpy.forget_parameter(node, "fixed") and node.has_parameter("fixed")

@@ -8,7 +8,10 @@ The graph nodes' hot path uses three things rclpy does not promise to keep:
 * ``Subscription.handle.take_message`` — taking a waiting message without an executor
   (:func:`take_one` / :func:`take_all`, for topics read once per step);
 * ``rclpy._rclpy_pybind11.RCLError`` — the error rclpy raises when a call races a shutdown
-  (:func:`is_rcl_error`).
+  (:func:`is_rcl_error`);
+* ``Node._parameters`` / ``Node._descriptors`` — forgetting a *read-only* parameter, which
+  ``undeclare_parameter`` refuses (:func:`forget_parameter`; a managed node's cleanup must free
+  the read-only parameters its configure declared, or configuring again fails).
 
 Each is looked up once, at first use (nothing happens at import); when one is missing, the public
 path takes over: an executor's ``spin_once`` instead of the wait set, a subscription callback
@@ -25,7 +28,7 @@ from functools import cache
 from typing import Any
 
 __all__ = ["is_rcl_error", "take_one", "take_all", "take_subscription", "SubscriptionWaiter",
-           "subscription_waiter", "has_wait_set", "has_take_message", "paths"]
+           "subscription_waiter", "has_wait_set", "has_take_message", "paths", "forget_parameter"]
 
 
 def _implementation() -> Any:
@@ -189,3 +192,24 @@ def subscription_waiter(node: Any) -> Any:
     executor = SingleThreadedExecutor(context=node.context)
     executor.add_node(node)
     return executor
+
+
+def forget_parameter(node: Any, name: str) -> bool:
+    """Undeclare parameter ``name`` of ``node``, read-only ones too; returns whether it is gone.
+
+    The public ``undeclare_parameter`` serves every parameter it allows; a read-only one (which
+    it refuses with ``ParameterImmutableException``) is dropped from rclpy's private
+    ``_parameters`` / ``_descriptors`` maps. Where those are missing (a later rclpy), the
+    parameter stays declared and False is returned.
+    """
+    if not node.has_parameter(name):
+        return True
+    if not node.describe_parameter(name).read_only:
+        node.undeclare_parameter(name)
+        return True
+    params, descriptors = getattr(node, "_parameters", None), getattr(node, "_descriptors", None)
+    if not (isinstance(params, dict) and isinstance(descriptors, dict)):
+        return False
+    params.pop(name, None)
+    descriptors.pop(name, None)
+    return not node.has_parameter(name)

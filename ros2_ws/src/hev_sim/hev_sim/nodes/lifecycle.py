@@ -86,12 +86,14 @@ class ManagedMixin(LifecycleNodeMixin):
     def _guarded_change_state(self, change_state: Callable) -> Callable:
         """rclpy's change_state handler, answering ``success: false`` for a transition that
         the current state does not have (rclpy raises RCLError there, which ends the node)."""
-        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        from hev_msgs_py.compat_rclpy import is_rcl_error
 
         def handler(request, response):
             try:
                 return change_state(request, response)
-            except _rclpy.RCLError as exc:
+            except Exception as exc:  # noqa: BLE001 — only rclpy's RCLError is answered
+                if not is_rcl_error(exc):
+                    raise
                 self.get_logger().warn(f"transition {request.transition.id} "
                                        f"{request.transition.label!r} refused in state "
                                        f"{self._state_machine.current_state[1]}: {exc}")
@@ -115,8 +117,9 @@ class ManagedMixin(LifecycleNodeMixin):
                 getattr(self, destroy)(entity)
         for cb in [c for c in self._on_set_parameters_callbacks if c not in before["callbacks"]]:
             self.remove_on_set_parameters_callback(cb)
+        from hev_msgs_py.compat_rclpy import forget_parameter
         for name in set(self._parameters) - before["params"]:
-            self.undeclare_parameter(name)
+            forget_parameter(self, name)          # read-only ones too (vehicle_sim's are)
         self.lc_trash += [getattr(self, a) for a in HELPER_NODES
                           if isinstance(getattr(self, a, None), Node)]
         for attr in set(vars(self)) - before["attrs"]:
