@@ -192,7 +192,9 @@ def test_recorder_on_a_full_disk_stops_with_one_line_and_keeps_what_it_wrote(ros
     out = recorder.output()
     lines = [line for line in out.splitlines() if line.startswith("bag_recorder:")]
     assert "Traceback" not in out, out[-3000:]
-    assert any("failed: File too large; recording stopped after" in line for line in lines), lines
+    assert len(lines) == 1, lines                       # one line: the failure and the bag's fate
+    assert "failed: File too large; recording stopped after" in lines[0], lines
+    assert "could not be finished" in lines[0] or "bag closed" in lines[0], lines
     kept = list(read_bag(bag, recover=True))
     assert kept and all(m.topic == "/junk/big" for m in kept)
     print(f"{len(kept)} messages recovered of the {len(lines)} lines: {lines}")

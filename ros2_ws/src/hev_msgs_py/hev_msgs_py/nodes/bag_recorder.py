@@ -143,20 +143,21 @@ class BagRecorder(Node):
         self.get_logger().info(f"recording {topic} [{type_name}]")
 
     def close(self) -> bool:
-        """Close the bag (summary + metadata.yaml) and print one line; False if closing failed
-        (its complete chunks stay readable: ``bag_player --recover true``,
-        ``hev-ems bag repair``)."""
+        """Close the bag (summary + metadata.yaml) and print one line — with the write failure
+        first, when recording stopped on one (:attr:`failed`); False if closing failed (its
+        complete chunks stay readable: ``bag_player --recover true``, ``hev-ems bag repair``)."""
         # print, not the ROS logger: the context is usually shut down by now (SIGINT/SIGTERM)
+        head = f"bag_recorder: {self.failed}; " if self.failed else "bag_recorder: "
         try:
             self.writer.close()
         except HevMsgsError as exc:
             cause = getattr(exc.__cause__, "strerror", None) or exc.__cause__ or exc
-            print(f"bag_recorder: {self.writer.path} could not be finished ({cause}); its "
-                  f"complete chunks are readable with bag_player --recover true or hev-ems bag "
-                  f"repair {self.writer.path}", file=sys.stderr, flush=True)
+            print(f"{head}{self.writer.path} could not be finished ({cause}); its complete "
+                  f"chunks are readable with bag_player --recover true or hev-ems bag repair "
+                  f"{self.writer.path}", file=sys.stderr, flush=True)
             return False
-        print(f"bag_recorder: bag closed: {self.writer.message_count} messages in "
-              f"{self.writer.path}", flush=True)
+        print(f"{head}bag closed: {self.writer.message_count} messages in {self.writer.path}",
+              file=sys.stderr if self.failed else sys.stdout, flush=True)
         return True
 
 
@@ -172,8 +173,7 @@ def main(argv: list[str] | None = None) -> int:
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         spin_until_shutdown(executor, executor.context, lambda: stop() or bool(node.failed))
-        if node.failed:
-            print(f"bag_recorder: {node.failed}", file=sys.stderr, flush=True)
+        if node.failed:                  # reported by close(), in its one line
             rc = 2
     except HevMsgsError as exc:
         print(f"bag_recorder: {exc}", file=sys.stderr)
