@@ -112,8 +112,8 @@ def _bars(cfg: MethodsConfig, res: dict, path: Path) -> Path:
     for name, style in (("ECMS", "k_"), ("rule", "r_")):
         ax.plot(np.arange(len(cycles)), [_stat(res["entries"], name, c, "pct_same").mean
                                          for c in cycles], style, markersize=28, mew=2, label=name)
-    low = min(s["pct_same"] for s in res["entries"] if math.isfinite(s["pct_same"]))
-    ax.set_ylim(max(low - 2.0, 0.0), 100.5)
+    shown = [s["pct_same"] for s in res["entries"] if math.isfinite(s["pct_same"])]
+    ax.set_ylim(max(min(shown) - 2.0, 0.0), max(max(shown), 100.0) + 0.5)
     ax.set_xticks(np.arange(len(cycles)), cycles)
     ax.set_ylabel("% of DP, like-for-like (mean, 95 % CI)")
     ax.set_title(f"Methods: trained on {', '.join(cfg.source_cycles)}; {cfg.target_cycle} target")
