@@ -94,12 +94,16 @@ def test_dp_is_deterministic(pt, short_cycle, dp_solution):
 
 
 def test_dp_reward_cost_beats_fuel_cost_on_reward(pt, short_cycle, dp_solution):
+    """On the paper text's reward, which ranks the fuel optimum far below its own (on the
+    aligned basis the two coincide up to the grid's error: test_reward_ceiling)."""
+    from hev_sim.envs.reward import RewardConfig
+    project = RewardConfig(basis="project")
     cfg = DPConfig(soc_step=0.004, power_step_w=4000.0, terminal_tol=0.008, cost="reward")
-    sol = solve(short_cycle, pt, SOC0, cfg)
+    sol = solve(short_cycle, pt, SOC0, cfg, reward_config=project)
     fuel_cfg = DPConfig(soc_step=0.004, power_step_w=4000.0, terminal_tol=0.008)
     sol_fuel = solve(short_cycle, pt, SOC0, fuel_cfg)
-    r_rew = evaluate(sol.policy(), short_cycle, pt, SOC0)
-    r_fuel = evaluate(sol_fuel.policy(), short_cycle, pt, SOC0)
+    r_rew = evaluate(sol.policy(), short_cycle, pt, SOC0, reward_config=project)
+    r_fuel = evaluate(sol_fuel.policy(), short_cycle, pt, SOC0, reward_config=project)
     assert sol.feasible
     assert r_rew.reward_sum >= r_fuel.reward_sum - 1e-6
     assert r_rew.reward_sum == pytest.approx(-sol.cost, rel=1e-9)
