@@ -180,4 +180,4 @@ def test_rejection_reasons_name_the_topic_the_bound_and_cut_a_checker_bug_at_200
 
     def buggy(msg, bounds):
         raise ValueError("x" * 500)
-    assert guard.check("t", buggy, None).reason == "ValueError: " + "x" * 200
+    assert guard.check("t", buggy, None).reason == "checker error ValueError: " + "x" * 200
