@@ -118,9 +118,10 @@ def test_report_ties_it_together(tiny_study):
                     "## Conclusions", "## Deviations from the paper", "## Bags",
                     "## The training reward's ceiling"):
         assert heading in text
-    # the project basis's own optimum on ECE15 and EUDC, held and free end: 4 rows
+    # the project basis's own optimum on ECE15 and the two extra cycles, held and free end
     ceiling = text.split("## The training reward's ceiling")[1].split("## ")[0]
-    assert ceiling.count("| project | SoC₀ |") == 2 and ceiling.count("| project | free |") == 2
+    assert ceiling.count("| project | SoC₀ |") == 3 and ceiling.count("| project | free |") == 3
+    assert "| ECE15 | project | SoC₀ |" in ceiling and "| EUDC | project | free |" in ceiling
     assert "Reward basis of training: `project`" in text and "Noise-scale basis: `" in text
     assert "paper-code basis" in text and "paper (published)" in text
     assert "rule % of DP (final SoC)" in text and "ECMS % of DP (final SoC)" in text
