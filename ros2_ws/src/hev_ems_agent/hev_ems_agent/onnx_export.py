@@ -115,10 +115,9 @@ def action_mapping_graph(g: _Graph, frac: str, mapping: ActionMapping) -> str:
     P_on,min + (a − a_off)·(P_max − P_on,min)/(1 − a_off)``. Returns the power tensor's name."""
     if mapping.kind == "linear":
         return g.op("Mul", [frac, g.const("power_eng_max_w", np.array(mapping.power_max_w))])
-    span = (mapping.power_max_w - mapping.power_on_min_w) / (1.0 - mapping.off_frac)
     off = g.const("off_frac", np.array(mapping.off_frac, np.float64))
     on = g.op("Add", [g.op("Mul", [g.op("Sub", [frac, off]),
-                                   g.const("on_span_w", np.array(span, np.float64))]),
+                                   g.const("on_span_w", np.array(mapping.on_span_w))]),
                       g.const("power_on_min_w", np.array(mapping.power_on_min_w, np.float64))])
     return g.op("Where", [g.op("Less", [frac, off]), g.const("zero_w", np.array(0.0)), on])
 

@@ -110,7 +110,8 @@ def run_methods(cfg: MethodsConfig, log=print) -> Path:
     from hev_ems_agent.checkpoint import clean_temp_files
     from hev_ems_agent.runlock import RunLock
     from hev_ems_agent.runtime import configure_runtime
-    from .methods_eval import check_cycles, evaluate_study
+    from .evaluation import check_cycles
+    from .methods_eval import evaluate_study
     from .methods_report import write_report
     cycles = check_cycles(cfg)
     configure_runtime(import_torch=False)

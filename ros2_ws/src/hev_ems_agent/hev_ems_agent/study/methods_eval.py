@@ -19,7 +19,6 @@ import math
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from .evaluation import check_cycles  # noqa: F401 — re-exported for methods.run_methods
 from .methods_config import ARMS, MethodsConfig, clone_path, seeds
 
 YARDSTICKS = ("ECMS", "rule")

@@ -92,14 +92,20 @@ class ActionMapping:
             raise ConfigError(f"ActionMapping.power_on_min_w = {self.power_on_min_w!r}: must lie "
                               f"in [0, power_max_w = {self.power_max_w}) W")
 
+    @property
+    def on_span_w(self) -> float:
+        """Engine power per unit of fraction in the on region, W (P_max for linear)."""
+        if self.kind == "linear":
+            return self.power_max_w
+        return (self.power_max_w - self.power_on_min_w) / (1.0 - self.off_frac)
+
     def to_power_w(self, frac):
         """Engine power command, W, for fractions (any shape; clipped to [0, 1] first)."""
         a = np.clip(np.asarray(frac, dtype=np.float64), 0.0, 1.0)
         if self.kind == "linear":
             return a * self.power_max_w
-        span = (self.power_max_w - self.power_on_min_w) / (1.0 - self.off_frac)
         return np.where(a < self.off_frac, 0.0,
-                        self.power_on_min_w + (a - self.off_frac) * span)
+                        self.power_on_min_w + (a - self.off_frac) * self.on_span_w)
 
     def to_frac(self, power_w, cmd_frac=None):
         """The fraction that stands for an applied engine power (for a replay buffer).
@@ -116,8 +122,7 @@ class ActionMapping:
         p = np.asarray(power_w, dtype=np.float64)
         if self.kind == "linear":
             return np.clip(p / self.power_max_w, 0.0, 1.0)
-        span = (self.power_max_w - self.power_on_min_w) / (1.0 - self.off_frac)
-        on = np.clip(self.off_frac + (p - self.power_on_min_w) / span, self.off_frac, 1.0)
+        on = np.clip(self.off_frac + (p - self.power_on_min_w) / self.on_span_w, self.off_frac, 1.0)
         off = np.zeros_like(p)
         if cmd_frac is not None:
             c = np.broadcast_to(np.clip(np.asarray(cmd_frac, dtype=np.float64), 0.0, 1.0), p.shape)
